@@ -1,0 +1,189 @@
+"""Shared pieces of the classic baselines (LQR, SMC, ISMC; SPEC section 7).
+
+Validation of gains (one clear ``ValueError`` naming the field, the expected
+shape and the value), the wrapped tracking error, the target sampler and the
+control-affine split ``x' = f(x) + g(x) u`` of the rigid-body model.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from rmcmpc.interface import ControllerError, Target
+from rmcmpc.models import QuadrotorParams, rigid_body_rhs, wrap_angle
+
+Matrix = tuple[tuple[float, ...], ...]
+Vector3 = tuple[float, float, float]
+
+
+def check_dt(owner: str, dt: object) -> float:
+    """A positive finite control period [s]."""
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+        raise ValueError(f"{owner}.dt must be a positive finite number of seconds, got {dt!r}")
+    return float(dt)
+
+
+def check_params(owner: str, params: object) -> QuadrotorParams:
+    """The physical parameters must be a :class:`QuadrotorParams`."""
+    if not isinstance(params, QuadrotorParams):
+        raise ValueError(f"{owner}.params must be a QuadrotorParams, got {type(params).__name__}")
+    return params
+
+
+def as_matrix(owner: str, field: str, value: object, shape: tuple[int, int]) -> Matrix:
+    """Convert ``value`` to a finite float matrix of ``shape`` (as nested tuples).
+
+    Raises ``ValueError`` naming ``owner.field`` on a wrong shape, a non-numeric
+    or a non-finite entry.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{owner}.{field} must be a {shape[0]}x{shape[1]} matrix of numbers, got {value!r}"
+        ) from None
+    if arr.shape != shape:
+        raise ValueError(
+            f"{owner}.{field} must have shape {shape}, got shape {arr.shape}: {arr.tolist()}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{owner}.{field} has non-finite entries: {arr.tolist()}")
+    return tuple(tuple(float(v) for v in row) for row in arr)
+
+
+def check_symmetric_definite(owner: str, field: str, m: Matrix, *, strict: bool) -> None:
+    """Require a symmetric positive (semi-)definite weight matrix."""
+    arr = np.asarray(m)
+    if not np.allclose(arr, arr.T, rtol=1e-9, atol=1e-12):
+        raise ValueError(f"{owner}.{field} must be symmetric, got {arr.tolist()}")
+    eig = np.linalg.eigvalsh(arr)
+    scale = max(1.0, float(np.max(np.abs(eig))))
+    if strict and np.min(eig) <= 1e-12 * scale:
+        raise ValueError(
+            f"{owner}.{field} must be positive definite; its smallest eigenvalue is "
+            f"{np.min(eig):.6g}: {arr.tolist()}"
+        )
+    if not strict and np.min(eig) < -1e-12 * scale:
+        raise ValueError(
+            f"{owner}.{field} must be positive semi-definite (no negative weights); its "
+            f"smallest eigenvalue is {np.min(eig):.6g}: {arr.tolist()}"
+        )
+
+
+def as_positive_vector3(owner: str, field: str, value: object, unit: str) -> Vector3:
+    """A scalar or 3 positive finite numbers, one per axis (x, y, z)."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{owner}.{field} must be a positive number or 3 positive numbers [{unit}], "
+            f"got {value!r}"
+        ) from None
+    if arr.ndim == 0:
+        arr = np.full(3, float(arr))
+    if arr.shape != (3,):
+        raise ValueError(
+            f"{owner}.{field} must be a positive number or 3 positive numbers [{unit}], "
+            f"got shape {arr.shape}: {arr.tolist()}"
+        )
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(
+            f"{owner}.{field} must be positive and finite on every axis [{unit}], got {arr.tolist()}"
+        )
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+def diag_matrix(values: Sequence[float]) -> Matrix:
+    """A diagonal matrix as nested tuples (for dataclass defaults)."""
+    n = len(values)
+    return tuple(tuple(float(values[i]) if i == j else 0.0 for j in range(n)) for i in range(n))
+
+
+def sliding_matrix_default() -> Matrix:
+    """S_n = [10 I3, 8 I3] of Table 2, shape (3, 6)."""
+    return tuple(
+        tuple(10.0 if j == i else 8.0 if j == i + 3 else 0.0 for j in range(6)) for i in range(3)
+    )
+
+
+def check_sliding_matrix(owner: str, S: Matrix, params: QuadrotorParams) -> None:
+    """S_n g must be invertible (well conditioned) so that the switching term exists."""
+    Sg = np.asarray(S) @ input_matrix(params)
+    cond = np.linalg.cond(Sg)
+    if not np.isfinite(cond) or cond > 1e8:
+        raise ValueError(
+            f"{owner}.S_n gives a singular S_n g (condition number {cond:.3g}); its rate block "
+            f"S_n[:, 3:] must be invertible, got {np.asarray(S).tolist()}"
+        )
+
+
+def input_matrix(params: QuadrotorParams) -> np.ndarray:
+    """g of the rigid-body model, x' = f(x) + g u: [[0], [diag(1/J)]], shape (6, 3) [1/(kg m^2)].
+
+    The moment enters the rate equations only, so g does not depend on x.
+    """
+    g = np.zeros((6, 3))
+    g[3, 0] = 1.0 / params.J_xx
+    g[4, 1] = 1.0 / params.J_yy
+    g[5, 2] = 1.0 / params.J_zz
+    return g
+
+
+def drift(x: np.ndarray, params: QuadrotorParams) -> np.ndarray:
+    """f(x) of the rigid-body model (its right-hand side at u = 0), shape (6,)."""
+    return rigid_body_rhs(x, np.zeros(3), params)
+
+
+def tracking_error(x: np.ndarray, x_c: np.ndarray) -> np.ndarray:
+    """x - x_c on the six rigid-body states, angle errors wrapped to (-pi, pi]."""
+    e = np.asarray(x, dtype=float) - np.asarray(x_c, dtype=float)
+    e[:3] = wrap_angle(e[:3])
+    return e
+
+
+def sat(v: np.ndarray) -> np.ndarray:
+    """Unit saturation, the boundary-layer replacement of sign()."""
+    return np.clip(v, -1.0, 1.0)
+
+
+class TargetSampler:
+    """Reads a :data:`~rmcmpc.interface.Target` at t and t + dt, checking what it returns.
+
+    ``at(t)`` returns ``(x_c(t), x_c'(t))`` with x_c' the forward difference
+    ``(x_c(t + dt) - x_c(t)) / dt`` (angle differences wrapped): the change of
+    the target over the coming hold interval, which is what a discrete
+    equivalent control must compensate.
+    """
+
+    def __init__(self, target: Target, dt: float, owner: str) -> None:
+        if not callable(target):
+            raise ControllerError(f"{owner}: target must be callable (times -> (n, 6)), got {target!r}")
+        self._target = target
+        self._dt = dt
+        self._owner = owner
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Target [rad, rad/s] and its forward-difference derivative at time t [s], each (6,)."""
+        times = np.array([t, t + self._dt])
+        try:
+            xc = np.asarray(self._target(times), dtype=float)
+        except ControllerError:
+            raise
+        except Exception as exc:  # a user callable: report it in one line
+            raise ControllerError(f"{self._owner}: target({times.tolist()}) failed: {exc}") from exc
+        if xc.shape != (2, 6):
+            raise ControllerError(
+                f"{self._owner}: target(times of shape (2,)) must return shape (2, 6), got {xc.shape}"
+            )
+        if not np.all(np.isfinite(xc)):
+            raise ControllerError(f"{self._owner}: target at t = {t} s is not finite: {xc.tolist()}")
+        rate = tracking_error(xc[1], xc[0]) / self._dt
+        return xc[0].copy(), rate
+
+
+def to_jsonable(m: object) -> object:
+    """Nested tuples / arrays to nested lists of floats, for ``describe()``."""
+    return np.asarray(m, dtype=float).tolist()

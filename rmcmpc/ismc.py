@@ -1,0 +1,173 @@
+"""Integral sliding-mode controller (SPEC section 7, the paper's Eqs. 5-9).
+
+    u   = u_n + u_s
+    u_n = -K_lqr e                   the LQR law of :mod:`rmcmpc.lqr`, e = x - x_c wrapped
+    s   = S_n e - z                  integral sliding surface, S_n = [10 I3, 8 I3]
+    z'  = S_n (f(x) + g u_n - x_c'), z(0) = S_n e(0)   so s(0) = 0
+    u_s = -(S_n g)^-1 K sat(s / phi_b)
+
+s measures how far the measured motion has departed from what the model
+predicts under u_n alone, so s stays 0 without disturbance (u_s = 0, the
+LQR response) and u_s cancels a matched disturbance from the first step on.
+
+Discrete integration of z (once per control step, dt): with the measured x_k
+and the nominal input u_n(k) held over the step,
+
+    z_{k+1} = z_k + S_n [(RK4(x_k, u_n(k), dt) - x_k) - (x_c(t_k + dt) - x_c(t_k))]
+
+(RK4 of the rigid-body model, Eq. 23; the target term is exact for the target
+sampled at the control instants, angle differences wrapped). Then
+s_{k+1} - s_k = S_n (x_{k+1} - RK4(x_k, u_n(k), dt)) exactly: the one-step
+prediction error of the nominal model, which u_s drives back to zero.
+
+Default gains and why
+---------------------
+Q, R: those of the LQR baseline (:mod:`rmcmpc.lqr`; poles at
+-3.56 +- 3.51j, -3.39 +- 3.35j, -2.90 +- 2.87j rad/s, zeta 0.71), so that
+ISMC = LQR + disturbance rejection and the two are directly comparable.
+K = 60 rad/s and phi_b = 2.4 (as in :mod:`rmcmpc.smc`): K dominates the
+disturbance bound 0.05 N m through S_n g (8 d / J = 40, 36.4, 26.7 rad/s,
+margins 1.50, 1.65, 2.25), and K / phi_b = 25 rad/s is the bandwidth of the
+s-loop inside the layer, which with the plant's 0.02 s actuator lag is
+damped at 0.71. Inside the layer u_s acts as an integral action on the
+disturbance: a constant matched disturbance is cancelled with zero steady
+angle error (z keeps integrating while u_n != 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from rmcmpc.baseline_tools import (
+    Matrix,
+    TargetSampler,
+    Vector3,
+    as_matrix,
+    as_positive_vector3,
+    check_dt,
+    check_params,
+    check_sliding_matrix,
+    sliding_matrix_default,
+    to_jsonable,
+    tracking_error,
+)
+from rmcmpc.interface import Controller, ControllerError, Target, check_measurement, zero_target
+from rmcmpc.lqr import _check_weights, design_lqr, lqr_q_default, lqr_r_default
+from rmcmpc.models import QuadrotorParams, rk4_step
+from rmcmpc.smc import (
+    BOUNDARY_LAYER_DEFAULT,
+    SWITCHING_GAIN_DEFAULT,
+    SwitchingLaw,
+    dominated_disturbance,
+)
+
+
+@dataclass(frozen=True)
+class ISMCConfig:
+    """Configuration of the ISMC (validated, immutable).
+
+    dt: control period [s] (0.002); params: model inertias; Q (6x6, PSD),
+    R (3x3, PD): weights of the nominal LQR law; S_n (3x6): sliding matrix
+    (invertible rate block); K (3,) [rad/s] > 0: switching gain; phi_b (3,)
+    [rad, units of s] > 0: boundary layer. Defaults: module docstring.
+    """
+
+    dt: float = 0.002
+    params: QuadrotorParams = field(default_factory=QuadrotorParams)
+    Q: Matrix = field(default_factory=lqr_q_default)
+    R: Matrix = field(default_factory=lqr_r_default)
+    S_n: Matrix = field(default_factory=sliding_matrix_default)
+    K: Vector3 = SWITCHING_GAIN_DEFAULT
+    phi_b: Vector3 = BOUNDARY_LAYER_DEFAULT
+
+    def __post_init__(self) -> None:
+        owner = type(self).__name__
+        object.__setattr__(self, "dt", check_dt(owner, self.dt))
+        check_params(owner, self.params)
+        q, r = _check_weights(owner, self.Q, self.R)
+        object.__setattr__(self, "Q", q)
+        object.__setattr__(self, "R", r)
+        S = as_matrix(owner, "S_n", self.S_n, (3, 6))
+        check_sliding_matrix(owner, S, self.params)
+        object.__setattr__(self, "S_n", S)
+        object.__setattr__(self, "K", as_positive_vector3(owner, "K", self.K, "rad/s"))
+        object.__setattr__(self, "phi_b", as_positive_vector3(owner, "phi_b", self.phi_b, "rad"))
+
+    def dominated_disturbance(self) -> np.ndarray:
+        """Largest constant matched disturbance [N m] per axis that K dominates."""
+        return dominated_disturbance(self.S_n, self.K, self.params)
+
+
+class ISMC(Controller):
+    """Integral SMC around the LQR law: u = u_n + u_s (module docstring)."""
+
+    name = "ismc"
+
+    def __init__(self, config: ISMCConfig | None = None) -> None:
+        self.config = config if config is not None else ISMCConfig()
+        if not isinstance(self.config, ISMCConfig):
+            raise TypeError(f"ISMC needs an ISMCConfig, got {type(self.config).__name__}")
+        c = self.config
+        self.K_lqr, self.poles = design_lqr(c.Q, c.R, c.params, "ISMCConfig")
+        self.law = SwitchingLaw(c.S_n, c.K, c.phi_b, c.params)
+        self._sampler = TargetSampler(zero_target, c.dt, "ISMC")
+        self._z: np.ndarray | None = None
+        self._last: dict[str, np.ndarray] = {}
+
+    @property
+    def n_measured(self) -> int:
+        return 6
+
+    @property
+    def dt(self) -> float:
+        return self.config.dt
+
+    def reset(self, x0: np.ndarray, t0: float = 0.0, target: Target = zero_target) -> None:
+        xm = check_measurement(x0, 6)
+        self._sampler = TargetSampler(target, self.config.dt, "ISMC")
+        x_c, _ = self._sampler.at(t0)
+        self._z = self.law.S @ tracking_error(xm, x_c)  # z(0) = S_n e(0): s(0) = 0
+        self._last = {}
+
+    def step(self, t: float, x: np.ndarray) -> np.ndarray:
+        if self._z is None:
+            raise ControllerError("ISMC.step called before reset(x0, t0, target)")
+        xm = check_measurement(x, 6)
+        if abs(np.cos(xm[1])) < 1e-6:
+            raise ControllerError(f"ISMC: theta = {xm[1]} rad is at the Euler singularity (90 deg)")
+        c = self.config
+        x_c, x_c_rate = self._sampler.at(t)
+        e = tracking_error(xm, x_c)
+        s = self.law.S @ e - self._z
+        u_n = -self.K_lqr @ e
+        u_s = self.law.switching(s)
+        # z over the coming step: nominal model increment under u_n, minus the target's.
+        x_pred = rk4_step("rigid6", xm, u_n, c.dt, c.params)
+        z_next = self._z + self.law.S @ ((x_pred - xm) - x_c_rate * c.dt)
+        if not np.all(np.isfinite(z_next)):
+            raise ControllerError(f"ISMC: integral surface became non-finite at t = {t} s")
+        self._last = {"u_n": u_n, "u_s": u_s, "s": s, "z": self._z.copy()}
+        self._z = z_next
+        return u_n + u_s
+
+    def diagnostics(self) -> dict[str, float | np.ndarray]:
+        return {k: v.copy() for k, v in self._last.items()}
+
+    def describe(self) -> dict[str, object]:
+        c = self.config
+        return {
+            "name": self.name,
+            "dt": c.dt,
+            "params": asdict(c.params),
+            "Q": to_jsonable(c.Q),
+            "R": to_jsonable(c.R),
+            "K_lqr": to_jsonable(self.K_lqr),
+            "poles_re": to_jsonable(self.poles.real),
+            "poles_im": to_jsonable(self.poles.imag),
+            "S_n": to_jsonable(c.S_n),
+            "K": list(c.K),
+            "phi_b": list(c.phi_b),
+            "dominated_disturbance": to_jsonable(c.dominated_disturbance()),
+        }

@@ -1,0 +1,166 @@
+"""LQR baseline (SPEC section 7): state feedback on the model linearised at hover.
+
+Design: :func:`rmcmpc.linearize.linearize` (python-control's linearisation of
+the rigid-body ``NonlinearIOSystem``) at x = 0, u = 0, then ``control.lqr``
+with the weights Q (6x6) and R (3x3). Law, tracking the target:
+
+    u = -K (x - x_c)        (angle errors wrapped; the target rates are zero, SPEC 5)
+
+Default weights and why
+-----------------------
+Q = diag(1e3, 1e3, 1e3, 1, 1, 1) is Table 2's Q_n. Table 2's R_n = 1e3 I3 is
+*not* kept: with it the angle gain is sqrt(q/r) = 1 N m/rad, so the 40 deg
+initial roll error of conditions 1-4 asks for 0.70 N m, 3.5 times the ~0.2
+N m the paper's figures show. R = 1.6e4 I3 gives the angle gain
+sqrt(1e3 / 1.6e4) = 0.25 N m/rad on every axis: 0.175 N m for 40 deg
+(below 0.2 N m), 0.131 N m for 30 deg. Per axis the hover model is a double
+integrator J e'' = u, for which LQR gives K = [sqrt(q/r), sqrt(2 J sqrt(q/r) +
+q_w/r)] and damping zeta^2 = 1/2 + q_w / (4 r J sqrt(q/r)) >= 1/2; with these
+weights (computed by the library, see :func:`design_lqr`):
+
+    axis   K_angle [N m/rad]  K_rate [N m s/rad]  poles [rad/s]            w_n    zeta
+    x      0.2500             0.07115             -3.558 +- 3.513j          5.000  0.712
+    y      0.2500             0.07458             -3.390 +- 3.352j          4.767  0.711
+    z      0.2500             0.08696             -2.899 +- 2.875j          4.082  0.710
+
+(about 4 % overshoot, 2 % settling in 1.1-1.4 s). A constant matched disturbance
+d = 0.05 N m leaves the steady angle error d / 0.25 = 0.20 rad (11.5 deg):
+LQR has no integral action, which is what the ISMC adds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import control as ct
+import numpy as np
+
+from rmcmpc.baseline_tools import (
+    Matrix,
+    TargetSampler,
+    as_matrix,
+    check_dt,
+    check_params,
+    check_symmetric_definite,
+    diag_matrix,
+    to_jsonable,
+    tracking_error,
+)
+from rmcmpc.interface import Controller, Target, check_measurement, zero_target
+from rmcmpc.linearize import linearize
+from rmcmpc.models import QuadrotorParams
+
+
+def lqr_q_default() -> Matrix:
+    """Q = Table 2's Q_n = diag(1e3, 1e3, 1e3, 1, 1, 1) [1/rad^2, s^2/rad^2]."""
+    return diag_matrix([1e3, 1e3, 1e3, 1.0, 1.0, 1.0])
+
+
+def lqr_r_default() -> Matrix:
+    """R = 1.6e4 I3 [1/(N m)^2]: angle gain 0.25 N m/rad, 0.175 N m for 40 deg (module doc)."""
+    return diag_matrix([1.6e4, 1.6e4, 1.6e4])
+
+
+def _check_weights(owner: str, Q: object, R: object) -> tuple[Matrix, Matrix]:
+    q = as_matrix(owner, "Q", Q, (6, 6))
+    r = as_matrix(owner, "R", R, (3, 3))
+    check_symmetric_definite(owner, "Q", q, strict=False)
+    check_symmetric_definite(owner, "R", r, strict=True)
+    return q, r
+
+
+@dataclass(frozen=True)
+class LQRConfig:
+    """Configuration of the LQR baseline (validated, immutable).
+
+    dt: control period [s] (Table 2: 0.002); params: the model's inertias;
+    Q (6x6, symmetric PSD) and R (3x3, symmetric PD): LQR weights on
+    (angle errors [rad], rate errors [rad/s]) and on the moment [N m].
+    Defaults and their reasoning: see the module docstring.
+    """
+
+    dt: float = 0.002
+    params: QuadrotorParams = field(default_factory=QuadrotorParams)
+    Q: Matrix = field(default_factory=lqr_q_default)
+    R: Matrix = field(default_factory=lqr_r_default)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "dt", check_dt("LQRConfig", self.dt))
+        check_params("LQRConfig", self.params)
+        q, r = _check_weights("LQRConfig", self.Q, self.R)
+        object.__setattr__(self, "Q", q)
+        object.__setattr__(self, "R", r)
+
+
+def design_lqr(
+    Q: object, R: object, params: QuadrotorParams | None = None, owner: str = "LQR"
+) -> tuple[np.ndarray, np.ndarray]:
+    """LQR gain on the hover linearisation: returns (K (3, 6) [N m per rad, rad/s], poles (6,)).
+
+    Uses python-control: ``linearize`` of the rigid-body system at hover, then
+    ``control.lqr(A, B, Q, R)``. The poles are the eigenvalues of A - B K
+    [rad/s], as the library returns them. Raises ``ValueError`` for bad
+    weights or when the Riccati equation has no stabilising solution.
+    """
+    q, r = _check_weights(owner, Q, R)
+    sys = linearize(params)
+    try:
+        K, _S, E = ct.lqr(sys.A, sys.B, np.asarray(q), np.asarray(r))
+    except Exception as exc:  # slycot/scipy errors are not user-readable
+        raise ValueError(f"{owner}: LQR design failed for Q={q}, R={r}: {exc}") from exc
+    K = np.asarray(K, dtype=float)
+    E = np.asarray(E)
+    if not np.all(np.isfinite(K)) or np.max(E.real) >= 0:
+        raise ValueError(f"{owner}: LQR design gives no stabilising gain (poles {E.tolist()})")
+    return K, E
+
+
+class LQR(Controller):
+    """LQR attitude controller: u = -K (x - x_c), K from :func:`design_lqr`."""
+
+    name = "lqr"
+
+    def __init__(self, config: LQRConfig | None = None) -> None:
+        self.config = config if config is not None else LQRConfig()
+        if not isinstance(self.config, LQRConfig):
+            raise TypeError(f"LQR needs an LQRConfig, got {type(self.config).__name__}")
+        self.K, self.poles = design_lqr(self.config.Q, self.config.R, self.config.params, "LQRConfig")
+        self._sampler = TargetSampler(zero_target, self.config.dt, "LQR")
+        self._last: dict[str, np.ndarray] = {}
+
+    @property
+    def n_measured(self) -> int:
+        return 6
+
+    @property
+    def dt(self) -> float:
+        return self.config.dt
+
+    def reset(self, x0: np.ndarray, t0: float = 0.0, target: Target = zero_target) -> None:
+        check_measurement(x0, 6)
+        self._sampler = TargetSampler(target, self.config.dt, "LQR")
+        self._sampler.at(t0)  # fail now, not at the first step, for a bad target
+        self._last = {}
+
+    def step(self, t: float, x: np.ndarray) -> np.ndarray:
+        xm = check_measurement(x, 6)
+        x_c, _ = self._sampler.at(t)
+        e = tracking_error(xm, x_c)
+        u = -self.K @ e
+        self._last = {"e": e, "u_n": u.copy()}
+        return u
+
+    def diagnostics(self) -> dict[str, float | np.ndarray]:
+        return {k: v.copy() for k, v in self._last.items()}
+
+    def describe(self) -> dict[str, object]:
+        return {
+            "name": self.name,
+            "dt": self.config.dt,
+            "params": asdict(self.config.params),
+            "Q": to_jsonable(self.config.Q),
+            "R": to_jsonable(self.config.R),
+            "K": to_jsonable(self.K),
+            "poles_re": to_jsonable(self.poles.real),
+            "poles_im": to_jsonable(self.poles.imag),
+        }

@@ -1,0 +1,186 @@
+"""Conventional sliding-mode controller (SPEC section 7) with a boundary layer.
+
+Surface, on the wrapped tracking error e = x - x_c (six rigid-body states):
+
+    s = S_n e,                   S_n = [10 I3, 8 I3] (Table 2),  s in rad
+
+Control, from the control-affine rigid-body model x' = f(x) + g u
+(g = [[0], [diag(1/J)]], :mod:`rmcmpc.baseline_tools`):
+
+    u_eq = -(S_n g)^-1 S_n (f(x) - x_c')          equivalent control (s' = 0)
+    u_sw = -(S_n g)^-1 K sat(s / phi_b)           switching term, boundary layer phi_b
+    u    = u_eq + u_sw
+
+With this u the model gives s' = -K sat(s / phi_b) + S_n g d, so the switching
+gain K [rad/s] must exceed |S_n g d| = 8 |d_i| / J_i on every axis.
+
+x_c' (the target's derivative) is taken as the forward difference of the
+``Target`` callable over one control step, (x_c(t + dt) - x_c(t)) / dt: the
+change of the surface over the coming hold interval. The paper writes the
+target rates as zero (SPEC 5), so x_c' has non-zero angle components only
+for the moving target; on s = 0 the angles then follow the target through the
+first-order lag e_angle' = -1.25 e_angle that S_n imposes (time constant 0.8 s).
+
+Default gains and why
+---------------------
+* K = 60 rad/s on every axis dominates the disturbance bound 0.05 N m of
+  Table 2 through S_n g: 8 * 0.05 / J = 40, 36.4, 26.7 rad/s for the x, y, z
+  axes, margins 1.50, 1.65, 2.25. In moments the switching term reaches at
+  most (S_n g)^-1 K = J K / 8 = 0.075, 0.0825, 0.1125 N m
+  (:meth:`SMCConfig.dominated_disturbance`).
+* phi_b = 2.4 (rad, in units of s) on every axis. Inside the layer the
+  switching term is linear and s' = -(K / phi_b) s: phi_b sets that
+  bandwidth, a = K / phi_b = 25 rad/s. The plant's actuator lag T_a = 0.02 s
+  (unmodelled here) closes that loop as T_a s^2 + s + a, damping
+  1 / (2 sqrt(T_a a)) = 0.71 at a = 25 rad/s; a thinner layer (larger a)
+  trades steadier rejection for ringing, and a -> infinity (sign) chatters at
+  the actuator. A constant d = 0.05 N m is held inside the layer at
+  |s| = phi_b * 8 d / (J K) = 1.6 (x axis), a steady angle error of
+  s / 10 = 0.16 rad; the SMC's steady error under a constant disturbance is
+  thus set by the layer, not removed (the ISMC's integral surface does that).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from rmcmpc.baseline_tools import (
+    Matrix,
+    TargetSampler,
+    Vector3,
+    as_matrix,
+    as_positive_vector3,
+    check_dt,
+    check_params,
+    check_sliding_matrix,
+    drift,
+    input_matrix,
+    sat,
+    sliding_matrix_default,
+    to_jsonable,
+    tracking_error,
+)
+from rmcmpc.interface import Controller, ControllerError, Target, check_measurement, zero_target
+from rmcmpc.models import QuadrotorParams
+
+SWITCHING_GAIN_DEFAULT: Vector3 = (60.0, 60.0, 60.0)
+"""Default switching gain K [rad/s] of SMC and ISMC (dominates 0.05 N m, see module doc)."""
+
+BOUNDARY_LAYER_DEFAULT: Vector3 = (2.4, 2.4, 2.4)
+"""Default boundary-layer width phi_b [rad, units of s] of SMC and ISMC (a = K/phi_b = 25 rad/s)."""
+
+
+def dominated_disturbance(S_n: Matrix, K: Vector3, params: QuadrotorParams) -> np.ndarray:
+    """The constant matched disturbance moment [N m] per axis a switching gain K dominates.
+
+    |(S_n g)^-1 K| on each axis: the switching term's largest moment. A
+    disturbance d is dominated on an axis when |d_i| is below this value.
+    """
+    Sg = np.asarray(S_n) @ input_matrix(params)
+    return np.abs(np.linalg.solve(Sg, np.asarray(K)))
+
+
+@dataclass(frozen=True)
+class SMCConfig:
+    """Configuration of the conventional SMC (validated, immutable).
+
+    dt: control period [s] (0.002); params: model inertias; S_n (3x6): the
+    sliding matrix, its rate block must be invertible; K (3,) [rad/s]: the
+    switching gain, positive; phi_b (3,) [rad, units of s]: boundary-layer
+    widths, positive. A scalar K or phi_b applies to all three axes.
+    Defaults and their reasoning: module docstring.
+    """
+
+    dt: float = 0.002
+    params: QuadrotorParams = field(default_factory=QuadrotorParams)
+    S_n: Matrix = field(default_factory=sliding_matrix_default)
+    K: Vector3 = SWITCHING_GAIN_DEFAULT
+    phi_b: Vector3 = BOUNDARY_LAYER_DEFAULT
+
+    def __post_init__(self) -> None:
+        owner = type(self).__name__
+        object.__setattr__(self, "dt", check_dt(owner, self.dt))
+        check_params(owner, self.params)
+        S = as_matrix(owner, "S_n", self.S_n, (3, 6))
+        check_sliding_matrix(owner, S, self.params)
+        object.__setattr__(self, "S_n", S)
+        object.__setattr__(self, "K", as_positive_vector3(owner, "K", self.K, "rad/s"))
+        object.__setattr__(self, "phi_b", as_positive_vector3(owner, "phi_b", self.phi_b, "rad"))
+
+    def dominated_disturbance(self) -> np.ndarray:
+        """Largest constant matched disturbance [N m] per axis that K dominates."""
+        return dominated_disturbance(self.S_n, self.K, self.params)
+
+
+class SwitchingLaw:
+    """The pieces SMC and ISMC share: S_n, (S_n g)^-1 and the saturated switching term."""
+
+    def __init__(self, S_n: Matrix, K: Vector3, phi_b: Vector3, params: QuadrotorParams) -> None:
+        self.S = np.asarray(S_n, dtype=float)
+        self.K = np.asarray(K, dtype=float)
+        self.phi_b = np.asarray(phi_b, dtype=float)
+        self.params = params
+        self.g = input_matrix(params)
+        self.Sg_inv = np.linalg.inv(self.S @ self.g)
+
+    def switching(self, s: np.ndarray) -> np.ndarray:
+        """u_sw = -(S_n g)^-1 K sat(s / phi_b) [N m], shape (3,)."""
+        return -self.Sg_inv @ (self.K * sat(s / self.phi_b))
+
+
+class SMC(Controller):
+    """Conventional SMC with boundary layer: u = u_eq + u_sw (module docstring)."""
+
+    name = "smc"
+
+    def __init__(self, config: SMCConfig | None = None) -> None:
+        self.config = config if config is not None else SMCConfig()
+        if not isinstance(self.config, SMCConfig):
+            raise TypeError(f"SMC needs an SMCConfig, got {type(self.config).__name__}")
+        c = self.config
+        self.law = SwitchingLaw(c.S_n, c.K, c.phi_b, c.params)
+        self._sampler = TargetSampler(zero_target, c.dt, "SMC")
+        self._last: dict[str, np.ndarray] = {}
+
+    @property
+    def n_measured(self) -> int:
+        return 6
+
+    @property
+    def dt(self) -> float:
+        return self.config.dt
+
+    def reset(self, x0: np.ndarray, t0: float = 0.0, target: Target = zero_target) -> None:
+        check_measurement(x0, 6)
+        self._sampler = TargetSampler(target, self.config.dt, "SMC")
+        self._sampler.at(t0)
+        self._last = {}
+
+    def step(self, t: float, x: np.ndarray) -> np.ndarray:
+        xm = check_measurement(x, 6)
+        if abs(np.cos(xm[1])) < 1e-6:
+            raise ControllerError(f"SMC: theta = {xm[1]} rad is at the Euler singularity (90 deg)")
+        x_c, x_c_dot = self._sampler.at(t)
+        s = self.law.S @ tracking_error(xm, x_c)
+        u_eq = -self.law.Sg_inv @ (self.law.S @ (drift(xm, self.config.params) - x_c_dot))
+        u_sw = self.law.switching(s)
+        u = u_eq + u_sw
+        self._last = {"s": s, "u_eq": u_eq, "u_sw": u_sw}
+        return u
+
+    def diagnostics(self) -> dict[str, float | np.ndarray]:
+        return {k: v.copy() for k, v in self._last.items()}
+
+    def describe(self) -> dict[str, object]:
+        c = self.config
+        return {
+            "name": self.name,
+            "dt": c.dt,
+            "params": asdict(c.params),
+            "S_n": to_jsonable(c.S_n),
+            "K": list(c.K),
+            "phi_b": list(c.phi_b),
+            "dominated_disturbance": to_jsonable(c.dominated_disturbance()),
+        }
