@@ -91,7 +91,8 @@ def as_positive_vector3(owner: str, field: str, value: object, unit: str) -> Vec
         )
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise ValueError(
-            f"{owner}.{field} must be positive and finite on every axis [{unit}], got {arr.tolist()}"
+            f"{owner}.{field} must be positive and finite on every axis [{unit}], "
+            f"got {arr.tolist()}"
         )
     return (float(arr[0]), float(arr[1]), float(arr[2]))
 
@@ -160,7 +161,9 @@ class TargetSampler:
 
     def __init__(self, target: Target, dt: float, owner: str) -> None:
         if not callable(target):
-            raise ControllerError(f"{owner}: target must be callable (times -> (n, 6)), got {target!r}")
+            raise ControllerError(
+                f"{owner}: target must be callable (times -> (n, 6)), got {target!r}"
+            )
         self._target = target
         self._dt = dt
         self._owner = owner
@@ -176,10 +179,13 @@ class TargetSampler:
             raise ControllerError(f"{self._owner}: target({times.tolist()}) failed: {exc}") from exc
         if xc.shape != (2, 6):
             raise ControllerError(
-                f"{self._owner}: target(times of shape (2,)) must return shape (2, 6), got {xc.shape}"
+                f"{self._owner}: target(times of shape (2,)) must return shape (2, 6), "
+                f"got {xc.shape}"
             )
         if not np.all(np.isfinite(xc)):
-            raise ControllerError(f"{self._owner}: target at t = {t} s is not finite: {xc.tolist()}")
+            raise ControllerError(
+                f"{self._owner}: target at t = {t} s is not finite: {xc.tolist()}"
+            )
         rate = tracking_error(xc[1], xc[0]) / self._dt
         return xc[0].copy(), rate
 

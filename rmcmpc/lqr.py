@@ -124,7 +124,9 @@ class LQR(Controller):
         self.config = config if config is not None else LQRConfig()
         if not isinstance(self.config, LQRConfig):
             raise TypeError(f"LQR needs an LQRConfig, got {type(self.config).__name__}")
-        self.K, self.poles = design_lqr(self.config.Q, self.config.R, self.config.params, "LQRConfig")
+        self.K, self.poles = design_lqr(
+            self.config.Q, self.config.R, self.config.params, "LQRConfig"
+        )
         self._sampler = TargetSampler(zero_target, self.config.dt, "LQR")
         self._last: dict[str, np.ndarray] = {}
 
