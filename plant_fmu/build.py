@@ -1,0 +1,452 @@
+"""Build the plant FMU (FMI 2.0 Co-Simulation) from the C sources in ``plant_fmu/``.
+
+Usage::
+
+    python plant_fmu/build.py [--out DIR]      # writes DIR/Quadrotor.fmu
+
+or from Python ``build_fmu(out_dir)`` / ``ensure_fmu()``.
+
+The binary is compiled with the system C compiler (``$CC``, else ``cc`` or
+``gcc``) against the FMI 2.0 headers shipped by the installed fmpy package.
+``modelDescription.xml`` is generated from the variable table compiled into
+the binary itself (``fmuModelInfo()`` exported by ``fmi2_glue.c``), so the C
+model file is the single source of truth for names, causalities, units,
+descriptions and start values. The FMU also carries ``sources/`` so that
+``fmpy compile`` can rebuild the binary on another machine.
+
+The build is deterministic: the GUID is derived from the sources, and the
+archive has sorted entries with fixed timestamps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+SOURCE_DIR = Path(__file__).resolve().parent
+"""Folder holding the C sources (also when installed as a package)."""
+
+DEFAULT_OUT_DIR = SOURCE_DIR / "build"
+"""Default output folder of ``build_fmu`` and ``ensure_fmu``."""
+
+GLUE_SOURCES = ("fmi2_glue.c", "model.h")
+"""The generic FMI 2.0 glue, shared by every model."""
+
+# Mirrors of the constants in model.h.
+_REAL, _INTEGER = 0, 1
+_PARAMETER, _INPUT, _OUTPUT = 0, 1, 2
+
+UNITS: dict[str, dict[str, int]] = {
+    "rad": {"rad": 1},
+    "rad/s": {"s": -1, "rad": 1},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "kg.m2": {"kg": 1, "m": 2},
+    "s": {"s": 1},
+}
+"""Units a model may use, with their SI base-unit exponents."""
+
+LOG_CATEGORIES = (
+    ("logStatusError", "Errors (always reported)"),
+    ("logStatusWarning", "Warnings (always reported)"),
+    ("logCalls", "Trace of life-cycle calls (debug logging)"),
+)
+"""Log categories; the same list is in fmi2_glue.c."""
+
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+class BuildError(RuntimeError):
+    """The FMU could not be built (no compiler, failed compile, missing fmpy, bad table)."""
+
+
+@dataclass(frozen=True)
+class FmuModel:
+    """One model to build: its FMI model identifier and its C model file in ``plant_fmu/``."""
+
+    identifier: str
+    model_file: str
+
+    @property
+    def sources(self) -> tuple[str, ...]:
+        """All source files of the FMU (glue first), as names inside ``plant_fmu/``."""
+        return (*GLUE_SOURCES, self.model_file)
+
+    @property
+    def c_files(self) -> tuple[str, ...]:
+        """The C translation units."""
+        return tuple(name for name in self.sources if name.endswith(".c"))
+
+
+QUADROTOR = FmuModel(identifier="Quadrotor", model_file="quadrotor.c")
+"""The plant of SPEC section 1."""
+
+
+@dataclass(frozen=True)
+class BuildResult:
+    """What ``build_model`` produced: the FMU path, its GUID and the compiler's messages."""
+
+    path: Path
+    guid: str
+    compiler_output: str
+
+
+@dataclass(frozen=True)
+class _Variable:
+    name: str
+    type: int
+    causality: int
+    unit: str
+    description: str
+    start: float
+
+
+@dataclass(frozen=True)
+class _ModelTable:
+    model_name: str
+    description: str
+    variables: tuple[_Variable, ...]
+    n_states: int
+    vr_substeps: int
+
+
+class _CVariable(ctypes.Structure):
+    _fields_ = [
+        ("name", ctypes.c_char_p),
+        ("type", ctypes.c_int),
+        ("causality", ctypes.c_int),
+        ("unit", ctypes.c_char_p),
+        ("description", ctypes.c_char_p),
+        ("start", ctypes.c_double),
+    ]
+
+
+class _CModelInfo(ctypes.Structure):
+    _fields_ = [
+        ("model_name", ctypes.c_char_p),
+        ("description", ctypes.c_char_p),
+        ("n_variables", ctypes.c_int),
+        ("variables", ctypes.POINTER(_CVariable)),
+        ("n_states", ctypes.c_int),
+        ("vr_substeps", ctypes.c_int),
+    ]
+
+
+def fmi_headers_dir() -> Path:
+    """Folder of the FMI 2.0 headers shipped by the installed fmpy package.
+
+    Raises ``BuildError`` when fmpy is missing or ships no FMI 2.0 headers.
+    """
+    try:
+        import fmpy
+    except ImportError as exc:
+        raise BuildError(
+            "fmpy is not installed: the FMI 2.0 headers come from the fmpy package "
+            "(pip install fmpy)"
+        ) from exc
+    headers = Path(fmpy.__file__).resolve().parent / "c-code"
+    if not (headers / "fmi2Functions.h").is_file():
+        raise BuildError(f"the installed fmpy has no FMI 2.0 headers in {headers}")
+    return headers
+
+
+def find_compiler() -> str:
+    """The C compiler: ``$CC`` if set, else ``cc`` or ``gcc`` on PATH."""
+    candidates = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc"]
+    for name in candidates:
+        path = shutil.which(name)
+        if path:
+            return path
+    raise BuildError(f"no C compiler found (looked for {', '.join(candidates)} on PATH)")
+
+
+def _platform_binary() -> tuple[str, str]:
+    """FMI 2.0 platform folder and shared-library suffix of this machine."""
+    machine = platform.machine().lower()
+    bits = "64" if machine in ("x86_64", "amd64", "aarch64", "arm64") else "32"
+    if sys.platform.startswith("linux"):
+        return f"linux{bits}", ".so"
+    if sys.platform == "darwin":
+        return f"darwin{bits}", ".dylib"
+    raise BuildError(
+        f"building the binary is supported on Linux and macOS only, not {sys.platform}; "
+        "use 'fmpy compile' on an FMU built elsewhere"
+    )
+
+
+def model_guid(model: FmuModel) -> str:
+    """Deterministic GUID of the FMU: a hash of its sources and of this build script."""
+    digest = hashlib.sha256()
+    for name in (*model.sources, "build.py"):
+        digest.update(name.encode())
+        digest.update((SOURCE_DIR / name).read_bytes())
+    return "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=5)) + "}"
+
+
+def _compile(model: FmuModel, sources: Path, binary: Path) -> str:
+    """Compile the shared library; return the compiler's messages (warnings)."""
+    compiler = find_compiler()
+    headers = fmi_headers_dir()
+    command = [
+        compiler, "-std=c99", "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Wpedantic",
+        "-fvisibility=hidden", f"-I{sources}", f"-I{headers}", "-o", str(binary),
+        *(str(sources / name) for name in model.c_files), "-lm",
+    ]  # fmt: skip
+    try:
+        proc = subprocess.run(command, capture_output=True, text=True, check=False)
+    except OSError as exc:
+        raise BuildError(f"could not run the C compiler {compiler}: {exc}") from exc
+    output = (proc.stdout + proc.stderr).strip()
+    if proc.returncode != 0:
+        errors = [line for line in output.splitlines() if "error" in line]
+        first = (errors or output.splitlines() or ["(no compiler output)"])[0]
+        raise BuildError(
+            f"compiling {model.identifier} failed ({Path(compiler).name} exit "
+            f"{proc.returncode}): {first.strip()}"
+        )
+    return output
+
+
+def _read_table(binary: Path) -> _ModelTable:
+    """Read the variable table from the compiled binary (its exported fmuModelInfo)."""
+    try:
+        lib = ctypes.CDLL(str(binary))
+        lib.fmuModelInfo.restype = ctypes.POINTER(_CModelInfo)
+        info = lib.fmuModelInfo().contents
+    except (OSError, AttributeError) as exc:
+        raise BuildError(f"cannot read the model table from {binary.name}: {exc}") from exc
+
+    def text(raw: bytes | None) -> str:
+        return raw.decode("utf-8") if raw else ""
+
+    variables = tuple(
+        _Variable(
+            name=text(v.name), type=v.type, causality=v.causality, unit=text(v.unit),
+            description=text(v.description), start=v.start,
+        )
+        for v in (info.variables[i] for i in range(info.n_variables))
+    )  # fmt: skip
+    table = _ModelTable(
+        model_name=text(info.model_name),
+        description=text(info.description),
+        variables=variables,
+        n_states=info.n_states,
+        vr_substeps=info.vr_substeps,
+    )
+    _check_table(table)
+    return table
+
+
+def _check_table(table: _ModelTable) -> None:
+    names = [v.name for v in table.variables]
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        raise BuildError(f"model {table.model_name}: duplicate variable names {duplicates}")
+    for v in table.variables:
+        if not v.name:
+            raise BuildError(f"model {table.model_name}: a variable has no name")
+        if v.type not in (_REAL, _INTEGER) or v.causality not in (_PARAMETER, _INPUT, _OUTPUT):
+            raise BuildError(f"model {table.model_name}: variable {v.name} has a bad type")
+        if v.type == _INTEGER and v.causality != _PARAMETER:
+            raise BuildError(f"model {table.model_name}: Integer {v.name} must be a parameter")
+        if v.unit and v.unit not in UNITS:
+            raise BuildError(
+                f"model {table.model_name}: variable {v.name} has unit {v.unit!r}, "
+                f"not one of {sorted(UNITS)} known to build.py"
+            )
+    if table.vr_substeps >= 0:
+        if table.vr_substeps >= len(table.variables):
+            raise BuildError(f"model {table.model_name}: vr_substeps out of range")
+        sub = table.variables[table.vr_substeps]
+        if sub.type != _INTEGER or sub.causality != _PARAMETER:
+            raise BuildError(f"model {table.model_name}: {sub.name} must be an Integer parameter")
+
+
+def _format_start(v: _Variable) -> str:
+    return str(int(v.start)) if v.type == _INTEGER else repr(float(v.start))
+
+
+def model_description_xml(model: FmuModel, table: _ModelTable, guid: str) -> str:
+    """The modelDescription.xml text of ``model`` from its variable table."""
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        "<fmiModelDescription",
+        '  fmiVersion="2.0"',
+        f"  modelName={quoteattr(table.model_name)}",
+        f"  guid={quoteattr(guid)}",
+        f"  description={quoteattr(table.description)}",
+        '  generationTool="rmcmpc-cosim plant_fmu/build.py"',
+        '  variableNamingConvention="flat"',
+        '  numberOfEventIndicators="0">',
+        "  <CoSimulation",
+        f"    modelIdentifier={quoteattr(model.identifier)}",
+        '    canHandleVariableCommunicationStepSize="true"',
+        '    canGetAndSetFMUstate="true"',
+        '    canSerializeFMUstate="true">',
+        "    <SourceFiles>",
+        *(f"      <File name={quoteattr(name)}/>" for name in model.c_files),
+        "    </SourceFiles>",
+        "  </CoSimulation>",
+    ]
+    used_units = sorted({v.unit for v in table.variables if v.unit})
+    if used_units:
+        lines.append("  <UnitDefinitions>")
+        for unit in used_units:
+            exps = " ".join(f'{k}="{e}"' for k, e in UNITS[unit].items())
+            lines.append(f"    <Unit name={quoteattr(unit)}><BaseUnit {exps}/></Unit>")
+        lines.append("  </UnitDefinitions>")
+    lines.append("  <LogCategories>")
+    for name, description in LOG_CATEGORIES:
+        lines.append(f"    <Category name={quoteattr(name)} description={quoteattr(description)}/>")
+    lines += [
+        "  </LogCategories>",
+        '  <DefaultExperiment startTime="0.0" stopTime="1.0" stepSize="0.002"/>',
+        "  <ModelVariables>",
+    ]
+    outputs: list[int] = []
+    for vr, v in enumerate(table.variables):
+        index = vr + 1
+        kind = "Integer" if v.type == _INTEGER else "Real"
+        unit = f" unit={quoteattr(v.unit)}" if v.unit else ""
+        if v.causality == _INPUT:
+            attrs = 'causality="input" variability="continuous"'
+            element = f'<{kind} start="{_format_start(v)}"{unit}/>'
+        elif v.causality == _OUTPUT:
+            attrs = 'causality="output" variability="continuous" initial="calculated"'
+            element = f"<{kind}{unit}/>"
+            outputs.append(index)
+        else:
+            attrs = 'causality="parameter" variability="fixed" initial="exact"'
+            element = f'<{kind} start="{_format_start(v)}"{unit}/>'
+        lines += [
+            f"    <!-- {index} -->",
+            f'    <ScalarVariable name={quoteattr(v.name)} valueReference="{vr}"',
+            f"      description={quoteattr(v.description)} {attrs}>",
+            f"      {element}",
+            "    </ScalarVariable>",
+        ]
+    lines += ["  </ModelVariables>", "  <ModelStructure>"]
+    if outputs:
+        # Outputs are functions of the state only (model_outputs reads x):
+        # no direct feed-through from any input.
+        lines.append("    <Outputs>")
+        lines += [f'      <Unknown index="{i}" dependencies=""/>' for i in outputs]
+        lines.append("    </Outputs>")
+        lines.append("    <InitialUnknowns>")
+        lines += [f'      <Unknown index="{i}"/>' for i in outputs]
+        lines.append("    </InitialUnknowns>")
+    lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
+    return "\n".join(lines)
+
+
+def _write_zip(target: Path, root: Path) -> None:
+    """Zip the tree ``root`` into ``target`` deterministically and atomically."""
+    files = sorted(p for p in root.rglob("*") if p.is_file())
+    fd, tmp_name = tempfile.mkstemp(prefix=target.name + ".", suffix=".tmp", dir=target.parent)
+    os.close(fd)
+    try:
+        with zipfile.ZipFile(tmp_name, "w", zipfile.ZIP_DEFLATED) as zf:
+            for path in files:
+                info = zipfile.ZipInfo(path.relative_to(root).as_posix(), date_time=_ZIP_DATE)
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = (0o755 if path.suffix in (".so", ".dylib") else 0o644) << 16
+                zf.writestr(info, path.read_bytes())
+        os.replace(tmp_name, target)
+    except BaseException:
+        Path(tmp_name).unlink(missing_ok=True)
+        raise
+
+
+def build_model(model: FmuModel, out_dir: Path | str | None = None) -> BuildResult:
+    """Build ``out_dir/<identifier>.fmu`` for ``model`` (default ``out_dir``: ``plant_fmu/build``).
+
+    Raises ``BuildError`` (one-line message) on no compiler, a failed
+    compile, missing fmpy or an invalid variable table.
+    """
+    out = Path(out_dir) if out_dir is not None else DEFAULT_OUT_DIR
+    for name in model.sources:
+        if not (SOURCE_DIR / name).is_file():
+            raise BuildError(f"source file {SOURCE_DIR / name} is missing")
+    platform_dir, suffix = _platform_binary()
+    guid = model_guid(model)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BuildError(f"cannot create the output folder {out}: {exc}") from exc
+    with tempfile.TemporaryDirectory(prefix="plant_fmu_") as staging_name:
+        staging = Path(staging_name)
+        sources = staging / "sources"
+        sources.mkdir()
+        for name in model.sources:
+            shutil.copyfile(SOURCE_DIR / name, sources / name)
+        (sources / "fmu_config.h").write_text(
+            "/* Written by plant_fmu/build.py. */\n"
+            "#ifndef FMU_CONFIG_H\n#define FMU_CONFIG_H\n"
+            f'#define FMU_GUID "{guid}"\n'
+            "#endif\n"
+        )
+        binaries = staging / "binaries" / platform_dir
+        binaries.mkdir(parents=True)
+        binary = binaries / f"{model.identifier}{suffix}"
+        compiler_output = _compile(model, sources, binary)
+        table = _read_table(binary)
+        (staging / "modelDescription.xml").write_text(model_description_xml(model, table, guid))
+        target = out / f"{model.identifier}.fmu"
+        _write_zip(target, staging)
+    return BuildResult(path=target.resolve(), guid=guid, compiler_output=compiler_output)
+
+
+def build_fmu(out_dir: Path | str | None = None) -> Path:
+    """Build ``out_dir/Quadrotor.fmu`` (default ``plant_fmu/build``) and return its path.
+
+    Raises ``BuildError`` (one-line message) on no compiler, a failed
+    compile or missing fmpy.
+    """
+    result = build_model(QUADROTOR, out_dir)
+    if result.compiler_output:
+        print(f"plant_fmu: compiler messages:\n{result.compiler_output}", file=sys.stderr)
+    return result.path
+
+
+def ensure_fmu(out_dir: Path | str | None = None) -> Path:
+    """Return ``out_dir/Quadrotor.fmu`` (default ``plant_fmu/build``), building it first when
+    it is missing or older than any of its sources or this build script."""
+    out = Path(out_dir) if out_dir is not None else DEFAULT_OUT_DIR
+    target = out / f"{QUADROTOR.identifier}.fmu"
+    if target.is_file():
+        built = target.stat().st_mtime
+        inputs = [SOURCE_DIR / name for name in (*QUADROTOR.sources, "build.py")]
+        if all(p.stat().st_mtime <= built for p in inputs):
+            return target.resolve()
+    return build_fmu(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: ``python plant_fmu/build.py [--out DIR]``; prints the FMU path."""
+    parser = argparse.ArgumentParser(description="Build the Quadrotor plant FMU (FMI 2.0 CS).")
+    parser.add_argument(
+        "--out", type=Path, default=None, help=f"output folder (default {DEFAULT_OUT_DIR})"
+    )
+    args = parser.parse_args(argv)
+    try:
+        path = build_fmu(args.out)
+    except BuildError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

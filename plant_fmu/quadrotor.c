@@ -1,0 +1,160 @@
+/*
+ * quadrotor.c -- the plant of SPEC section 1: quadrotor rotational dynamics
+ * (ZYX Euler angles, body rates) with a first-order actuator lag on the
+ * moments (Eqs. 34-42 of Masuda and Uchiyama, Actuators 2024, 13, 443).
+ *
+ * State (9): phi, theta, psi [rad]; omega_x, omega_y, omega_z [rad/s];
+ * tau_x, tau_y, tau_z [N.m] (actual moments).
+ * Inputs: commanded moments tau_cmd_x/y/z and disturbance moments d_x/y/z
+ * [N.m].  Only the model lives here; the FMI 2.0 API is in fmi2_glue.c.
+ */
+#include <math.h>
+#include <stdio.h>
+
+#include "model.h"
+
+/* Value references = indices into VARIABLES below. */
+enum {
+    VR_TAU_CMD_X, VR_TAU_CMD_Y, VR_TAU_CMD_Z,
+    VR_D_X, VR_D_Y, VR_D_Z,
+    VR_PHI, VR_THETA, VR_PSI,
+    VR_OMEGA_X, VR_OMEGA_Y, VR_OMEGA_Z,
+    VR_TAU_X, VR_TAU_Y, VR_TAU_Z,
+    VR_J_XX, VR_J_YY, VR_J_ZZ, VR_T_A,
+    VR_PHI_0, VR_THETA_0, VR_PSI_0,
+    VR_OMEGA_X_0, VR_OMEGA_Y_0, VR_OMEGA_Z_0,
+    VR_N_SUBSTEPS,
+    N_VARIABLES
+};
+
+/* State indices. */
+enum { X_PHI, X_THETA, X_PSI, X_WX, X_WY, X_WZ, X_TX, X_TY, X_TZ, N_STATES };
+
+/* |theta| at or beyond this is refused: the Euler kinematics are singular at
+ * +-90 deg. */
+#define THETA_LIMIT_DEG 89.9
+#define RAD_TO_DEG (180.0 / 3.14159265358979323846)
+
+static const ModelVariable VARIABLES[N_VARIABLES] = {
+    {"tau_cmd_x", MODEL_REAL, MODEL_INPUT, "N.m", "Commanded roll moment", 0.0},
+    {"tau_cmd_y", MODEL_REAL, MODEL_INPUT, "N.m", "Commanded pitch moment", 0.0},
+    {"tau_cmd_z", MODEL_REAL, MODEL_INPUT, "N.m", "Commanded yaw moment", 0.0},
+    {"d_x", MODEL_REAL, MODEL_INPUT, "N.m", "Disturbance moment about the body x axis", 0.0},
+    {"d_y", MODEL_REAL, MODEL_INPUT, "N.m", "Disturbance moment about the body y axis", 0.0},
+    {"d_z", MODEL_REAL, MODEL_INPUT, "N.m", "Disturbance moment about the body z axis", 0.0},
+    {"phi", MODEL_REAL, MODEL_OUTPUT, "rad", "Roll angle (ZYX Euler)", 0.0},
+    {"theta", MODEL_REAL, MODEL_OUTPUT, "rad", "Pitch angle (ZYX Euler)", 0.0},
+    {"psi", MODEL_REAL, MODEL_OUTPUT, "rad", "Yaw angle (ZYX Euler)", 0.0},
+    {"omega_x", MODEL_REAL, MODEL_OUTPUT, "rad/s", "Body rate about x", 0.0},
+    {"omega_y", MODEL_REAL, MODEL_OUTPUT, "rad/s", "Body rate about y", 0.0},
+    {"omega_z", MODEL_REAL, MODEL_OUTPUT, "rad/s", "Body rate about z", 0.0},
+    {"tau_x", MODEL_REAL, MODEL_OUTPUT, "N.m", "Actual roll moment (after the actuator lag)", 0.0},
+    {"tau_y", MODEL_REAL, MODEL_OUTPUT, "N.m", "Actual pitch moment (after the actuator lag)", 0.0},
+    {"tau_z", MODEL_REAL, MODEL_OUTPUT, "N.m", "Actual yaw moment (after the actuator lag)", 0.0},
+    {"J_xx", MODEL_REAL, MODEL_PARAMETER, "kg.m2", "Moment of inertia about x", 0.010},
+    {"J_yy", MODEL_REAL, MODEL_PARAMETER, "kg.m2", "Moment of inertia about y", 0.011},
+    {"J_zz", MODEL_REAL, MODEL_PARAMETER, "kg.m2", "Moment of inertia about z", 0.015},
+    {"T_a", MODEL_REAL, MODEL_PARAMETER, "s", "Actuator time constant (first-order lag)", 0.02},
+    {"phi_0", MODEL_REAL, MODEL_PARAMETER, "rad", "Initial roll angle", 0.0},
+    {"theta_0", MODEL_REAL, MODEL_PARAMETER, "rad", "Initial pitch angle", 0.0},
+    {"psi_0", MODEL_REAL, MODEL_PARAMETER, "rad", "Initial yaw angle", 0.0},
+    {"omega_x_0", MODEL_REAL, MODEL_PARAMETER, "rad/s", "Initial body rate about x", 0.0},
+    {"omega_y_0", MODEL_REAL, MODEL_PARAMETER, "rad/s", "Initial body rate about y", 0.0},
+    {"omega_z_0", MODEL_REAL, MODEL_PARAMETER, "rad/s", "Initial body rate about z", 0.0},
+    {"n_substeps", MODEL_INTEGER, MODEL_PARAMETER, "",
+     "Classic RK4 sub-steps per communication step (inputs held over the step)", 1.0},
+};
+
+const ModelInfo MODEL_INFO = {
+    "Quadrotor",
+    "Quadrotor rotational dynamics (ZYX Euler angles, body rates) with first-order "
+    "actuator lag on the moments and additive disturbance moments",
+    N_VARIABLES,
+    VARIABLES,
+    N_STATES,
+    VR_N_SUBSTEPS,
+};
+
+int model_validate(const double *v, char *msg, size_t msg_len)
+{
+    static const int positive[] = {VR_J_XX, VR_J_YY, VR_J_ZZ, VR_T_A};
+    size_t i;
+    for (i = 0; i < sizeof positive / sizeof positive[0]; i++) {
+        if (!(v[positive[i]] > 0.0)) {
+            snprintf(msg, msg_len, "parameter %s = %g must be > 0", VARIABLES[positive[i]].name,
+                     v[positive[i]]);
+            return 1;
+        }
+    }
+    if (v[VR_N_SUBSTEPS] < 1.0) {
+        snprintf(msg, msg_len, "parameter n_substeps = %d must be >= 1", (int)v[VR_N_SUBSTEPS]);
+        return 1;
+    }
+    if (fabs(v[VR_THETA_0]) * RAD_TO_DEG >= THETA_LIMIT_DEG) {
+        snprintf(msg, msg_len,
+                 "parameter theta_0 = %g rad (%g deg) is at or beyond the Euler-angle "
+                 "singularity (|theta| >= %g deg)",
+                 v[VR_THETA_0], v[VR_THETA_0] * RAD_TO_DEG, THETA_LIMIT_DEG);
+        return 1;
+    }
+    return 0;
+}
+
+void model_initial_state(const double *v, double *x)
+{
+    x[X_PHI] = v[VR_PHI_0];
+    x[X_THETA] = v[VR_THETA_0];
+    x[X_PSI] = v[VR_PSI_0];
+    x[X_WX] = v[VR_OMEGA_X_0];
+    x[X_WY] = v[VR_OMEGA_Y_0];
+    x[X_WZ] = v[VR_OMEGA_Z_0];
+    /* the actual moments start at rest (SPEC section 5) */
+    x[X_TX] = 0.0;
+    x[X_TY] = 0.0;
+    x[X_TZ] = 0.0;
+}
+
+void model_derivatives(const double *v, const double *x, double *dx)
+{
+    const double Jxx = v[VR_J_XX], Jyy = v[VR_J_YY], Jzz = v[VR_J_ZZ], Ta = v[VR_T_A];
+    const double phi = x[X_PHI], theta = x[X_THETA];
+    const double wx = x[X_WX], wy = x[X_WY], wz = x[X_WZ];
+    const double sphi = sin(phi), cphi = cos(phi);
+    const double ctheta = cos(theta), ttheta = tan(theta);
+
+    dx[X_PHI] = wx + wy * sphi * ttheta + wz * cphi * ttheta;
+    dx[X_THETA] = wy * cphi - wz * sphi;
+    dx[X_PSI] = wy * sphi / ctheta + wz * cphi / ctheta;
+    dx[X_WX] = ((Jyy - Jzz) * wy * wz + x[X_TX] + v[VR_D_X]) / Jxx;
+    dx[X_WY] = ((Jzz - Jxx) * wx * wz + x[X_TY] + v[VR_D_Y]) / Jyy;
+    dx[X_WZ] = ((Jxx - Jyy) * wx * wy + x[X_TZ] + v[VR_D_Z]) / Jzz;
+    dx[X_TX] = (v[VR_TAU_CMD_X] - x[X_TX]) / Ta;
+    dx[X_TY] = (v[VR_TAU_CMD_Y] - x[X_TY]) / Ta;
+    dx[X_TZ] = (v[VR_TAU_CMD_Z] - x[X_TZ]) / Ta;
+}
+
+int model_check_state(const double *v, const double *x, char *msg, size_t msg_len)
+{
+    const double theta_deg = x[X_THETA] * RAD_TO_DEG;
+    (void)v;
+    if (fabs(theta_deg) >= THETA_LIMIT_DEG) {
+        snprintf(msg, msg_len,
+                 "theta = %.6g deg reaches the Euler-angle singularity (|theta| >= %g deg)",
+                 theta_deg, THETA_LIMIT_DEG);
+        return 1;
+    }
+    return 0;
+}
+
+void model_outputs(const double *x, double *v)
+{
+    v[VR_PHI] = x[X_PHI];
+    v[VR_THETA] = x[X_THETA];
+    v[VR_PSI] = x[X_PSI];
+    v[VR_OMEGA_X] = x[X_WX];
+    v[VR_OMEGA_Y] = x[X_WY];
+    v[VR_OMEGA_Z] = x[X_WZ];
+    v[VR_TAU_X] = x[X_TX];
+    v[VR_TAU_Y] = x[X_TY];
+    v[VR_TAU_Z] = x[X_TZ];
+}

@@ -1,0 +1,15 @@
+"""Shared pytest fixtures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from plant_fmu.build import build_fmu
+
+
+@pytest.fixture(scope="session")
+def quadrotor_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Path of ``Quadrotor.fmu`` built once per test session into a temporary folder."""
+    return build_fmu(tmp_path_factory.mktemp("plant_fmu"))
