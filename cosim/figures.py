@@ -1,0 +1,108 @@
+"""Figures like the paper's: attitude against target and commanded moments over time.
+
+Uses matplotlib's non-interactive Agg backend; every function writes one PNG
+and returns its path. Angles are plotted in degrees, moments in N m.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from cosim.results import RunResult  # noqa: E402
+
+_ANGLE_LABELS = (r"$\phi$", r"$\theta$", r"$\psi$")
+_AXIS_LABELS = (r"$\tau_x$", r"$\tau_y$", r"$\tau_z$")
+_COLORS = ("tab:blue", "tab:orange", "tab:green")
+
+
+def _title(result: RunResult) -> str:
+    cond = result.condition.get("name") or f"condition {result.condition.get('number')}"
+    status = "" if result.complete else "  [INCOMPLETE]"
+    return f"{result.controller.upper()}, {cond}, seed {result.seed}{status}"
+
+
+def plot_run(result: RunResult, path: Path | str) -> Path:
+    """Attitude against target (top), commanded moments (middle) and, when the
+    controller reports them, RMCMPC's u_n and u_s (bottom); one PNG at ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    k = result.n_steps
+    has_parts = result.u_n is not None and result.u_s is not None
+    n_ax = 3 if has_parts else 2
+    fig, axes = plt.subplots(n_ax, 1, figsize=(9, 2.6 * n_ax + 0.6), sharex=True)
+    ax = axes[0]
+    att = np.degrees(result.attitude)
+    tgt = np.degrees(result.target[:, :3])
+    for i in range(3):
+        ax.plot(result.t, att[:, i], color=_COLORS[i], label=_ANGLE_LABELS[i])
+        ax.plot(result.t, tgt[:, i], color=_COLORS[i], ls="--", lw=0.9,
+                label=_ANGLE_LABELS[i] + " target")
+    ax.set_ylabel("attitude [deg]")
+    ax.legend(ncol=6, fontsize=8, loc="upper right")
+    ax.grid(True, alpha=0.3)
+    ax = axes[1]
+    for i in range(3):
+        ax.plot(result.t[:k], result.command[:k, i], color=_COLORS[i], lw=0.8,
+                label=_AXIS_LABELS[i] + " cmd")
+    ax.set_ylabel("command [N m]")
+    ax.legend(ncol=3, fontsize=8, loc="upper right")
+    ax.grid(True, alpha=0.3)
+    if has_parts:
+        ax = axes[2]
+        for i in range(3):
+            ax.plot(result.t[:k], result.u_n[:k, i], color=_COLORS[i], lw=0.8,  # type: ignore[index]
+                    label=f"$u_{{n,{'xyz'[i]}}}$")
+            ax.plot(result.t[:k], result.u_s[:k, i], color=_COLORS[i], lw=0.8, ls=":",  # type: ignore[index]
+                    label=f"$u_{{s,{'xyz'[i]}}}$")
+        ax.set_ylabel("u_n, u_s [N m]")
+        ax.legend(ncol=6, fontsize=8, loc="upper right")
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(_title(result), fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_comparison(results: Sequence[RunResult], path: Path | str) -> Path:
+    """Side-by-side comparison of controllers on one condition: for each angle
+    the attitude of every controller against the target (left column) and the
+    commanded moment of that axis (right column); one PNG at ``path``."""
+    if not results:
+        raise ValueError("plot_comparison needs at least one result")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(3, 2, figsize=(12, 8), sharex=True)
+    ref = results[0]
+    cmap = plt.get_cmap("tab10")
+    for i in range(3):
+        ax_a, ax_u = axes[i, 0], axes[i, 1]
+        ax_a.plot(ref.t, np.degrees(ref.target[:, i]), color="k", ls="--", lw=0.9, label="target")
+        for j, r in enumerate(results):
+            label = r.controller.upper() + ("" if r.complete else " (incomplete)")
+            ax_a.plot(r.t, np.degrees(r.attitude[:, i]), color=cmap(j), lw=1.0, label=label)
+            ax_u.plot(r.t[: r.n_steps], r.command[: r.n_steps, i], color=cmap(j), lw=0.7,
+                      label=label)
+        ax_a.set_ylabel(_ANGLE_LABELS[i] + " [deg]")
+        ax_u.set_ylabel(_AXIS_LABELS[i] + " cmd [N m]")
+        for ax in (ax_a, ax_u):
+            ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=8, loc="upper right")
+    axes[0, 1].legend(fontsize=8, loc="upper right")
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[-1, 1].set_xlabel("time [s]")
+    cond = ref.condition.get("name") or f"condition {ref.condition.get('number')}"
+    fig.suptitle(f"{cond}: " + " vs ".join(r.controller.upper() for r in results)
+                 + f" (seed {ref.seed})", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
