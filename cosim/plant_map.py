@@ -1,0 +1,294 @@
+"""The plant map: how a third-party plant FMU's variables stand for ours.
+
+The controllers and conditions speak the names of our own plant FMU
+(:mod:`cosim.plant`): outputs ``phi, theta, psi`` [rad], ``omega_x/y/z``
+[rad/s], ``tau_x/y/z`` [N m]; inputs ``tau_cmd_x/y/z`` and ``d_x/y/z``
+[N m]; initial state ``phi_0 ... omega_z_0``. A plant map, a TOML file, ties
+each of these to a variable of another FMU, optionally with a ``scale``: the
+factor that turns the FMU's value into SI (``si = scale * fmu``; commands
+and initial values are divided by it on the way in)::
+
+    [outputs]                 # the measured state (phi..omega_z required)
+    phi = { name = "att.roll", scale = 0.017453292519943295 }   # deg -> rad
+    omega_x = "rate.p"
+    ...
+    [inputs]                  # commands required, disturbances optional
+    tau_cmd_x = "moment_cmd.L"
+    ...
+    [initial]                 # optional: parameters that set the initial state
+    phi_0 = { name = "roll0", scale = 0.017453292519943295 }
+    ...
+    [start]                   # optional: raw FMU start values before initialisation
+    Ixx = 0.010
+
+Our own FMU needs no map (:meth:`PlantMap.identity`). Whether the mapped
+names exist in a given FMU, and whether their causality fits, is checked by
+:class:`cosim.plant.FmuPlant` when it loads the FMU.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+from cosim.plant import (
+    ACTUATOR_OUTPUTS,
+    COMMAND_INPUTS,
+    DISTURBANCE_INPUTS,
+    INITIAL_STATE,
+    STATE_OUTPUTS,
+    PlantLoadError,
+)
+
+TABLES = ("outputs", "inputs", "initial", "start")
+"""The tables a plant map may have."""
+
+_ALLOWED: dict[str, tuple[str, ...]] = {
+    "outputs": STATE_OUTPUTS + ACTUATOR_OUTPUTS,
+    "inputs": COMMAND_INPUTS + DISTURBANCE_INPUTS,
+    "initial": INITIAL_STATE,
+}
+_REQUIRED: dict[str, tuple[str, ...]] = {
+    "outputs": STATE_OUTPUTS,
+    "inputs": COMMAND_INPUTS,
+    "initial": (),
+}
+# Groups that are mapped all together or not at all.
+_ALL_OR_NONE: dict[str, tuple[tuple[str, ...], ...]] = {
+    "outputs": (ACTUATOR_OUTPUTS,),
+    "inputs": (DISTURBANCE_INPUTS,),
+    "initial": (),
+}
+
+
+class PlantMapError(PlantLoadError):
+    """A plant map file is malformed; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class Mapped:
+    """One FMU variable standing for one of our names.
+
+    ``name`` is the FMU's variable name; ``scale`` the factor that turns the
+    FMU's value into SI (``si = scale * fmu_value``), applied both ways.
+    """
+
+    name: str
+    scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ValueError(f"Mapped.name must be a non-empty string, got {self.name!r}")
+        if (
+            isinstance(self.scale, bool)
+            or not isinstance(self.scale, (int, float))
+            or not math.isfinite(self.scale)
+            or self.scale == 0
+        ):
+            raise ValueError(
+                f"Mapped.scale of {self.name!r} must be a finite non-zero number, "
+                f"got {self.scale!r}"
+            )
+        object.__setattr__(self, "scale", float(self.scale))
+
+
+def _frozen(d: Mapping[str, Any]) -> Mapping[str, Any]:
+    return MappingProxyType(dict(d))
+
+
+@dataclass(frozen=True)
+class PlantMap:
+    """Which FMU variable stands for each of our names (see the module doc).
+
+    ``outputs``: our output names -> :class:`Mapped` (``phi .. omega_z``
+    required, ``tau_x/y/z`` all or none); ``inputs``: ``tau_cmd_x/y/z``
+    required, ``d_x/y/z`` all or none; ``initial``: any of ``phi_0 ..
+    omega_z_0``; ``start``: raw FMU variable name -> start value set before
+    initialisation. ``source`` is the file it was read from (for messages).
+    """
+
+    outputs: Mapping[str, Mapped]
+    inputs: Mapping[str, Mapped]
+    initial: Mapping[str, Mapped] = field(default_factory=dict)
+    start: Mapping[str, float | int | bool] = field(default_factory=dict)
+    source: str | None = None
+
+    def __post_init__(self) -> None:
+        where = self.source or "plant map"
+        for table in ("outputs", "inputs", "initial"):
+            entries = getattr(self, table)
+            for key, value in entries.items():
+                if key not in _ALLOWED[table]:
+                    raise PlantMapError(
+                        f"{where}: [{table}] {key}: unknown name{_suggest(key, _ALLOWED[table])}"
+                    )
+                if not isinstance(value, Mapped):
+                    raise PlantMapError(
+                        f"{where}: [{table}] {key}: expected a Mapped, got {value!r}"
+                    )
+            missing = [k for k in _REQUIRED[table] if k not in entries]
+            if missing:
+                raise PlantMapError(f"{where}: [{table}] is missing {', '.join(missing)}")
+            for group in _ALL_OR_NONE[table]:
+                present = [k for k in group if k in entries]
+                if present and len(present) != len(group):
+                    absent = [k for k in group if k not in entries]
+                    raise PlantMapError(
+                        f"{where}: [{table}] maps {', '.join(present)} but not {', '.join(absent)}:"
+                        f" map all of {', '.join(group)} or none"
+                    )
+        for key, value in self.start.items():
+            if not isinstance(key, str) or not key:
+                raise PlantMapError(f"{where}: [start] has an empty variable name")
+            _check_start_value(where, key, value)
+        # An FMU variable that is written must be written by one entry only.
+        written: dict[str, str] = {}
+        for table in ("inputs", "initial"):
+            for key, m in getattr(self, table).items():
+                if m.name in written:
+                    raise PlantMapError(
+                        f"{where}: [{table}] {key}: FMU variable {m.name!r} is already used by"
+                        f" {written[m.name]}"
+                    )
+                written[m.name] = f"[{table}] {key}"
+        for key in self.start:
+            if key in written:
+                raise PlantMapError(
+                    f"{where}: [start] {key}: this FMU variable is already set by {written[key]}"
+                )
+        for name in ("outputs", "inputs", "initial", "start"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+
+    @property
+    def has_disturbance(self) -> bool:
+        """True when the disturbance inputs ``d_x/y/z`` are mapped."""
+        return all(k in self.inputs for k in DISTURBANCE_INPUTS)
+
+    @property
+    def has_actuator_outputs(self) -> bool:
+        """True when the actual moments ``tau_x/y/z`` are mapped."""
+        return all(k in self.outputs for k in ACTUATOR_OUTPUTS)
+
+    @classmethod
+    def identity(cls) -> PlantMap:
+        """The map of our own plant FMU: every name stands for itself, scale 1."""
+        return cls(
+            outputs={k: Mapped(k) for k in STATE_OUTPUTS + ACTUATOR_OUTPUTS},
+            inputs={k: Mapped(k) for k in COMMAND_INPUTS + DISTURBANCE_INPUTS},
+            initial={k: Mapped(k) for k in INITIAL_STATE},
+            start={},
+            source="identity map of our plant FMU",
+        )
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> PlantMap:
+        """Read and validate a plant map file (TOML, tables as in the module doc).
+
+        Raises :class:`PlantMapError` (a :class:`~cosim.plant.PlantLoadError`)
+        naming the file and the key on any problem: unreadable file, bad
+        TOML, unknown table or key, a value that is neither a name nor
+        ``{ name = "...", scale = number }``, a bad scale, missing outputs or
+        commands, a partial disturbance or actuator group.
+        """
+        p = Path(path)
+        where = str(p)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise PlantMapError(f"{where}: plant map file does not exist") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise PlantMapError(f"{where}: cannot read plant map: {exc}") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise PlantMapError(f"{where}: not valid TOML: {exc}") from None
+        return cls.from_dict(data, source=where)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, source: str = "plant map") -> PlantMap:
+        """Build and validate a map from the parsed TOML tables (see :meth:`from_toml`)."""
+        for table in data:
+            if table not in TABLES:
+                raise PlantMapError(f"{source}: unknown table [{table}]{_suggest(table, TABLES)}")
+        parsed: dict[str, dict[str, Mapped]] = {}
+        for table in ("outputs", "inputs", "initial"):
+            raw = data.get(table, {})
+            if not isinstance(raw, Mapping):
+                raise PlantMapError(f"{source}: [{table}] must be a table, got {raw!r}")
+            if table != "initial" and table not in data:
+                raise PlantMapError(f"{source}: the table [{table}] is missing")
+            entries: dict[str, Mapped] = {}
+            for key, value in raw.items():
+                if key not in _ALLOWED[table]:
+                    raise PlantMapError(
+                        f"{source}: [{table}] {key}: unknown name{_suggest(key, _ALLOWED[table])}"
+                    )
+                entries[key] = _parse_entry(source, table, key, value)
+            parsed[table] = entries
+        start = data.get("start", {})
+        if not isinstance(start, Mapping):
+            raise PlantMapError(f"{source}: [start] must be a table, got {start!r}")
+        for key, value in start.items():
+            _check_start_value(source, key, value)
+        return cls(
+            outputs=parsed["outputs"],
+            inputs=parsed["inputs"],
+            initial=parsed["initial"],
+            start=dict(start),
+            source=source,
+        )
+
+
+def _parse_entry(source: str, table: str, key: str, value: Any) -> Mapped:
+    where = f"{source}: [{table}] {key}"
+    if isinstance(value, str):
+        if not value.strip():
+            raise PlantMapError(f"{where}: the FMU variable name is empty")
+        return Mapped(value)
+    if isinstance(value, Mapping):
+        extra = [k for k in value if k not in ("name", "scale")]
+        if extra:
+            raise PlantMapError(
+                f"{where}: unknown key {extra[0]!r} (expected name and optionally scale)"
+            )
+        name = value.get("name")
+        if not isinstance(name, str) or not name.strip():
+            raise PlantMapError(f"{where}: 'name' must be a non-empty string, got {name!r}")
+        scale = value.get("scale", 1.0)
+        if (
+            isinstance(scale, bool)
+            or not isinstance(scale, (int, float))
+            or not math.isfinite(scale)
+            or scale == 0
+        ):
+            raise PlantMapError(f"{where}: scale must be a finite non-zero number, got {scale!r}")
+        return Mapped(name, float(scale))
+    raise PlantMapError(
+        f'{where}: expected an FMU variable name or {{ name = "...", scale = number }},'
+        f" got {value!r}"
+    )
+
+
+def _check_start_value(source: str, key: str, value: Any) -> None:
+    if isinstance(value, bool):
+        return
+    if isinstance(value, (int, float)):
+        if isinstance(value, float) and not math.isfinite(value):
+            raise PlantMapError(f"{source}: [start] {key}: value must be finite, got {value!r}")
+        return
+    raise PlantMapError(
+        f"{source}: [start] {key}: start value must be a number or a boolean, got {value!r}"
+    )
+
+
+def _suggest(name: str, choices: tuple[str, ...] | list[str]) -> str:
+    close = difflib.get_close_matches(name, list(choices), n=3, cutoff=0.5)
+    if close:
+        return f" (did you mean {', '.join(close)}?)"
+    return f" (expected one of {', '.join(choices)})"
