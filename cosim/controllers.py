@@ -1,0 +1,136 @@
+"""The one registry of controller names the command line uses.
+
+``make_controller("rmcmpc", seed=3, samples=200)`` builds a controller that
+implements :class:`rmcmpc.interface.Controller`. Sampling controllers
+(``rmcmpc``, ``mcmpc``) start from the paper's Table 2 configuration and use
+the ``paper-fit`` preset (sigma = 0.01, 3 sampling iterations; SPEC section 9)
+unless a preset, sigma or iterations is given: then that preset (or Table 2's
+own values) with the given overrides. Options a controller does not use are
+refused with a clear message rather than ignored.
+
+To register another controller, add an entry to :data:`CONTROLLERS`: a
+:class:`ControllerEntry` with a factory taking :class:`ControllerOptions` and
+the names of the options it accepts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+
+from rmcmpc.interface import Controller
+
+DEFAULT_PRESET = "paper-fit"
+OPTION_NAMES = ("preset", "sigma", "iterations", "samples", "horizon", "model")
+
+
+@dataclass(frozen=True)
+class ControllerOptions:
+    """Options of :func:`make_controller`; None means the controller's default.
+
+    dt [s]; seed (int); preset (name); sigma (sampling standard deviation,
+    N m); iterations (sampling iterations per control step); samples (P);
+    horizon (H, steps); model ("rigid6" | "lagged9").
+    """
+
+    dt: float = 0.002
+    seed: int = 0
+    preset: str | None = None
+    sigma: float | None = None
+    iterations: int | None = None
+    samples: int | None = None
+    horizon: int | None = None
+    model: str | None = None
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    """A registered controller: its factory and the options (of OPTION_NAMES) it accepts."""
+
+    factory: Callable[[ControllerOptions], Controller]
+    accepts: frozenset[str]
+    description: str
+
+
+def _sampling_config(config_cls: type, opts: ControllerOptions) -> object:
+    from rmcmpc.config import apply_preset
+
+    base = {"dt": opts.dt, "seed": opts.seed}
+    if opts.model is not None:
+        base["model"] = opts.model
+    config = config_cls(**base)
+    preset = opts.preset
+    if preset is None and opts.sigma is None and opts.iterations is None:
+        preset = DEFAULT_PRESET
+    if preset is not None:
+        config = apply_preset(config, preset)
+    overrides = {k: getattr(opts, k) for k in ("sigma", "iterations", "samples", "horizon")
+                 if getattr(opts, k) is not None}
+    if overrides:
+        config = dataclasses.replace(config, **overrides)
+    return config
+
+
+def _make_mcmpc(opts: ControllerOptions) -> Controller:
+    from rmcmpc.config import MCMPCConfig
+    from rmcmpc.mcmpc import MCMPC
+
+    return MCMPC(_sampling_config(MCMPCConfig, opts))
+
+
+def _make_rmcmpc(opts: ControllerOptions) -> Controller:
+    from rmcmpc.config import RMCMPCConfig
+    from rmcmpc.rmcmpc import RMCMPC
+
+    return RMCMPC(_sampling_config(RMCMPCConfig, opts))
+
+
+_SAMPLING = frozenset(OPTION_NAMES)
+
+#: Controller name -> entry. The CLI's ``--controller`` choices.
+CONTROLLERS: Mapping[str, ControllerEntry] = MappingProxyType({
+    "rmcmpc": ControllerEntry(_make_rmcmpc, _SAMPLING,
+                              "Robust Monte Carlo MPC (the paper's proposal, SPEC section 4)"),
+    "mcmpc": ControllerEntry(_make_mcmpc, _SAMPLING,
+                             "conventional Monte Carlo MPC (SPEC section 3)"),
+})
+
+
+def controller_names() -> tuple[str, ...]:
+    """Registered controller names."""
+    return tuple(CONTROLLERS)
+
+
+def make_controller(
+    name: str,
+    *,
+    dt: float = 0.002,
+    seed: int = 0,
+    preset: str | None = None,
+    sigma: float | None = None,
+    iterations: int | None = None,
+    samples: int | None = None,
+    horizon: int | None = None,
+    model: str | None = "rigid6",
+) -> Controller:
+    """Build the controller registered as ``name`` with control period ``dt`` [s].
+
+    Raises ValueError naming the problem for an unknown name, an option the
+    controller does not use, or an invalid value (from the controller's own
+    validated configuration).
+    """
+    entry = CONTROLLERS.get(name)
+    if entry is None:
+        raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
+    opts = ControllerOptions(dt=dt, seed=seed, preset=preset, sigma=sigma, iterations=iterations,
+                             samples=samples, horizon=horizon, model=model)
+    unused = [k for k in OPTION_NAMES if getattr(opts, k) is not None and k not in entry.accepts
+              and not (k == "model" and opts.model == "rigid6")]
+    if unused:
+        raise ValueError(f"controller {name!r} does not take option(s) {', '.join(unused)}")
+    try:
+        return entry.factory(opts)
+    except (TypeError, KeyError) as exc:
+        raise ValueError(f"cannot configure controller {name!r}: {exc}") from exc
