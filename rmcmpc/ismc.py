@@ -153,6 +153,7 @@ class ISMC(Controller):
         return u_n + u_s
 
     def diagnostics(self) -> dict[str, float | np.ndarray]:
+        """``u_n`` (LQR part) and ``u_s`` (switching part) [N m], ``s`` and ``z`` (3,) [rad]."""
         return {k: v.copy() for k, v in self._last.items()}
 
     def describe(self) -> dict[str, object]:

@@ -149,10 +149,11 @@ class LQR(Controller):
         x_c, _ = self._sampler.at(t)
         e = tracking_error(xm, x_c)
         u = -self.K @ e
-        self._last = {"e": e, "u_n": u.copy()}
+        self._last = {"e": e}
         return u
 
     def diagnostics(self) -> dict[str, float | np.ndarray]:
+        """``e``: the wrapped tracking error x - x_c of the last step, (6,) [rad, rad/s]."""
         return {k: v.copy() for k, v in self._last.items()}
 
     def describe(self) -> dict[str, object]:

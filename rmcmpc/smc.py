@@ -167,10 +167,12 @@ class SMC(Controller):
         u_eq = -self.law.Sg_inv @ (self.law.S @ (drift(xm, self.config.params) - x_c_dot))
         u_sw = self.law.switching(s)
         u = u_eq + u_sw
-        self._last = {"s": s, "u_eq": u_eq, "u_sw": u_sw}
+        # u_n / u_s: the master logs these keys as the two parts of the command
+        self._last = {"s": s, "u_eq": u_eq, "u_sw": u_sw, "u_n": u_eq, "u_s": u_sw}
         return u
 
     def diagnostics(self) -> dict[str, float | np.ndarray]:
+        """``s`` (3,) [rad]; ``u_eq`` and ``u_sw`` [N m], also as ``u_n`` and ``u_s``."""
         return {k: v.copy() for k, v in self._last.items()}
 
     def describe(self) -> dict[str, object]:
