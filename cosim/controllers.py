@@ -87,7 +87,27 @@ def _make_rmcmpc(opts: ControllerOptions) -> Controller:
     return RMCMPC(_sampling_config(RMCMPCConfig, opts))
 
 
+def _make_lqr(opts: ControllerOptions) -> Controller:
+    from rmcmpc.lqr import LQR, LQRConfig
+
+    return LQR(LQRConfig(dt=opts.dt))
+
+
+def _make_smc(opts: ControllerOptions) -> Controller:
+    from rmcmpc.smc import SMC, SMCConfig
+
+    return SMC(SMCConfig(dt=opts.dt))
+
+
+def _make_ismc(opts: ControllerOptions) -> Controller:
+    from rmcmpc.ismc import ISMC, ISMCConfig
+
+    return ISMC(ISMCConfig(dt=opts.dt))
+
+
 _SAMPLING = frozenset(OPTION_NAMES)
+#: The classic baselines take none of the sampling options (deterministic, model rigid6).
+_BASELINE: frozenset[str] = frozenset()
 
 #: Controller name -> entry. The CLI's ``--controller`` choices.
 CONTROLLERS: Mapping[str, ControllerEntry] = MappingProxyType({
@@ -95,6 +115,12 @@ CONTROLLERS: Mapping[str, ControllerEntry] = MappingProxyType({
                               "Robust Monte Carlo MPC (the paper's proposal, SPEC section 4)"),
     "mcmpc": ControllerEntry(_make_mcmpc, _SAMPLING,
                              "conventional Monte Carlo MPC (SPEC section 3)"),
+    "lqr": ControllerEntry(_make_lqr, _BASELINE,
+                           "LQR on the hover linearisation (python-control; SPEC section 7)"),
+    "smc": ControllerEntry(_make_smc, _BASELINE,
+                           "sliding-mode control with boundary layer (SPEC section 7)"),
+    "ismc": ControllerEntry(_make_ismc, _BASELINE,
+                            "integral sliding-mode control around the LQR (SPEC section 7)"),
 })
 
 
