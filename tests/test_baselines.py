@@ -326,3 +326,14 @@ def test_describe_is_json_serialisable() -> None:
         d = ctrl.describe()
         assert d["name"] == ctrl.name
         json.dumps(d)
+
+
+def test_baselines_are_registered_for_the_command_line() -> None:
+    from cosim.controllers import controller_names, make_controller
+
+    for name, cls in (("lqr", LQR), ("smc", SMC), ("ismc", ISMC)):
+        assert name in controller_names()
+        ctrl = make_controller(name, dt=0.004)
+        assert isinstance(ctrl, cls) and ctrl.dt == 0.004
+        with pytest.raises(ValueError, match="does not take option"):
+            make_controller(name, sigma=0.1)
