@@ -292,10 +292,19 @@ class FmuPlant:
         n_out, n_in = len(self._out_channels), len(self._in_channels)
         self._out_vr = (ctypes.c_uint * n_out)(*[c.vr for c in self._out_channels])
         self._out_buf = (ctypes.c_double * n_out)()
+        self._out_view = np.ctypeslib.as_array(self._out_buf)
         self._out_scale = np.array([c.scale for c in self._out_channels])
         self._in_vr = (ctypes.c_uint * n_in)(*[c.vr for c in self._in_channels])
         self._in_buf = (ctypes.c_double * n_in)()
+        self._in_view = np.ctypeslib.as_array(self._in_buf)
         self._in_scale = np.array([c.scale for c in self._in_channels])
+        self._si_in = np.zeros(n_in)
+        self._n_out, self._n_in = n_out, n_in
+        # the typed C functions, called directly in the stepping loop
+        self._component: Any = None
+        self._set_real: Any = None
+        self._get_real: Any = None
+        self._do_step: Any = None
         self._y = np.full(9, np.nan)
         self._fmu: Any = None
         self._unzipdir: str | None = None
@@ -505,6 +514,10 @@ class FmuPlant:
             raise self._fail("fmi2Instantiate failed", t0) from None
         self._state = "instantiated"
         c = fmu.component
+        self._component = c
+        self._set_real = fmu.dll.fmi2SetReal
+        self._get_real = fmu.dll.fmi2GetReal
+        self._do_step = fmu.dll.fmi2DoStep
         # Keep the FMU's problems, not its call traces: when it declares
         # status categories (logStatusError ...), enable only those.
         wanted = [
@@ -540,31 +553,33 @@ class FmuPlant:
         self._state = "running"
         self._read_outputs(t0)
 
+    def _status(self, what: str, time: float, status: int) -> None:
+        """Fail on a status worse than fmi2Warning (warnings reach the log only)."""
+        if status > 1:
+            self._state = "failed"
+            label = _STATUS[status].capitalize() if 0 <= status < len(_STATUS) else str(status)
+            raise self._fail(f"{what} returned fmi2{label}", time)
+
     def _write_raw(self, values: np.ndarray, time: float) -> None:
-        self._in_buf[:] = values.tolist()
-        fmu = self._fmu
-        self._call(
-            "fmi2SetReal of inputs", time, fmu.fmi2SetReal,
-            fmu.component, self._in_vr, len(self._in_channels), self._in_buf,
-        )
+        self._in_view[:] = values
+        status = self._set_real(self._component, self._in_vr, self._n_in, self._in_buf)
+        if status:
+            self._status("fmi2SetReal of the inputs", time, status)
 
     def _read_outputs(self, time: float) -> None:
-        fmu = self._fmu
-        self._call(
-            "fmi2GetReal of outputs", time, fmu.fmi2GetReal,
-            fmu.component, self._out_vr, len(self._out_channels), self._out_buf,
-        )
-        raw = np.frombuffer(self._out_buf, dtype=np.float64)
-        y = raw * self._out_scale
-        bad = ~np.isfinite(y)
-        if bad.any():
-            i = int(np.argmax(bad))
+        status = self._get_real(self._component, self._out_vr, self._n_out, self._out_buf)
+        if status:
+            self._status("fmi2GetReal of the outputs", time, status)
+        y = self._out_view * self._out_scale
+        if not np.isfinite(y).all():
+            i = int(np.argmin(np.isfinite(y)))
             ch = self._out_channels[i]
             self._state = "failed"
             raise self._fail(
-                f"output {ch.ours} (FMU variable {ch.fmu_name!r}) is {float(raw[i])}", time, ch.ours
+                f"output {ch.ours} (FMU variable {ch.fmu_name!r}) is {float(self._out_view[i])}",
+                time, ch.ours,
             )
-        self._y[: len(y)] = y
+        self._y[: self._n_out] = y
 
     def _check_running(self) -> None:
         if self._state != "running":
@@ -588,17 +603,17 @@ class FmuPlant:
         d = np.asarray(d, dtype=float)
         if u.shape != (3,) or d.shape != (3,):
             raise ValueError(f"u and d must have shape (3,), got {u.shape} and {d.shape}")
-        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(d))):
+        if not (np.isfinite(u).all() and np.isfinite(d).all()):
             raise ValueError(f"non-finite plant input: u = {u!r}, d = {d!r}")
+        si = self._si_in
+        si[:3] = u
         if self._disturbances:
-            si = np.concatenate([u, d])
-        else:
-            if np.any(d != 0.0):
-                raise self._fail(
-                    f"disturbance d = {d.tolist()} but the plant has no disturbance inputs",
-                    self._time, "d_x",
-                )
-            si = u
+            si[3:] = d
+        elif d.any():
+            raise self._fail(
+                f"disturbance d = {d.tolist()} but the plant has no disturbance inputs",
+                self._time, "d_x",
+            )
         self._write_raw(si / self._in_scale, self._time)
 
     def do_step(self, t: float, dt: float) -> None:
@@ -609,11 +624,9 @@ class FmuPlant:
         plant is then failed and only :meth:`close` remains.
         """
         self._check_running()
-        fmu = self._fmu
-        self._call(
-            f"fmi2DoStep from t = {t:.6g} s by {dt:g} s", t, fmu.fmi2DoStep,
-            fmu.component, float(t), float(dt), 1,
-        )
+        status = self._do_step(self._component, t, dt, 1)
+        if status:
+            self._status(f"fmi2DoStep from t = {t:.6g} s by {dt:g} s", t, status)
         self._time = float(t) + float(dt)
         self._read_outputs(self._time)
 
