@@ -1,0 +1,354 @@
+"""The ``cosim`` command line: ``run``, ``table`` and ``build-plant``.
+
+Exit status: 0 success; 1 a run ended incomplete (plant or controller error,
+files still written) or the plant could not be built; 2 bad arguments (one
+line on stderr); 130 interrupted with Ctrl-C (what was recorded is written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import zipfile
+from collections.abc import Sequence
+from pathlib import Path
+
+from cosim.controllers import controller_names
+from cosim.scenario import CONDITION_NUMBERS
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class UsageError(Exception):
+    """A bad argument found after parsing (exit status 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(EXIT_USAGE)
+
+
+# --------------------------------------------------------------------------- argument types
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}")
+    return v
+
+
+def _condition(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a condition number (1-8)") from None
+    if v not in CONDITION_NUMBERS:
+        raise argparse.ArgumentTypeError(f"condition must be 1-8, got {v}")
+    return v
+
+
+def parse_conditions(text: str) -> list[int]:
+    """Parse a condition list such as ``1-8``, ``2`` or ``1,3,5-8`` (sorted, unique)."""
+    out: set[int] = set()
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            if "-" in part:
+                a, b = (int(s) for s in part.split("-", 1))
+                if a > b:
+                    raise ValueError
+                vals = range(a, b + 1)
+            else:
+                vals = range(int(part), int(part) + 1)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"bad condition list {text!r}; use e.g. 1-8, 2 or 1,3,5-8") from None
+        bad = [v for v in vals if v not in CONDITION_NUMBERS]
+        if bad:
+            raise argparse.ArgumentTypeError(f"condition must be 1-8, got {bad[0]} in {text!r}")
+        out.update(vals)
+    return sorted(out)
+
+
+def parse_controllers(text: str) -> list[str]:
+    """Parse a comma-separated controller list such as ``rmcmpc,mcmpc``."""
+    names = [s.strip() for s in text.split(",") if s.strip()]
+    known = controller_names()
+    for n in names:
+        if n not in known:
+            raise argparse.ArgumentTypeError(
+                f"unknown controller {n!r}; choose from {', '.join(known)}")
+    if not names:
+        raise argparse.ArgumentTypeError("no controller given")
+    return list(dict.fromkeys(names))
+
+
+def _fmu_file(text: str) -> Path:
+    p = Path(text)
+    if not p.exists():
+        raise argparse.ArgumentTypeError(f"plant file {text} does not exist")
+    if not p.is_file() or not zipfile.is_zipfile(p):
+        raise argparse.ArgumentTypeError(f"plant file {text} is not an FMU (not a zip archive)")
+    with zipfile.ZipFile(p) as z:
+        if "modelDescription.xml" not in z.namelist():
+            raise argparse.ArgumentTypeError(
+                f"plant file {text} is not an FMU (no modelDescription.xml inside)")
+    return p
+
+
+# --------------------------------------------------------------------------- parser
+
+
+def _add_controller_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("controller options (sampling controllers)")
+    g.add_argument("--samples", type=_positive_int, default=None, metavar="P",
+                   help="samples per sampling pass (default: Table 2, 500)")
+    g.add_argument("--horizon", type=_positive_int, default=None, metavar="H",
+                   help="prediction horizon in steps (default: Table 2, 100)")
+    g.add_argument("--preset", default=None,
+                   help="paper-fit (default: sigma 0.01, 3 iterations) or paper-literal "
+                        "(sigma 0.1, 1 iteration)")
+    g.add_argument("--sigma", type=_positive_float, default=None,
+                   help="sampling standard deviation [N m] (overrides the preset)")
+    g.add_argument("--iterations", type=_positive_int, default=None, metavar="I",
+                   help="sampling iterations per control step (overrides the preset)")
+    g.add_argument("--model", choices=("rigid6", "lagged9"), default="rigid6",
+                   help="prediction model (default rigid6)")
+
+
+def _add_plant_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--plant", type=_fmu_file, default=None, metavar="FILE.fmu",
+                   help="plant FMU (default: the project's quadrotor FMU, built on first use)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``cosim`` command."""
+    parser = _Parser(prog="cosim", description="RMCMPC quadrotor attitude control in FMI "
+                     "co-simulation (Masuda and Uchiyama, Actuators 2024).")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = sub.add_parser("run", help="one closed-loop run: indices, result.csv, run.json, "
+                         "attitude.png")
+    run.add_argument("--controller", required=True, choices=controller_names())
+    run.add_argument("--condition", required=True, type=_condition, metavar="N",
+                     help="condition 1-8 (SPEC section 5)")
+    run.add_argument("--duration", type=_positive_float, default=30.0, metavar="S",
+                     help="simulated time [s] (default 30)")
+    run.add_argument("--seed", type=_seed, default=0, metavar="K", help="random seed (default 0)")
+    _add_controller_options(run)
+    _add_plant_option(run)
+    run.add_argument("--out", type=Path, default=None, metavar="DIR",
+                     help="output folder (default results/<controller>-condition<N>)")
+
+    table = sub.add_parser("table", help="the paper's experiment: conditions x controllers "
+                           "(x seeds), table.md, table.csv and figures")
+    table.add_argument("--conditions", type=parse_conditions, default=list(CONDITION_NUMBERS),
+                       metavar="LIST", help="e.g. 1-8 (default), 2 or 1,3,5-8")
+    table.add_argument("--controllers", type=parse_controllers, default=["rmcmpc", "mcmpc"],
+                       metavar="LIST", help="comma-separated (default rmcmpc,mcmpc)")
+    table.add_argument("--duration", type=_positive_float, default=30.0, metavar="S",
+                       help="simulated time per run [s] (default 30)")
+    table.add_argument("--seeds", type=_positive_int, default=1, metavar="N",
+                       help="number of seeds per cell: seed, seed+1, ... (default 1)")
+    table.add_argument("--seed", type=_seed, default=0, metavar="K", help="base seed (default 0)")
+    table.add_argument("--outlier-factor", type=_positive_float, default=10.0, metavar="F",
+                       help="flag a run as diverged when an index exceeds F x the median of "
+                            "the other seeds (default 10)")
+    _add_controller_options(table)
+    _add_plant_option(table)
+    table.add_argument("--out", type=Path, default=Path("results/table"), metavar="DIR",
+                       help="output folder (default results/table)")
+
+    build = sub.add_parser("build-plant", help="build the quadrotor plant FMU")
+    build.add_argument("--out", type=Path, default=None, metavar="DIR",
+                       help="output folder (default plant_fmu/build)")
+    return parser
+
+
+# --------------------------------------------------------------------------- commands
+
+
+def _resolve_plant(args: argparse.Namespace) -> Path:
+    if args.plant is not None:
+        return Path(args.plant)
+    from plant_fmu.build import ensure_fmu
+
+    return ensure_fmu()
+
+
+def _controller_kwargs(args: argparse.Namespace) -> dict[str, object]:
+    return {"preset": args.preset, "sigma": args.sigma, "iterations": args.iterations,
+            "samples": args.samples, "horizon": args.horizon, "model": args.model}
+
+
+def _check_controller(name: str, args: argparse.Namespace, seed: int) -> None:
+    from cosim.controllers import make_controller
+
+    try:
+        make_controller(name, seed=seed, **_controller_kwargs(args))  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _check_plant(plant: Path) -> None:
+    from cosim.plant import FmuPlant, PlantLoadError
+
+    try:
+        FmuPlant(plant).close()
+    except PlantLoadError as exc:
+        raise UsageError(str(exc).splitlines()[0]) from None
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """``cosim run``: one run, indices printed, files written."""
+    from tqdm import tqdm
+
+    from cosim.indices import format_indices
+    from cosim.master import RunSpec, run_spec
+
+    _check_controller(args.controller, args, args.seed)
+    plant = _resolve_plant(args)
+    _check_plant(plant)
+    out = args.out or Path("results") / f"{args.controller}-condition{args.condition}"
+    spec = RunSpec(controller=args.controller, condition=args.condition, plant=str(plant),
+                   duration=args.duration, seed=args.seed, out_dir=str(out),
+                   **_controller_kwargs(args))  # type: ignore[arg-type]
+    n = int(round(args.duration / spec.dt))
+    with tqdm(total=n, unit="step", desc=f"{args.controller} c{args.condition}",
+              mininterval=1.0, file=sys.stderr) as bar:
+        result = run_spec(spec, progress=bar.update)
+    print(f"{args.controller} on {result.condition['name']}, seed {args.seed}, "
+          f"{result.n_steps} steps of {spec.dt} s; plant {plant}")
+    print(format_indices(result.indices(), "per-step"))
+    print(format_indices(result.indices(), "integral"))
+    why = result.divergence()
+    if why:
+        print(f"DIVERGED: {why}")
+    print(f"wrote {out / 'result.csv'}, {out / 'run.json'}, {out / 'attitude.png'}")
+    if result.interrupted:
+        print(f"cosim: {result.error}; partial result written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if not result.complete:
+        print(f"cosim: run incomplete: {result.error}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def cmd_table(args: argparse.Namespace) -> int:
+    """``cosim table``: conditions x controllers x seeds, then table and figures."""
+    from tqdm import tqdm
+
+    from cosim.figures import plot_comparison
+    from cosim.master import RunSpec, run_one
+    from cosim.results import build_table, format_table_md, load_result, write_table
+
+    for name in args.controllers:
+        _check_controller(name, args, args.seed)
+    plant = _resolve_plant(args)
+    _check_plant(plant)
+    out: Path = args.out
+    seeds = [args.seed + i for i in range(args.seeds)]
+    specs = [
+        RunSpec(controller=ctrl, condition=c, plant=str(plant), duration=args.duration,
+                seed=s, out_dir=str(out / "runs" / f"c{c}-{ctrl}-s{s}"),
+                **_controller_kwargs(args))  # type: ignore[arg-type]
+        for c in args.conditions for ctrl in args.controllers for s in seeds
+    ]
+    n = int(round(args.duration / 0.002))
+    records = []
+    interrupted = False
+    with tqdm(total=n * len(specs), unit="step", mininterval=1.0, file=sys.stderr,
+              desc="cosim table") as bar:
+        for i, spec in enumerate(specs):
+            bar.set_postfix_str(f"run {i + 1}/{len(specs)}: c{spec.condition} "
+                                f"{spec.controller} seed {spec.seed}")
+            rec = run_one(spec, progress=bar.update)
+            records.append(rec)
+            if rec.interrupted:
+                interrupted = True
+                break
+    table = build_table(records, args.conditions, args.controllers, args.outlier_factor)
+    title = (f"Performance indices, {args.duration:g} s per run, "
+             f"controllers {', '.join(args.controllers)}")
+    paths = write_table(table, out, title)
+    figures = []
+    for c in args.conditions:
+        done = [r for r in records if r.condition == c and r.seed == seeds[0] and r.out_dir]
+        if done:
+            results = [load_result(r.out_dir) for r in done]  # type: ignore[arg-type]
+            figures.append(plot_comparison(results, out / f"condition{c}.png"))
+    print(format_table_md(table, title))
+    print(f"wrote {paths['md']}, {paths['csv']}, {paths['runs']}, {len(figures)} comparison "
+          f"figure(s) and {len(records)} run folder(s) under {out / 'runs'}")
+    if interrupted:
+        print("cosim: interrupted (KeyboardInterrupt); partial table written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return EXIT_OK
+
+
+def cmd_build_plant(args: argparse.Namespace) -> int:
+    """``cosim build-plant``: build the FMU and print its path."""
+    from plant_fmu.build import build_fmu
+
+    path = build_fmu(args.out)
+    print(path)
+    return EXIT_OK
+
+
+COMMANDS = {"run": cmd_run, "table": cmd_table, "build-plant": cmd_build_plant}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``cosim`` console script; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except UsageError as exc:
+        print(f"cosim {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("cosim: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as exc:
+        from cosim.plant import PlantLoadError
+        from plant_fmu.build import BuildError
+
+        if isinstance(exc, PlantLoadError):
+            print(f"cosim {args.command}: error: {str(exc).splitlines()[0]}", file=sys.stderr)
+            return EXIT_USAGE
+        if isinstance(exc, BuildError):
+            print(f"cosim: cannot build the plant FMU: {exc}", file=sys.stderr)
+            return EXIT_FAILED
+        raise
+
+
+if __name__ == "__main__":
+    sys.exit(main())
