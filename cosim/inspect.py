@@ -1,0 +1,330 @@
+"""``cosim inspect FILE.fmu``: what an FMU is, what it has, and a suggested plant map.
+
+:func:`inspect_fmu` reports the FMU's identity (FMI version, model,
+generation tool, GUID, Co-Simulation capabilities, platforms, default
+experiment), its variables (name, causality, variability, type, unit,
+start, description) and, from names, units and descriptions, a suggested
+plant map (:mod:`cosim.plant_map`) for our quadrotor interface. The
+suggestion is a starting point to check, not a promise: lines it could not
+fill are left as comments.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from cosim.plant import (
+    ACTUATOR_OUTPUTS,
+    COMMAND_INPUTS,
+    DISTURBANCE_INPUTS,
+    INITIAL_STATE,
+    STATE_OUTPUTS,
+    PlantLoadError,
+    read_description,
+    settable_problem,
+)
+
+if TYPE_CHECKING:
+    from fmpy.model_description import ModelDescription, ModelVariable
+
+DEG = math.pi / 180.0
+SUGGESTION_HEADER = "# --- suggested plant map"
+"""The line that starts the suggested map in :func:`inspect_fmu`'s report."""
+
+_AXES = {
+    "x": "x", "1": "x", "phi": "x", "roll": "x",
+    "y": "y", "2": "y", "theta": "y", "pitch": "y",
+    "z": "z", "3": "z", "psi": "z", "yaw": "z",
+}
+_RATE_LETTERS = {"p": "x", "q": "y", "r": "z"}  # body rates p, q, r
+_MOMENT_LETTERS = {"l": "x", "m": "y", "n": "z"}  # aerospace moments L, M, N
+_ANGLE_WORDS = {"angle", "attitude", "att", "euler", "phi", "theta", "psi", "roll", "pitch", "yaw"}
+_RATE_WORDS = {"rate", "rates", "omega", "w", "gyro", "angular"}
+_MOMENT_WORDS = {"moment", "moments", "torque", "torques", "tau"}
+_DIST_WORDS = {"d", "dist", "disturbance", "disturbances", "external"}
+_CMD_WORDS = {
+    "cmd", "command", "commanded", "ref", "reference", "setpoint", "demand", "desired", "u",
+}
+_INIT_WORDS = {"0", "init", "initial", "start", "ic"}
+
+
+@dataclass(frozen=True)
+class _Feature:
+    quantity: str | None  # angle | rate | moment | None
+    axis: str | None
+    disturbance: bool
+    command: bool
+    initial: bool
+    degrees: bool
+
+
+def _tokens(text: str) -> list[str]:
+    out: list[str] = []
+    for tok in re.findall(r"[a-z]+|\d+", text.lower()):
+        # compounds such as wx, dx, tx, phi0 are split by the regex or here
+        if len(tok) == 2 and tok[1] in "xyz" and tok[0] in "wdt":
+            out.extend([tok[0], tok[1]])
+        else:
+            out.append(tok)
+    return out
+
+
+def _axis(tokens: list[str], quantity: str | None) -> str | None:
+    axes = {_AXES[t] for t in tokens if t in _AXES}
+    if quantity == "rate":
+        axes |= {_RATE_LETTERS[t] for t in tokens if t in _RATE_LETTERS}
+    if quantity == "moment":
+        axes |= {_MOMENT_LETTERS[t] for t in tokens if t in _MOMENT_LETTERS}
+    return axes.pop() if len(axes) == 1 else None
+
+
+def _feature(var: ModelVariable) -> _Feature:
+    name_t = _tokens(var.name)
+    desc = (var.description or "").lower()
+    unit = (var.unit or (var.declaredType.unit if var.declaredType else None) or "").lower()
+    desc_t = _tokens(desc)
+    both = set(name_t) | set(desc_t)
+    per_second = "/s" in unit or "/s" in desc or "per second" in desc
+    moment_unit = bool(re.search(r"n\s*[.*·]?\s*m\b", unit + " " + desc))
+    single_rate = any(t in _RATE_LETTERS for t in name_t) and len(name_t) <= 2
+    if both & _MOMENT_WORDS or (moment_unit and not per_second):
+        quantity: str | None = "moment"
+    elif both & _RATE_WORDS or per_second or single_rate:
+        quantity = "rate"
+    elif both & _ANGLE_WORDS:
+        quantity = "angle"
+    else:
+        quantity = None
+    axis = _axis(name_t, quantity) or _axis(desc_t, quantity)
+    degrees = unit.startswith("deg") or "°" in unit or bool({"deg", "degree", "degrees"} & both)
+    return _Feature(
+        quantity=quantity,
+        axis=axis,
+        disturbance=bool(set(name_t) & _DIST_WORDS) or "disturbance" in desc,
+        command=bool(both & _CMD_WORDS),
+        initial=bool(set(name_t) & _INIT_WORDS) or "initial" in desc,
+        degrees=degrees,
+    )
+
+
+def _wanted(ours: str) -> tuple[str, str, str]:
+    """(group, quantity, axis) of one of our names."""
+    if ours in STATE_OUTPUTS:
+        i = STATE_OUTPUTS.index(ours)
+        return "output", ("angle" if i < 3 else "rate"), "xyz"[i % 3]
+    if ours in ACTUATOR_OUTPUTS:
+        return "output", "moment", ours[-1]
+    if ours in COMMAND_INPUTS:
+        return "command", "moment", ours[-1]
+    if ours in DISTURBANCE_INPUTS:
+        return "disturbance", "moment", ours[-1]
+    i = INITIAL_STATE.index(ours)
+    return "initial", ("angle" if i < 3 else "rate"), "xyz"[i % 3]
+
+
+def _group(var: ModelVariable, f: _Feature) -> str | None:
+    if var.type != "Real":
+        return None
+    if var.causality == "output":
+        return "output"
+    if var.causality == "input":
+        return "disturbance" if f.disturbance else "command"
+    if settable_problem(var) is None and f.initial:
+        return "initial"
+    return None
+
+
+@dataclass(frozen=True)
+class Suggestion:
+    """A suggested FMU variable for one of our names."""
+
+    ours: str
+    name: str | None
+    scale: float
+    note: str
+
+
+def suggest(md: ModelDescription) -> dict[str, Suggestion]:
+    """For each of our names, the FMU variable that most likely stands for it.
+
+    Matching uses the variables' causality, names, units and descriptions
+    (roll/phi/x/1, rate/omega/p, moment/torque/L, cmd/ref, dist, _0/start,
+    deg). ``Suggestion.name`` is ``None`` where nothing fits.
+    """
+    import difflib
+
+    feats = {v.name: _feature(v) for v in md.modelVariables}
+    by_name = {v.name: v for v in md.modelVariables}
+    taken: set[str] = set()
+    out: dict[str, Suggestion] = {}
+    everything = STATE_OUTPUTS + ACTUATOR_OUTPUTS + COMMAND_INPUTS + DISTURBANCE_INPUTS
+    for ours in everything + INITIAL_STATE:
+        group, quantity, axis = _wanted(ours)
+        exact = by_name.get(ours)
+        if exact is not None and _group(exact, feats[ours]) == group:
+            cands = [ours]
+        else:
+            cands = [
+                n
+                for n, f in feats.items()
+                if n not in taken
+                and _group(by_name[n], f) == group
+                and f.quantity == quantity
+                and f.axis == axis
+            ]
+        if not cands:
+            out[ours] = Suggestion(ours, None, 1.0, "no likely match")
+            continue
+        cands.sort(key=lambda n: -difflib.SequenceMatcher(None, ours, n).ratio())
+        best = cands[0]
+        taken.add(best)
+        f = feats[best]
+        scale = DEG if f.degrees and quantity in ("angle", "rate") else 1.0
+        note = by_name[best].description or ""
+        if len(cands) > 1:
+            note += f" (also possible: {', '.join(cands[1:4])})"
+        out[ours] = Suggestion(ours, best, scale, note.strip())
+    return out
+
+
+def _toml_entry(s: Suggestion) -> str:
+    if s.name is None:
+        return f"# {s.ours} = \"...\"  # {s.note}"
+    name = s.name.replace("\\", "\\\\").replace('"', '\\"')
+    value = f'"{name}"' if s.scale == 1.0 else f'{{ name = "{name}", scale = {s.scale!r} }}'
+    line = f"{s.ours} = {value}"
+    return f"{line}  # {s.note}" if s.note else line
+
+
+def _toml_key(name: str) -> str:
+    if re.fullmatch(r"[A-Za-z0-9_-]+", name):
+        return name
+    return '"' + name.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def suggested_map_text(md: ModelDescription) -> str:
+    """A plant map (TOML) suggested for ``md``; unmatched names are comments."""
+    sug = suggest(md)
+    lines = [
+        SUGGESTION_HEADER + " (check every line; scale turns the FMU's value into SI)",
+        "[outputs]",
+    ]
+    lines += [_toml_entry(sug[k]) for k in STATE_OUTPUTS + ACTUATOR_OUTPUTS]
+    lines += ["", "[inputs]"]
+    lines += [_toml_entry(sug[k]) for k in COMMAND_INPUTS + DISTURBANCE_INPUTS]
+    lines += ["", "[initial]"]
+    lines += [_toml_entry(sug[k]) for k in INITIAL_STATE]
+    used = {s.name for s in sug.values() if s.name}
+    params = [
+        v
+        for v in md.modelVariables
+        if v.name not in used and settable_problem(v) is None and v.causality == "parameter"
+        and v.type in ("Real", "Integer", "Boolean") and v.start is not None
+    ]
+    lines += ["", "[start]  # raw FMU start values set before initialisation; uncomment to change"]
+    for v in params:
+        desc = f"  # {v.description}" if v.description else ""
+        lines.append(f"# {_toml_key(v.name)} = {v.start}{desc}")
+    return "\n".join(lines) + "\n"
+
+
+def _capabilities(md: ModelDescription) -> str:
+    cs = md.coSimulation
+    if cs is None:
+        return "no Co-Simulation interface"
+    flags = (
+        "canHandleVariableCommunicationStepSize",
+        "canGetAndSetFMUstate",
+        "canSerializeFMUstate",
+        "canInterpolateInputs",
+        "needsExecutionTool",
+        "canBeInstantiatedOnlyOncePerProcess",
+        "providesDirectionalDerivative",
+    )
+    return ", ".join(f"{f}={'yes' if getattr(cs, f, False) else 'no'}" for f in flags)
+
+
+def inspect_fmu(path: str | Path) -> str:
+    """The report of ``cosim inspect``: identity, variables and a suggested plant map.
+
+    Raises :class:`~cosim.plant.PlantLoadError` when the file is not an FMU
+    at all (missing, not a zip, no or unreadable modelDescription.xml, not
+    FMI 2.0). An FMU the master cannot run for another reason (no
+    Co-Simulation interface, no binary for this platform) is still
+    reported, with the problem stated.
+    """
+    from fmpy import supported_platforms
+    from fmpy.model_description import read_model_description
+
+    p = Path(path)
+    problem = None
+    try:
+        md = read_description(p)
+    except PlantLoadError as exc:
+        text = str(exc)
+        if "no Co-Simulation interface" not in text and "no binary for this platform" not in text:
+            raise
+        problem = text
+        md = read_model_description(str(p), validate=False)
+    try:
+        platforms = ", ".join(supported_platforms(str(p))) or "none"
+    except (OSError, zipfile.BadZipFile):
+        platforms = "?"
+    de = md.defaultExperiment
+    experiment = (
+        "none"
+        if de is None
+        else ", ".join(
+            f"{k}={getattr(de, k)}"
+            for k in ("startTime", "stopTime", "stepSize", "tolerance")
+            if getattr(de, k) is not None
+        ) or "none"
+    )
+    ident = md.coSimulation.modelIdentifier if md.coSimulation else None
+    lines = [
+        f"FMU {p}",
+        f"  FMI version      {md.fmiVersion}",
+        f"  model name       {md.modelName}",
+        f"  description      {md.description or ''}",
+        f"  generation tool  {md.generationTool or '?'} ({md.generationDateAndTime or 'no date'})",
+        f"  GUID             {md.guid}",
+        f"  interfaces       {'Co-Simulation' if md.coSimulation else ''}"
+        f"{' Model-Exchange' if md.modelExchange else ''}".rstrip(),
+        f"  model identifier {ident or '-'}",
+        f"  capabilities     {_capabilities(md)}",
+        f"  platforms        {platforms}",
+        f"  default experiment {experiment}",
+    ]
+    if problem:
+        lines.append(f"  PROBLEM          {problem}")
+    rows = [("name", "causality", "variability", "type", "unit", "start", "description")]
+    for v in md.modelVariables:
+        unit = v.unit or (v.declaredType.unit if v.declaredType else None) or ""
+        rows.append(
+            (
+                v.name,
+                v.causality or "",
+                v.variability or "",
+                v.type or "",
+                unit,
+                "" if v.start is None else str(v.start),
+                v.description or "",
+            )
+        )
+    widths = [max(len(r[i]) for r in rows) for i in range(6)]
+    lines += ["", f"Variables ({len(md.modelVariables)})"]
+    for r in rows:
+        lines.append(
+            "  " + "  ".join(c.ljust(w) for c, w in zip(r[:6], widths, strict=True)) + "  " + r[6]
+        )
+    lines.append("")
+    sug = suggest(md)
+    if all(s.name == s.ours for s in sug.values()):
+        lines.append("This FMU has our plant's names and units: it needs no plant map.")
+    lines.append(suggested_map_text(md).rstrip("\n"))
+    return "\n".join(line.rstrip() for line in lines) + "\n"
