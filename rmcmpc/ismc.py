@@ -32,6 +32,12 @@ s-loop inside the layer, which with the plant's 0.02 s actuator lag is
 damped at 0.71. Inside the layer u_s acts as an integral action on the
 disturbance: a constant matched disturbance is cancelled with zero steady
 angle error (z keeps integrating while u_n != 0).
+
+Commands: u_s also compensates what the nominal model leaves out, including
+the plant's actuator lag, so the ISMC's peak |u| exceeds the LQR's: measured
+on the plant FMU (30 s), 0.214 N m on x in condition 1 (no disturbance; the
+LQR alone: 0.175) and 0.246 N m in condition 2 (0.05 N m of it cancels the
+disturbance).
 """
 
 from __future__ import annotations
