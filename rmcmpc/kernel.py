@@ -1,0 +1,388 @@
+"""Compiled Monte Carlo rollouts of MCMPC and RMCMPC (numba).
+
+One kernel, :func:`rollout_costs`, serves both phases and both prediction
+models (one compiled specialisation, cached on disk):
+
+* nominal phase (MCMPC, Eq. 24): input u = M + sigma e, state error
+  z = x - x_c (angles wrapped to (-pi, pi]), cost z^T Q_n z + u^T R_n u;
+* sliding-mode phase (RMCMPC, Eq. 27): input u_n* + u_s with u_s = M_s + sigma e,
+  z = x - x_n (no wrapping), cost s^T Q_s s + u_s^T R_s u_s with s = S_n z,
+  i.e. z^T (S_n^T Q_s S_n) z, so the kernel takes W = S_n^T Q_s S_n.
+
+Cost indexing (Eq. 24/27 as printed): J = sum_{i=0}^{H-1} z(k+i)^T W z(k+i)
++ v(k+i)^T R v(k+i), where z(k+i) uses the state at k+i *before* the input
+v(k+i) is applied (i = 0 is the measured state itself); the state x(k+H) is
+not costed.
+
+Layout: samples are processed in blocks of :data:`LANES`, parallel over blocks
+(``prange``); each block keeps its states structure-of-arrays in one scratch
+row (component-major, lane-minor) and every inner loop runs over the lanes with
+no library calls (polynomial sin/cos/log from :mod:`rmcmpc.sampling`), so LLVM
+vectorises it. Noise is generated in the loop from counters (no storage), the
+cost is accumulated in the loop, trajectories are never stored.
+
+Floating point: ``fastmath`` is limited to FMA contraction, reciprocal
+division and signed zeros, so NaN/inf propagate and are detected, and each
+sample's arithmetic does not depend on the thread that computes it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from rmcmpc.sampling import normals3, sample_noise, sincos
+
+LANES = 8
+"""Samples per block (the vectorised inner-loop length)."""
+
+NX = 9
+"""Length of the state vectors the kernel takes (rigid6 uses the first 6)."""
+
+_FM = {"contract", "arcp", "nsz"}
+_TWO_PI = 2.0 * np.pi
+_INV_TWO_PI = 1.0 / (2.0 * np.pi)
+_PI = np.pi
+
+# scratch rows of a block (each LANES long): states 0..8, noise 9..11, cost 12
+_E = 9
+_JR = 12
+NROWS = 13
+MODEL_CODES = {"rigid6": 0, "lagged9": 1}
+
+
+@njit(inline="always", cache=True)
+def _rates(phi, th, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz):
+    sp, cp = sincos(phi)
+    st, ct = sincos(th)
+    ic = 1.0 / ct
+    a = wy * sp + wz * cp
+    return (
+        wx + a * st * ic,
+        wy * cp - wz * sp,
+        a * ic,
+        (ax * wy * wz + tx) * ijx,
+        (ay * wx * wz + ty) * ijy,
+        (az * wx * wy + tz) * ijz,
+    )
+
+
+@njit(inline="always", cache=True)
+def _rk4_rigid(x0, x1, x2, x3, x4, x5, u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz):
+    h = 0.5 * dt
+    a0, a1, a2, a3, a4, a5 = _rates(x0, x1, x3, x4, x5, u0, u1, u2, ax, ay, az, ijx, ijy, ijz)
+    b0, b1, b2, b3, b4, b5 = _rates(
+        x0 + h * a0, x1 + h * a1, x3 + h * a3, x4 + h * a4, x5 + h * a5,
+        u0, u1, u2, ax, ay, az, ijx, ijy, ijz,
+    )
+    c0, c1, c2, c3, c4, c5 = _rates(
+        x0 + h * b0, x1 + h * b1, x3 + h * b3, x4 + h * b4, x5 + h * b5,
+        u0, u1, u2, ax, ay, az, ijx, ijy, ijz,
+    )
+    d0, d1, d2, d3, d4, d5 = _rates(
+        x0 + dt * c0, x1 + dt * c1, x3 + dt * c3, x4 + dt * c4, x5 + dt * c5,
+        u0, u1, u2, ax, ay, az, ijx, ijy, ijz,
+    )
+    g = dt / 6.0
+    return (
+        x0 + g * (a0 + 2.0 * (b0 + c0) + d0),
+        x1 + g * (a1 + 2.0 * (b1 + c1) + d1),
+        x2 + g * (a2 + 2.0 * (b2 + c2) + d2),
+        x3 + g * (a3 + 2.0 * (b3 + c3) + d3),
+        x4 + g * (a4 + 2.0 * (b4 + c4) + d4),
+        x5 + g * (a5 + 2.0 * (b5 + c5) + d5),
+    )
+
+
+@njit(inline="always", cache=True)
+def _rk4_lagged(x0, x1, x2, x3, x4, x5, t0, t1, t2, u0, u1, u2, dt,
+                ax, ay, az, ijx, ijy, ijz, ita):
+    h = 0.5 * dt
+    a0, a1, a2, a3, a4, a5 = _rates(x0, x1, x3, x4, x5, t0, t1, t2, ax, ay, az, ijx, ijy, ijz)
+    a6 = (u0 - t0) * ita
+    a7 = (u1 - t1) * ita
+    a8 = (u2 - t2) * ita
+    b0, b1, b2, b3, b4, b5 = _rates(
+        x0 + h * a0, x1 + h * a1, x3 + h * a3, x4 + h * a4, x5 + h * a5,
+        t0 + h * a6, t1 + h * a7, t2 + h * a8, ax, ay, az, ijx, ijy, ijz,
+    )
+    b6 = (u0 - (t0 + h * a6)) * ita
+    b7 = (u1 - (t1 + h * a7)) * ita
+    b8 = (u2 - (t2 + h * a8)) * ita
+    c0, c1, c2, c3, c4, c5 = _rates(
+        x0 + h * b0, x1 + h * b1, x3 + h * b3, x4 + h * b4, x5 + h * b5,
+        t0 + h * b6, t1 + h * b7, t2 + h * b8, ax, ay, az, ijx, ijy, ijz,
+    )
+    c6 = (u0 - (t0 + h * b6)) * ita
+    c7 = (u1 - (t1 + h * b7)) * ita
+    c8 = (u2 - (t2 + h * b8)) * ita
+    d0, d1, d2, d3, d4, d5 = _rates(
+        x0 + dt * c0, x1 + dt * c1, x3 + dt * c3, x4 + dt * c4, x5 + dt * c5,
+        t0 + dt * c6, t1 + dt * c7, t2 + dt * c8, ax, ay, az, ijx, ijy, ijz,
+    )
+    d6 = (u0 - (t0 + dt * c6)) * ita
+    d7 = (u1 - (t1 + dt * c7)) * ita
+    d8 = (u2 - (t2 + dt * c8)) * ita
+    g = dt / 6.0
+    return (
+        x0 + g * (a0 + 2.0 * (b0 + c0) + d0),
+        x1 + g * (a1 + 2.0 * (b1 + c1) + d1),
+        x2 + g * (a2 + 2.0 * (b2 + c2) + d2),
+        x3 + g * (a3 + 2.0 * (b3 + c3) + d3),
+        x4 + g * (a4 + 2.0 * (b4 + c4) + d4),
+        x5 + g * (a5 + 2.0 * (b5 + c5) + d5),
+        t0 + g * (a6 + 2.0 * (b6 + c6) + d6),
+        t1 + g * (a7 + 2.0 * (b7 + c7) + d7),
+        t2 + g * (a8 + 2.0 * (b8 + c8) + d8),
+    )
+
+
+@njit(inline="always", cache=True)
+def _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
+    """z^T W z + v^T R v with z = x - fr (angles wrapped when wrap == 1.0)."""
+    d0 = x0 - fr[0]
+    d1 = x1 - fr[1]
+    d2 = x2 - fr[2]
+    # wrap to (-pi, pi]: d + 2 pi floor((pi - d) / (2 pi)), as models.wrap_angle
+    d0 = d0 + wrap * _TWO_PI * np.floor((_PI - d0) * _INV_TWO_PI)
+    d1 = d1 + wrap * _TWO_PI * np.floor((_PI - d1) * _INV_TWO_PI)
+    d2 = d2 + wrap * _TWO_PI * np.floor((_PI - d2) * _INV_TWO_PI)
+    d3 = x3 - fr[3]
+    d4 = x4 - fr[4]
+    d5 = x5 - fr[5]
+    return (
+        d0 * (wt[0] * d0 + wt[1] * d1 + wt[2] * d2 + wt[3] * d3 + wt[4] * d4 + wt[5] * d5)
+        + d1 * (wt[6] * d1 + wt[7] * d2 + wt[8] * d3 + wt[9] * d4 + wt[10] * d5)
+        + d2 * (wt[11] * d2 + wt[12] * d3 + wt[13] * d4 + wt[14] * d5)
+        + d3 * (wt[15] * d3 + wt[16] * d4 + wt[17] * d5)
+        + d4 * (wt[18] * d4 + wt[19] * d5)
+        + d5 * (wt[20] * d5)
+        + v0 * (rt[0] * v0 + rt[1] * v1 + rt[2] * v2)
+        + v1 * (rt[3] * v1 + rt[4] * v2)
+        + v2 * (rt[5] * v2)
+    )
+
+
+@njit(parallel=True, fastmath=_FM, cache=True)
+def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key,
+                  params, dt, buf, costs):
+    """Costs of all sampled input sequences of one sampling pass (see module docstring).
+
+    model: 0 rigid6, 1 lagged9; x0 (9,) start state; mean, base (H, 3) [N m]
+    (input = base + mean + sigma e, the cost penalises mean + sigma e);
+    ref (H, 6) state reference; wrap 1.0 to wrap the angle errors, 0.0 not;
+    W (6, 6), R (3, 3) cost weights; sigma [N m]; kind 0 iid, 1 held, 2 ar1;
+    key (uint64) noise stream; params (4,) J_xx, J_yy, J_zz [kg m^2], T_a [s];
+    dt [s]; buf (n_blocks, NROWS * LANES) scratch; costs (n_blocks * LANES,) out.
+    """
+    H = mean.shape[0]
+    nblk = buf.shape[0]
+    L = LANES
+    ax = params[1] - params[2]
+    ay = params[2] - params[0]
+    az = params[0] - params[1]
+    ijx = 1.0 / params[0]
+    ijy = 1.0 / params[1]
+    ijz = 1.0 / params[2]
+    ita = 1.0 / params[3]
+    wt = (
+        W[0, 0], 2 * W[0, 1], 2 * W[0, 2], 2 * W[0, 3], 2 * W[0, 4], 2 * W[0, 5],
+        W[1, 1], 2 * W[1, 2], 2 * W[1, 3], 2 * W[1, 4], 2 * W[1, 5],
+        W[2, 2], 2 * W[2, 3], 2 * W[2, 4], 2 * W[2, 5],
+        W[3, 3], 2 * W[3, 4], 2 * W[3, 5],
+        W[4, 4], 2 * W[4, 5],
+        W[5, 5],
+    )
+    rt = (R[0, 0], 2 * R[0, 1], 2 * R[0, 2], R[1, 1], 2 * R[1, 2], R[2, 2])
+    cz = np.sqrt(1.0 - ar_coeff * ar_coeff)
+    s0, s1, s2, s3, s4, s5 = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
+    s6, s7, s8 = x0[6], x0[7], x0[8]
+    for blk in prange(nblk):
+        b = buf[blk]
+        p0 = blk * L
+        for ln in range(L):
+            b[ln] = s0
+            b[L + ln] = s1
+            b[2 * L + ln] = s2
+            b[3 * L + ln] = s3
+            b[4 * L + ln] = s4
+            b[5 * L + ln] = s5
+            b[6 * L + ln] = s6
+            b[7 * L + ln] = s7
+            b[8 * L + ln] = s8
+            b[_E * L + ln] = 0.0
+            b[(_E + 1) * L + ln] = 0.0
+            b[(_E + 2) * L + ln] = 0.0
+            b[_JR * L + ln] = 0.0
+        for i in range(H):
+            if kind != 1 or i == 0:
+                ar = kind == 2 and i > 0
+                ca = ar_coeff if ar else 0.0
+                cc = cz if ar else 1.0
+                for ln in range(L):
+                    z0, z1, z2 = normals3(key, p0 + ln, i, H)
+                    b[_E * L + ln] = ca * b[_E * L + ln] + cc * z0
+                    b[(_E + 1) * L + ln] = ca * b[(_E + 1) * L + ln] + cc * z1
+                    b[(_E + 2) * L + ln] = ca * b[(_E + 2) * L + ln] + cc * z2
+            m0, m1, m2 = mean[i, 0], mean[i, 1], mean[i, 2]
+            q0, q1, q2 = base[i, 0], base[i, 1], base[i, 2]
+            fr = (ref[i, 0], ref[i, 1], ref[i, 2], ref[i, 3], ref[i, 4], ref[i, 5])
+            if model == 0:
+                for ln in range(L):
+                    v0 = m0 + sigma * b[_E * L + ln]
+                    v1 = m1 + sigma * b[(_E + 1) * L + ln]
+                    v2 = m2 + sigma * b[(_E + 2) * L + ln]
+                    x0_, x1_, x2_ = b[ln], b[L + ln], b[2 * L + ln]
+                    x3_, x4_, x5_ = b[3 * L + ln], b[4 * L + ln], b[5 * L + ln]
+                    b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
+                                                   fr, wrap, wt, rt)
+                    y0, y1, y2, y3, y4, y5 = _rk4_rigid(
+                        x0_, x1_, x2_, x3_, x4_, x5_, q0 + v0, q1 + v1, q2 + v2, dt,
+                        ax, ay, az, ijx, ijy, ijz,
+                    )
+                    b[ln] = y0
+                    b[L + ln] = y1
+                    b[2 * L + ln] = y2
+                    b[3 * L + ln] = y3
+                    b[4 * L + ln] = y4
+                    b[5 * L + ln] = y5
+            else:
+                for ln in range(L):
+                    v0 = m0 + sigma * b[_E * L + ln]
+                    v1 = m1 + sigma * b[(_E + 1) * L + ln]
+                    v2 = m2 + sigma * b[(_E + 2) * L + ln]
+                    x0_, x1_, x2_ = b[ln], b[L + ln], b[2 * L + ln]
+                    x3_, x4_, x5_ = b[3 * L + ln], b[4 * L + ln], b[5 * L + ln]
+                    b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
+                                                   fr, wrap, wt, rt)
+                    y0, y1, y2, y3, y4, y5, y6, y7, y8 = _rk4_lagged(
+                        x0_, x1_, x2_, x3_, x4_, x5_, b[6 * L + ln], b[7 * L + ln],
+                        b[8 * L + ln], q0 + v0, q1 + v1, q2 + v2, dt,
+                        ax, ay, az, ijx, ijy, ijz, ita,
+                    )
+                    b[ln] = y0
+                    b[L + ln] = y1
+                    b[2 * L + ln] = y2
+                    b[3 * L + ln] = y3
+                    b[4 * L + ln] = y4
+                    b[5 * L + ln] = y5
+                    b[6 * L + ln] = y6
+                    b[7 * L + ln] = y7
+                    b[8 * L + ln] = y8
+        for ln in range(L):
+            costs[p0 + ln] = b[_JR * L + ln]
+
+
+@njit(cache=True)
+def elite_update(costs, P, n_elite, key, kind, ar_coeff, sigma, mean, out_mean,
+                 elite_idx, elite_cost, scratch):
+    """Elite selection and weighted mean of one sampling pass (Eqs. 25-26, 32).
+
+    Keeps the n_elite lowest finite costs among costs[:P] (ties: lower sample
+    index first), lambda = their sum, weights exp(-(J - J_min) / lambda)
+    (all 1 when lambda == 0), and writes out_mean = mean + sigma * sum w e / sum w
+    (= sum w U^p / sum w) using the regenerated noise of the elite samples.
+    Returns (lambda, number of elite samples used); 0 used means no finite cost.
+    scratch: (H, 3) work array.
+    """
+    n_used = 0
+    for p in range(P):
+        J = costs[p]
+        if not (np.inf > J):  # NaN or inf
+            continue
+        if n_used < n_elite:
+            pos = n_used
+            n_used += 1
+        elif elite_cost[n_used - 1] > J:
+            pos = n_used - 1
+        else:
+            continue
+        while pos > 0 and elite_cost[pos - 1] > J:
+            elite_cost[pos] = elite_cost[pos - 1]
+            elite_idx[pos] = elite_idx[pos - 1]
+            pos -= 1
+        elite_cost[pos] = J
+        elite_idx[pos] = p
+    H = mean.shape[0]
+    if n_used == 0:
+        return np.nan, 0
+    jmin = elite_cost[0]
+    lam = 0.0
+    for k in range(n_used):
+        lam += elite_cost[k]
+    for i in range(H):
+        for a in range(3):
+            out_mean[i, a] = 0.0
+    wsum = 0.0
+    for k in range(n_used):
+        w = np.exp(-(elite_cost[k] - jmin) / lam) if lam > 0.0 else 1.0
+        wsum += w
+        sample_noise(key, elite_idx[k], H, kind, ar_coeff, scratch)
+        for i in range(H):
+            for a in range(3):
+                out_mean[i, a] += w * scratch[i, a]
+    for i in range(H):
+        for a in range(3):
+            out_mean[i, a] = mean[i, a] + sigma * (out_mean[i, a] / wsum)
+    return lam, n_used
+
+
+@njit(cache=True)
+def rk4_point(model, x, u, dt, params, out):
+    """One RK4 step of one state: x (9,) -> out (9,), input u (3,) [N m] held over dt [s]."""
+    ax = params[1] - params[2]
+    ay = params[2] - params[0]
+    az = params[0] - params[1]
+    ijx = 1.0 / params[0]
+    ijy = 1.0 / params[1]
+    ijz = 1.0 / params[2]
+    ita = 1.0 / params[3]
+    if model == 0:
+        y = _rk4_rigid(x[0], x[1], x[2], x[3], x[4], x[5], u[0], u[1], u[2], dt,
+                       ax, ay, az, ijx, ijy, ijz)
+        for j in range(6):
+            out[j] = y[j]
+        for j in range(6, 9):
+            out[j] = x[j]
+    else:
+        y9 = _rk4_lagged(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8],
+                         u[0], u[1], u[2], dt, ax, ay, az, ijx, ijy, ijz, ita)
+        for j in range(9):
+            out[j] = y9[j]
+
+
+@njit(cache=True)
+def predict(model, x0, U, dt, params, out):
+    """Nominal prediction (Eq. 30): out[0] = x0, out[i+1] = RK4(out[i], U[i]); out (H, 9)."""
+    H = U.shape[0]
+    for j in range(9):
+        out[0, j] = x0[j]
+    for i in range(H - 1):
+        rk4_point(model, out[i], U[i], dt, params, out[i + 1])
+
+
+def n_blocks(samples: int) -> int:
+    """Number of LANES-sized blocks that hold `samples` samples."""
+    return -(-int(samples) // LANES)
+
+
+def warm_up() -> None:
+    """Compile (or load from the on-disk cache) every kernel with the project's argument types."""
+    H = 2
+    x0 = np.zeros(NX)
+    m = np.zeros((H, 3))
+    ref = np.zeros((H, 6))
+    W = np.eye(6)
+    R = np.eye(3)
+    params = np.array([0.01, 0.011, 0.015, 0.02])
+    buf = np.empty((1, NROWS * LANES))
+    costs = np.empty(LANES)
+    rollout_costs(np.int64(0), x0, m, m, ref, 1.0, W, R, 0.1, np.int64(0), 0.0,
+                  np.uint64(1), params, 0.002, buf, costs)
+    out = np.empty((H, 3))
+    idx = np.empty(2, dtype=np.int64)
+    ec = np.empty(2)
+    elite_update(costs, np.int64(LANES), np.int64(2), np.uint64(1), np.int64(0), 0.0, 0.1,
+                 m, out, idx, ec, np.empty((H, 3)))
+    pred = np.empty((H, NX))
+    predict(np.int64(0), x0, m, 0.002, params, pred)

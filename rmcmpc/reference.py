@@ -1,0 +1,152 @@
+"""Plain numpy reference of one MCMPC / RMCMPC control step (SPEC sections 3-4).
+
+Written for reading, not speed, straight from the equations, with
+:mod:`rmcmpc.models` for the dynamics. It takes the noise as input (e.g. from
+``controller.noise(step, iteration, phase)``), so the compiled controllers can
+be compared with it draw for draw.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rmcmpc.config import MCMPCConfig, RMCMPCConfig
+from rmcmpc.models import rk4_step, wrap_angle
+
+
+@dataclass
+class PhaseResult:
+    """Outcome of one sampling pass: U* (H, 3), all costs (P,), elite indices and costs, lambda."""
+
+    U: np.ndarray
+    costs: np.ndarray
+    elite_idx: np.ndarray
+    elite_costs: np.ndarray
+    lam: float
+
+
+def rollout_costs(cfg: MCMPCConfig, x0: np.ndarray, U_applied: np.ndarray, U_cost: np.ndarray,
+                  R: np.ndarray, stage_error) -> np.ndarray:
+    """J^p = sum_{i=0}^{H-1} stage_error(i, x^p(k+i)) + u^pT R u^p, x^p(k) = x0 (Eqs. 24/27).
+
+    U_applied (P, H, 3): the input the model is driven with; U_cost (P, H, 3):
+    the input the R term penalises; stage_error(i, X) -> (P,) the state term.
+    """
+    P, H, _ = U_applied.shape
+    X = np.tile(np.asarray(x0, dtype=float), (P, 1))
+    J = np.zeros(P)
+    for i in range(H):
+        J += stage_error(i, X) + np.einsum("pa,ab,pb->p", U_cost[:, i], R, U_cost[:, i])
+        X = rk4_step(cfg.model, X, U_applied[:, i], cfg.dt, cfg.params)
+    return J
+
+
+def select(costs: np.ndarray, U: np.ndarray, elite: int) -> PhaseResult:
+    """Elite P*, lambda = sum of elite costs (Eq. 26), weights, U* (Eq. 25/32)."""
+    J = np.where(np.isfinite(costs), costs, np.inf)
+    order = np.argsort(J, kind="stable")[:elite]
+    order = order[np.isfinite(J[order])]
+    if order.size == 0:
+        raise ValueError("all costs are non-finite")
+    Je = J[order]
+    lam = float(np.sum(Je))
+    w = np.exp(-(Je - Je.min()) / lam) if lam > 0 else np.ones_like(Je)
+    Ustar = np.einsum("p,pha->ha", w, U[order]) / np.sum(w)
+    return PhaseResult(Ustar, costs, order, Je, lam)
+
+
+def shift(U: np.ndarray) -> np.ndarray:
+    """Drop the first column, repeat the last (Eqs. 20-21)."""
+    return np.concatenate([U[1:], U[-1:]], axis=0)
+
+
+def nominal_phase(cfg: MCMPCConfig, mean: np.ndarray, x: np.ndarray, ref: np.ndarray,
+                  noises: list[np.ndarray]) -> PhaseResult:
+    """MCMPC's U_n* from measured x with I = len(noises) sampling passes."""
+    Q = np.array(cfg.Q_n)
+
+    def stage(i: int, X: np.ndarray) -> np.ndarray:
+        e = X[:, :6] - ref[i]
+        e[:, :3] = wrap_angle(e[:, :3])
+        return np.einsum("pa,ab,pb->p", e, Q, e)
+
+    res = None
+    m = mean
+    for eps in noises:
+        U = m[None] + cfg.sigma * eps
+        res = select(rollout_costs(cfg, x, U, U, np.array(cfg.R_n), stage), U, cfg.elite)
+        m = res.U
+    assert res is not None
+    return res
+
+
+def sliding_phase(cfg: RMCMPCConfig, mean_s: np.ndarray, U_n: np.ndarray, x: np.ndarray,
+                  x_nom: np.ndarray, noises: list[np.ndarray]) -> PhaseResult:
+    """RMCMPC's U_s* from measured x, nominal input U_n* and nominal prediction x_nom (H, 6)."""
+    S = np.array(cfg.S_n)
+    Qs = np.array(cfg.Q_s)
+
+    def stage(i: int, X: np.ndarray) -> np.ndarray:
+        s = (X[:, :6] - x_nom[i]) @ S.T  # Eq. 28
+        return np.einsum("pa,ab,pb->p", s, Qs, s)
+
+    res = None
+    m = mean_s
+    for eps in noises:
+        Us = m[None] + cfg.sigma * eps
+        J = rollout_costs(cfg, x, U_n[None] + Us, Us, np.array(cfg.R_s), stage)
+        res = select(J, Us, cfg.elite)
+        m = res.U
+    assert res is not None
+    return res
+
+
+@dataclass
+class ReferenceMCMPC:
+    """Step-by-step numpy MCMPC; ``step(ref, x, noises) -> u`` with ref (H, 6)."""
+
+    cfg: MCMPCConfig
+    mean_n: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.mean_n = np.zeros((self.cfg.horizon, 3))
+
+    def step(self, ref: np.ndarray, x: np.ndarray, noises_n: list[np.ndarray]) -> np.ndarray:
+        res = nominal_phase(self.cfg, self.mean_n, x, ref, noises_n)
+        self.last_n = res
+        self.mean_n = shift(res.U)
+        return res.U[0].copy()
+
+
+@dataclass
+class ReferenceRMCMPC:
+    """Step-by-step numpy RMCMPC; ``step(ref, x, noises_n, noises_s) -> u``."""
+
+    cfg: RMCMPCConfig
+    x0: np.ndarray
+
+    def __post_init__(self) -> None:
+        H = self.cfg.horizon
+        self.mean_n = np.zeros((H, 3))
+        self.mean_s = np.zeros((H, 3))
+        self.x_n = np.array(self.x0, dtype=float)  # x_n(0) = x(0)
+        self.u_n_prev: np.ndarray | None = None
+
+    def step(self, ref: np.ndarray, x: np.ndarray, noises_n: list[np.ndarray],
+             noises_s: list[np.ndarray]) -> np.ndarray:
+        cfg = self.cfg
+        res_n = nominal_phase(cfg, self.mean_n, x, ref, noises_n)
+        if self.u_n_prev is not None:  # Eq. 31, never reset to the measurement
+            self.x_n = rk4_step(cfg.model, self.x_n, self.u_n_prev, cfg.dt, cfg.params)
+        pred = [self.x_n]
+        for i in range(cfg.horizon - 1):  # Eq. 30
+            pred.append(rk4_step(cfg.model, pred[-1], res_n.U[i], cfg.dt, cfg.params))
+        x_nom = np.array(pred)[:, :6]
+        res_s = sliding_phase(cfg, self.mean_s, res_n.U, x, x_nom, noises_s)
+        self.last_n, self.last_s = res_n, res_s
+        self.u_n_prev = res_n.U[0].copy()
+        self.mean_n = shift(res_n.U)
+        self.mean_s = shift(res_s.U)
+        return res_n.U[0] + res_s.U[0]
