@@ -8,6 +8,7 @@ control-affine split ``x' = f(x) + g(x) u`` of the rigid-body model.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 
 import numpy as np
@@ -21,7 +22,7 @@ Vector3 = tuple[float, float, float]
 
 def check_dt(owner: str, dt: object) -> float:
     """A positive finite control period [s]."""
-    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+    if isinstance(dt, bool) or not isinstance(dt, numbers.Real) or not math.isfinite(dt) or dt <= 0:
         raise ValueError(f"{owner}.dt must be a positive finite number of seconds, got {dt!r}")
     return float(dt)
 
