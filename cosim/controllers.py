@@ -55,7 +55,7 @@ class ControllerEntry:
 
 
 def _sampling_config(config_cls: type, opts: ControllerOptions) -> object:
-    from rmcmpc.config import apply_preset
+    from rmcmpc.config import PRESETS, apply_preset
 
     base = {"dt": opts.dt, "seed": opts.seed}
     if opts.model is not None:
@@ -70,6 +70,9 @@ def _sampling_config(config_cls: type, opts: ControllerOptions) -> object:
                  if getattr(opts, k) is not None}
     if overrides:
         config = dataclasses.replace(config, **overrides)
+        named = PRESETS.get(config.preset or "", {})
+        if any(getattr(config, k) != v for k, v in named.items()):
+            config = dataclasses.replace(config, preset=None)  # no longer that preset
     return config
 
 
