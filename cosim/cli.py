@@ -1,4 +1,4 @@
-"""The ``cosim`` command line: ``run``, ``table`` and ``build-plant``.
+"""The ``cosim`` command line: ``run``, ``table``, ``build-plant`` and ``inspect``.
 
 Exit status: 0 success; 1 a run ended incomplete (plant or controller error,
 files still written) or the plant could not be built; 2 bad arguments (one
@@ -147,6 +147,9 @@ def _add_controller_options(p: argparse.ArgumentParser) -> None:
 def _add_plant_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant", type=_fmu_file, default=None, metavar="FILE.fmu",
                    help="plant FMU (default: the project's quadrotor FMU, built on first use)")
+    p.add_argument("--plant-map", type=Path, default=None, metavar="MAP.toml",
+                   help="plant map of a third-party FMU: which of its variables and units "
+                        "stand for ours (see README; `cosim inspect` suggests one)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -187,6 +190,10 @@ def build_parser() -> argparse.ArgumentParser:
     table.add_argument("--out", type=Path, default=Path("results/table"), metavar="DIR",
                        help="output folder (default results/table)")
 
+    inspect = sub.add_parser("inspect", help="an FMU's identity, variables and a suggested "
+                             "plant map")
+    inspect.add_argument("fmu", type=Path, metavar="FILE.fmu")
+
     build = sub.add_parser("build-plant", help="build the quadrotor plant FMU")
     build.add_argument("--out", type=Path, default=None, metavar="DIR",
                        help="output folder (default plant_fmu/build)")
@@ -218,11 +225,26 @@ def _check_controller(name: str, args: argparse.Namespace, seed: int) -> None:
         raise UsageError(str(exc)) from None
 
 
-def _check_plant(plant: Path) -> None:
+def _check_plant(plant: Path, plant_map: Path | None = None,
+                 conditions: Sequence[int] = (), controllers: Sequence[str] = (),
+                 args: argparse.Namespace | None = None) -> None:
+    """Load the plant (and its map) and check it serves every controller x condition."""
+    from cosim.controllers import make_controller
     from cosim.plant import FmuPlant, PlantLoadError
+    from cosim.plant_map import PlantMap
+    from cosim.scenario import condition
 
     try:
-        FmuPlant(plant).close()
+        pm = None if plant_map is None else PlantMap.from_toml(plant_map)
+        fmu = FmuPlant(plant, pm)
+        for name in controllers:
+            kwargs = {} if args is None else _controller_kwargs(args)
+            ctrl = make_controller(name, **kwargs)  # type: ignore[arg-type]
+            for c in conditions:
+                cond = condition(c)
+                fmu.require(n_measured=ctrl.n_measured, disturbance=not cond.disturbance.is_zero,
+                            initial_state=not cond.initial_state.is_zero, dt=ctrl.dt)
+        fmu.close()
     except PlantLoadError as exc:
         raise UsageError(str(exc).splitlines()[0]) from None
 
@@ -236,10 +258,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     _check_controller(args.controller, args, args.seed)
     plant = _resolve_plant(args)
-    _check_plant(plant)
+    _check_plant(plant, args.plant_map, [args.condition], [args.controller], args)
     out = args.out or Path("results") / f"{args.controller}-condition{args.condition}"
     spec = RunSpec(controller=args.controller, condition=args.condition, plant=str(plant),
                    duration=args.duration, seed=args.seed, out_dir=str(out),
+                   plant_map=None if args.plant_map is None else str(args.plant_map),
                    **_controller_kwargs(args))  # type: ignore[arg-type]
     n = int(round(args.duration / spec.dt))
     with tqdm(total=n, unit="step", desc=f"{args.controller} c{args.condition}",
@@ -273,12 +296,13 @@ def cmd_table(args: argparse.Namespace) -> int:
     for name in args.controllers:
         _check_controller(name, args, args.seed)
     plant = _resolve_plant(args)
-    _check_plant(plant)
+    _check_plant(plant, args.plant_map, args.conditions, args.controllers, args)
     out: Path = args.out
     seeds = [args.seed + i for i in range(args.seeds)]
     specs = [
         RunSpec(controller=ctrl, condition=c, plant=str(plant), duration=args.duration,
                 seed=s, out_dir=str(out / "runs" / f"c{c}-{ctrl}-s{s}"),
+                plant_map=None if args.plant_map is None else str(args.plant_map),
                 **_controller_kwargs(args))  # type: ignore[arg-type]
         for c in args.conditions for ctrl in args.controllers for s in seeds
     ]
@@ -323,7 +347,20 @@ def cmd_build_plant(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-COMMANDS = {"run": cmd_run, "table": cmd_table, "build-plant": cmd_build_plant}
+def cmd_inspect(args: argparse.Namespace) -> int:
+    """``cosim inspect FILE.fmu``: identity, variables and a suggested plant map."""
+    from cosim.inspect import inspect_fmu
+    from cosim.plant import PlantLoadError
+
+    try:
+        print(inspect_fmu(args.fmu), end="")
+    except PlantLoadError as exc:
+        raise UsageError(str(exc).splitlines()[0]) from None
+    return EXIT_OK
+
+
+COMMANDS = {"run": cmd_run, "table": cmd_table, "build-plant": cmd_build_plant,
+            "inspect": cmd_inspect}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

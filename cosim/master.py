@@ -228,6 +228,7 @@ class RunSpec:
     model: str = "rigid6"
     out_dir: str | None = None
     figure: bool = True
+    plant_map: str | None = None  # plant map (TOML) of a third-party FMU; None: our FMU
 
 
 def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> RunResult:
@@ -238,7 +239,12 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     ctrl = make_controller(spec.controller, dt=spec.dt, seed=spec.seed, preset=spec.preset,
                            sigma=spec.sigma, iterations=spec.iterations, samples=spec.samples,
                            horizon=spec.horizon, model=spec.model)
-    plant = FmuPlant(spec.plant)
+    plant_map = None
+    if spec.plant_map is not None:
+        from cosim.plant_map import PlantMap
+
+        plant_map = PlantMap.from_toml(spec.plant_map)
+    plant = FmuPlant(spec.plant, plant_map)
     result = run_closed_loop(plant, ctrl, cond, duration=spec.duration, dt=spec.dt,
                              seed=spec.seed, progress=progress)
     if spec.out_dir is not None:
