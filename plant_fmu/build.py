@@ -207,7 +207,10 @@ def _compile(model: FmuModel, sources: Path, binary: Path) -> str:
         proc = subprocess.run(command, capture_output=True, text=True, check=False)
     except OSError as exc:
         raise BuildError(f"could not run the C compiler {compiler}: {exc}") from exc
-    output = (proc.stdout + proc.stderr).strip()
+    # name the files of plant_fmu/, not their copies in the staging folder
+    output = (
+        (proc.stdout + proc.stderr).strip().replace(f"{sources}{os.sep}", f"{SOURCE_DIR}{os.sep}")
+    )
     if proc.returncode != 0:
         errors = [line for line in output.splitlines() if "error" in line]
         first = (errors or output.splitlines() or ["(no compiler output)"])[0]

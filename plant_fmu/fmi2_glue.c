@@ -801,14 +801,14 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     }
     t_end = currentCommunicationPoint + communicationStepSize;
     if (inst->stop_time_defined && t_end > inst->stop_time + tol) {
-        log_error(inst, "fmi2DoStep: step to t = %.17g goes beyond the stop time %.17g", t_end,
+        log_error(inst, "fmi2DoStep: step to t = %.10g goes beyond the stop time %.10g", t_end,
                   inst->stop_time);
         return fmi2Error;
     }
     for (i = 0; i < MODEL_INFO.n_variables; i++) {
         const ModelVariable *var = &MODEL_INFO.variables[i];
         if (var->causality == MODEL_INPUT && !isfinite(inst->values[i])) {
-            log_error(inst, "fmi2DoStep: input %s = %g is not finite at t = %.17g", var->name,
+            log_error(inst, "fmi2DoStep: input %s = %g is not finite at t = %.10g", var->name,
                       inst->values[i], inst->time);
             return fmi2Error;
         }
@@ -820,8 +820,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     for (k = 0; k < n; k++) {
         if (rk4_step(inst, xw, h, msg, sizeof msg)) {
             log_error(inst,
-                      "fmi2DoStep: step from t = %.17g to t = %.17g failed in RK4 sub-step %d "
-                      "of %d: %s; the state stays at t = %.17g",
+                      "fmi2DoStep: step from t = %.10g to t = %.10g failed in RK4 sub-step %d "
+                      "of %d: %s; the state stays at t = %.10g",
                       currentCommunicationPoint, t_end, k + 1, n, msg, inst->time);
             inst->phase = PH_ERROR;
             return fmi2Error;

@@ -645,7 +645,9 @@ def test_build_error_on_failed_compile(monkeypatch, tmp_path: Path) -> None:
     monkeypatch.setattr(plant_build, "SOURCE_DIR", src)
     with pytest.raises(BuildError) as info:
         build_model(QUADROTOR, tmp_path / "out")
-    assert re.search(r"compiling Quadrotor failed .*quadrotor\.c.*error", _one_line(info.value))
+    message = _one_line(info.value)
+    assert re.search(r"compiling Quadrotor failed .*quadrotor\.c.*error", message)
+    assert str(src / "quadrotor.c") in message  # the user's file, not the staging copy
 
 
 def test_build_error_without_fmpy(monkeypatch, tmp_path: Path) -> None:
