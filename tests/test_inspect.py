@@ -97,3 +97,23 @@ def test_not_an_fmu(tmp_path: Path) -> None:
     path.write_text("hello")
     with pytest.raises(PlantLoadError, match="not a zip archive"):
         inspect_fmu(path)
+
+
+def test_cli_inspect(fmus: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    from cosim.cli import main
+
+    assert main(["inspect", str(fmus["mismatch"])]) == 0
+    out = capsys.readouterr().out
+    assert "model name       QuadrotorMismatch" in out
+    assert 'd_y = "dist[2]"' in out
+
+
+def test_cli_inspect_bad_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from cosim.cli import main
+
+    path = tmp_path / "x.fmu"
+    path.write_bytes(b"PK")
+    assert main(["inspect", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert str(path) in err and "not a zip archive" in err
