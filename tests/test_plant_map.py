@@ -194,3 +194,16 @@ def test_mapped_rejects_bad_scale_directly() -> None:
         Mapped("x", 0.0)
     with pytest.raises(ValueError, match="non-empty"):
         Mapped("")
+
+
+def test_readme_example_is_the_deg_map() -> None:
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme[readme.index("## Third-party plant FMUs"):]
+    block = section[section.index("```toml") + len("```toml"):]
+    block = block[: block.index("```")]
+    import tomllib
+
+    example = PlantMap.from_dict(tomllib.loads(block), source="README")
+    shipped = PlantMap.from_toml(MAPS["deg"])
+    for table in ("outputs", "inputs", "initial", "start"):
+        assert dict(getattr(example, table)) == dict(getattr(shipped, table)), table
