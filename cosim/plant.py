@@ -25,6 +25,7 @@ import difflib
 import math
 import shutil
 import tempfile
+import weakref
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -484,6 +485,8 @@ class FmuPlant:
         self.log.clear()
         if self._unzipdir is None:
             self._unzipdir = tempfile.mkdtemp(prefix="cosim_plant_")
+            # removed by close(), or at garbage collection when close() was forgotten
+            self._cleanup = weakref.finalize(self, shutil.rmtree, self._unzipdir, True)
             extract(str(self.path), self._unzipdir)
         md = self.model_description
         try:
@@ -654,7 +657,7 @@ class FmuPlant:
         """Terminate and free the instance and remove the extracted files (idempotent)."""
         self._release()
         if self._unzipdir is not None:
-            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            self._cleanup()
             self._unzipdir = None
         self._state = "closed"
 
