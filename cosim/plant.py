@@ -160,9 +160,12 @@ def read_description(path: str | Path) -> ModelDescription:
         present = sorted(
             {n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2}
         )
+        sources = any(n.startswith("sources/") and n.endswith(".c") for n in names)
         raise PlantLoadError(
             f"{p}: no binary for this platform ({fmpy.platform}): {binary} is missing "
-            f"(binaries present for: {', '.join(present) or 'none'})"
+            f"(binaries present for: {', '.join(present) or 'none'}"
+            + ("; the FMU has C sources, which fmpy can compile for this platform)" if sources
+               else ")")
         )
     return md
 
