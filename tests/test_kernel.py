@@ -1,0 +1,177 @@
+"""Counter-based noise, polynomial math, and the compiled kernel's building blocks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numba import njit
+from scipy import stats
+
+from rmcmpc import kernel, sampling
+from rmcmpc.sampling import derive_key, log_unit, noise, sincos
+
+
+@njit(cache=True)
+def _sincos_array(x):
+    out = np.empty((x.size, 2))
+    for k in range(x.size):
+        s, c = sincos(x[k])
+        out[k, 0] = s
+        out[k, 1] = c
+    return out
+
+
+@njit(cache=True)
+def _log_array(x):
+    out = np.empty(x.size)
+    for k in range(x.size):
+        out[k] = log_unit(x[k])
+    return out
+
+
+def test_polynomial_sincos_matches_libm() -> None:
+    x = np.concatenate([np.linspace(-40.0, 40.0, 100_001), [0.0, np.pi / 4, -np.pi / 2, np.pi]])
+    out = _sincos_array(x)
+    np.testing.assert_allclose(out[:, 0], np.sin(x), rtol=0, atol=4e-16)
+    np.testing.assert_allclose(out[:, 1], np.cos(x), rtol=0, atol=4e-16)
+
+
+def test_polynomial_log_matches_libm() -> None:
+    rng = np.random.default_rng(0)
+    u = np.concatenate([rng.random(50_000), 2.0 ** -np.arange(0.0, 32.0, 0.01), [1.0, 2.0**-32]])
+    np.testing.assert_allclose(_log_array(u), np.log(u), rtol=3e-16, atol=3e-16)
+
+
+def test_keys_differ_by_every_counter() -> None:
+    keys = {int(derive_key(s, k, i, ph)) for s in (0, 1) for k in (0, 1, 2**40)
+            for i in (0, 1) for ph in (0, 1)}
+    assert len(keys) == 24
+
+
+def test_normals_are_standard_normal() -> None:
+    e = noise(derive_key(7, 3, 0, 0), 4000, 50, "iid")  # 600,000 draws
+    z = e.ravel()
+    n = z.size
+    se = 1.0 / np.sqrt(n)
+    assert abs(z.mean()) < 4 * se
+    assert abs(z.var() - 1.0) < 4 * np.sqrt(2.0) * se
+    assert abs(stats.skew(z)) < 4 * np.sqrt(6.0) * se
+    assert abs(stats.kurtosis(z)) < 4 * np.sqrt(24.0) * se
+    assert stats.kstest(z, "norm").pvalue > 1e-3
+    # no correlation between axes or neighbouring horizon steps or samples
+    for a, b in [(e[:, :, 0], e[:, :, 1]), (e[:, :, 0], e[:, :, 2]),
+                 (e[:, 1:, 1], e[:, :-1, 1]), (e[1:, :, 2], e[:-1, :, 2])]:
+        assert abs(np.corrcoef(a.ravel(), b.ravel())[0, 1]) < 5 / np.sqrt(a.size)
+
+
+def test_noise_depends_only_on_counters() -> None:
+    key = derive_key(1, 2, 0, 1)
+    full = noise(key, 40, 9, "ar1", 0.7)
+    some = noise(key, np.array([37, 3, 3]), 9, "ar1", 0.7)
+    np.testing.assert_array_equal(some, full[[37, 3, 3]])
+    other = noise(derive_key(1, 2, 1, 1), 40, 9, "ar1", 0.7)
+    assert not np.allclose(full, other)
+
+
+@pytest.mark.parametrize("a", [0.9, -0.5])
+def test_ar1_noise_statistics(a: float) -> None:
+    H = 12
+    e = noise(derive_key(11, 0, 0, 0), 20_000, H, "ar1", a)
+    n = e.shape[0] * 3
+    flat = lambda i: e[:, i, :].ravel()  # noqa: E731
+    for i in (0, 1, H - 1):
+        assert abs(flat(i).mean()) < 4 / np.sqrt(n)
+        assert abs(flat(i).var() - 1.0) < 4 * np.sqrt(2.0 / n)  # stationary variance
+    for lag in (1, 2, 5):
+        r = np.mean([np.corrcoef(flat(i), flat(i + lag))[0, 1] for i in range(H - lag)])
+        assert abs(r - a**lag) < 0.02
+
+
+def test_held_and_iid_noise_statistics() -> None:
+    H = 10
+    held = noise(derive_key(5, 0, 0, 0), 20_000, H, "held")
+    iid = noise(derive_key(5, 0, 0, 0), 20_000, H, "iid")
+    np.testing.assert_array_equal(held, np.repeat(held[:, :1], H, axis=1))
+    np.testing.assert_array_equal(held[:, 0], iid[:, 0])  # the same first draw
+    n = held.shape[0] * 3
+    assert abs(held.mean()) < 4 / np.sqrt(n) and abs(held[:, 0].var() - 1) < 4 * np.sqrt(2 / n)
+    for lag in (1, 4):
+        r = np.corrcoef(iid[:, :-lag].ravel(), iid[:, lag:].ravel())[0, 1]
+        assert abs(r) < 4 / np.sqrt(iid[:, :-lag].size)
+
+
+def _kernel_costs(model: int, x0, mean, base, ref, wrap, W, R, sigma, kind, a, key, P, dt=0.002):
+    params = np.array([0.010, 0.011, 0.015, 0.02])
+    nb = kernel.n_blocks(P)
+    buf = np.empty((nb, kernel.NROWS * kernel.LANES))
+    costs = np.empty(nb * kernel.LANES)
+    x9 = np.zeros(kernel.NX)
+    x9[: x0.size] = x0
+    kernel.rollout_costs(np.int64(model), x9, mean, base, ref, float(wrap), W, R, float(sigma),
+                         np.int64(kind), float(a), key, params, float(dt), buf, costs)
+    return costs[:P]
+
+
+def test_kernel_wraps_angle_errors_and_weights_inputs() -> None:
+    """H = 1: the cost is the stage cost of the measured state plus the input term."""
+    x0 = np.array([3.0, -3.1, 0.2, 0.5, 0.0, -0.1])
+    ref = np.array([[-3.0, 3.1, 0.0, 0.0, 0.1, 0.0]])
+    W = np.diag([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    W[0, 3] = W[3, 0] = 0.5
+    R = np.diag([1.0, 2.0, 3.0])
+    key = derive_key(0, 0, 0, 0)
+    mean = np.array([[0.1, -0.2, 0.3]])
+    J = _kernel_costs(0, x0, mean, np.zeros((1, 3)), ref, 1.0, W, R, 0.05, 0, 0.0, key, 5)
+    v = mean + 0.05 * noise(key, 5, 1)[:, 0]
+    d = x0 - ref[0]
+    d[:3] = (d[:3] + np.pi) % (2 * np.pi) - np.pi  # 6.0 -> 6 - 2 pi, -6.2 -> -6.2 + 2 pi
+    expected = d @ W @ d + np.einsum("pa,ab,pb->p", v, R, v)
+    np.testing.assert_allclose(J, expected, rtol=1e-13)
+    J_nowrap = _kernel_costs(0, x0, mean, np.zeros((1, 3)), ref, 0.0, W, R, 0.05, 0, 0.0, key, 5)
+    d = x0 - ref[0]
+    np.testing.assert_allclose(J_nowrap, d @ W @ d + np.einsum("pa,ab,pb->p", v, R, v), rtol=1e-13)
+
+
+def test_elite_selection_lambda_weights_by_hand() -> None:
+    costs = np.array([5.0, 1.0, np.inf, 3.0, np.nan, 2.0, 2.0, 9.0])
+    H, sigma = 3, 0.2
+    key = derive_key(4, 1, 0, 0)
+    mean = np.arange(9.0).reshape(H, 3) / 10
+    out = np.empty((H, 3))
+    idx = np.empty(3, dtype=np.int64)
+    ec = np.empty(3)
+    lam, n_used = kernel.elite_update(costs, np.int64(8), np.int64(3), key, np.int64(0), 0.0,
+                                      sigma, mean, out, idx, ec, np.empty((H, 3)))
+    assert n_used == 3
+    assert idx.tolist() == [1, 5, 6]  # lowest finite costs, ties by sample index
+    assert ec.tolist() == [1.0, 2.0, 2.0]
+    assert lam == 5.0  # lambda = sum of the elite costs
+    w = np.array([1.0, np.exp(-1 / 5), np.exp(-1 / 5)])  # exp(-(J - Jmin) / lambda)
+    U = mean + sigma * noise(key, np.array([1, 5, 6]), H)
+    np.testing.assert_allclose(out, np.einsum("p,pha->ha", w, U) / w.sum(), rtol=1e-14)
+    # fewer finite costs than P*: the finite ones are used; none finite: reported
+    lam, n_used = kernel.elite_update(np.array([np.nan, 4.0, np.inf] + [np.nan] * 5),
+                                      np.int64(8), np.int64(3), key, np.int64(0), 0.0, sigma,
+                                      mean, out, idx, ec, np.empty((H, 3)))
+    assert (n_used, lam, idx[0]) == (1, 4.0, 1)
+    lam, n_used = kernel.elite_update(np.full(8, np.nan), np.int64(8), np.int64(3), key,
+                                      np.int64(0), 0.0, sigma, mean, out, idx, ec,
+                                      np.empty((H, 3)))
+    assert n_used == 0
+
+
+def test_elite_all_zero_costs_gives_equal_weights() -> None:
+    key = derive_key(0, 0, 0, 0)
+    mean = np.zeros((2, 3))
+    out = np.empty((2, 3))
+    lam, n_used = kernel.elite_update(np.zeros(8), np.int64(8), np.int64(4), key, np.int64(0),
+                                      0.0, 0.1, mean, out, np.empty(4, dtype=np.int64),
+                                      np.empty(4), np.empty((2, 3)))
+    assert lam == 0.0 and n_used == 4
+    np.testing.assert_allclose(out, 0.1 * noise(key, 4, 2).mean(axis=0), rtol=1e-14)
+
+
+def test_noise_kind_codes() -> None:
+    assert [sampling.noise_code(k) for k in sampling.NOISE_KINDS] == [0, 1, 2]
+    with pytest.raises(ValueError, match="unknown noise structure 'x'"):
+        sampling.noise_code("x")

@@ -1,0 +1,169 @@
+"""MCMPC: compiled step against the numpy reference, warm start, seeds, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rmcmpc.config import MCMPCConfig, RMCMPCConfig
+from rmcmpc.interface import ControllerError
+from rmcmpc.mcmpc import MCMPC
+from rmcmpc.models import QuadrotorParams, lagged_rhs, rk4_step
+from rmcmpc.reference import ReferenceMCMPC, ReferenceRMCMPC, shift
+from rmcmpc.rmcmpc import RMCMPC
+
+
+def moving_target(t: np.ndarray) -> np.ndarray:
+    t = np.asarray(t, dtype=float)
+    z = np.zeros_like(t)
+    return np.stack([0.6 * np.sin(t), 0.4 * np.cos(t), 3.0 * np.cos(t), z, z, z], axis=1)
+
+
+def run_against_reference(cls, cfg, steps: int = 5) -> float:
+    """Largest |u - u_ref| over a few closed-loop steps, reference fed the controller's noise."""
+    c = cls(cfg)
+    x = np.zeros(c.n_measured)
+    x[:6] = [0.7, -0.5, 3.1, 0.3, -0.2, 0.1]
+    c.reset(x, 0.0, moving_target)
+    ref = ReferenceMCMPC(cfg) if cls is MCMPC else ReferenceRMCMPC(cfg, x)
+    err = 0.0
+    for k in range(steps):
+        t = k * cfg.dt
+        u = c.step(t, x)
+        target = moving_target(t + np.arange(cfg.horizon) * cfg.dt)
+        nn = [c.noise(k, i, 0) for i in range(cfg.iterations)]
+        if cls is MCMPC:
+            u_ref = ref.step(target, x, nn)
+        else:
+            ns = [c.noise(k, i, 1) for i in range(cfg.iterations)]
+            u_ref = ref.step(target, x, nn, ns)
+            d = c.diagnostics()
+            np.testing.assert_allclose(d["x_n"], ref.x_n[:6], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(d["elite_costs_s"], ref.last_s.elite_costs, rtol=1e-10)
+            assert d["lambda_s"] == pytest.approx(ref.last_s.lam, rel=1e-10)
+        d = c.diagnostics()
+        np.testing.assert_allclose(d["elite_costs_n"], ref.last_n.elite_costs, rtol=1e-10)
+        assert d["lambda_n"] == pytest.approx(ref.last_n.lam, rel=1e-10)
+        err = max(err, float(np.max(np.abs(u - u_ref))))
+        x = rk4_step(cfg.model, x, u + 0.05, cfg.dt, cfg.params)  # a disturbed plant
+    return err
+
+
+@pytest.mark.parametrize("model", ["rigid6", "lagged9"])
+@pytest.mark.parametrize("noise", ["iid", "ar1", "held"])
+def test_compiled_mcmpc_equals_numpy_reference(model: str, noise: str) -> None:
+    cfg = MCMPCConfig(samples=21, horizon=6, elite=4, iterations=2, model=model, noise=noise,
+                      ar_coeff=0.6, seed=3)
+    assert run_against_reference(MCMPC, cfg) < 1e-10
+
+
+@pytest.mark.parametrize("model", ["rigid6", "lagged9"])
+def test_compiled_rmcmpc_equals_numpy_reference(model: str) -> None:
+    cfg = RMCMPCConfig(samples=19, horizon=7, elite=3, iterations=2, model=model, seed=8)
+    assert run_against_reference(RMCMPC, cfg) < 1e-10
+
+
+def test_warm_start_shift() -> None:
+    cfg = MCMPCConfig(samples=16, horizon=5, elite=3, seed=1)
+    c = MCMPC(cfg)
+    x = np.array([0.3, 0.1, -0.2, 0.0, 0.0, 0.0])
+    c.reset(x)
+    np.testing.assert_array_equal(c.mean_n, np.zeros((5, 3)))  # Eq. 22
+    ref = ReferenceMCMPC(cfg)
+    u = c.step(0.0, x)
+    ref.step(np.zeros((5, 6)), x, [c.noise(0, 0)])
+    U = ref.last_n.U
+    np.testing.assert_allclose(u, U[0], atol=1e-12)
+    np.testing.assert_allclose(c.mean_n, np.vstack([U[1:], U[-1:]]), atol=1e-12)
+    np.testing.assert_array_equal(shift(np.arange(6.0).reshape(3, 2)), [[2, 3], [4, 5], [4, 5]])
+
+
+@pytest.mark.parametrize("cls", [MCMPC, RMCMPC])
+def test_same_seed_same_commands_other_seed_differs(cls) -> None:
+    import numba
+
+    def run(seed: int, threads: int) -> np.ndarray:
+        numba.set_num_threads(threads)
+        try:
+            cfg_cls = MCMPCConfig if cls is MCMPC else RMCMPCConfig
+            c = cls(cfg_cls(samples=40, horizon=8, elite=4, iterations=2, seed=seed))
+            x = np.array([0.5, -0.3, 0.2, 0.0, 0.1, 0.0])
+            c.reset(x)
+            out = []
+            for k in range(6):
+                u = c.step(k * 0.002, x)
+                out.append(u)
+                x = rk4_step("rigid6", x, u, 0.002, QuadrotorParams())
+            return np.array(out)
+        finally:
+            numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+
+    a = run(5, numba.config.NUMBA_NUM_THREADS)
+    np.testing.assert_array_equal(a, run(5, 1))  # bit for bit, whatever the thread count
+    np.testing.assert_array_equal(a, run(5, numba.config.NUMBA_NUM_THREADS))
+    assert np.max(np.abs(a - run(6, 1))) > 1e-4
+
+
+@pytest.mark.parametrize("cls", [MCMPC, RMCMPC])
+def test_bad_measurement_and_lost_model_raise(cls) -> None:
+    c = cls(RMCMPCConfig(samples=16, horizon=4, elite=2))
+    with pytest.raises(ControllerError, match="reset"):
+        c.step(0.0, np.zeros(6))
+    c.reset(np.zeros(6))
+    with pytest.raises(ControllerError, match="not finite at index \\[4\\]"):
+        c.step(0.0, np.array([0, 0, 0, 0, np.nan, 0.0]))
+    with pytest.raises(ControllerError, match="non-finite costs"):
+        c.step(0.0, np.array([0, 0, 0, 1e200, 1e200, 1e200]))
+    c.reset(np.zeros(6), 0.0, lambda t: np.zeros((3, 6)))
+    with pytest.raises(ControllerError, match="shape"):
+        c.step(0.0, np.zeros(6))
+
+
+def test_describe_records_sampling_parameters() -> None:
+    from rmcmpc.config import apply_preset
+
+    c = RMCMPC(apply_preset(RMCMPCConfig(samples=16, horizon=4), "paper-fit"))
+    d = c.describe()
+    assert (d["name"], d["preset"], d["sigma"], d["iterations"]) == ("rmcmpc", "paper-fit", 0.01, 3)
+    import json
+
+    json.dumps(d)
+    assert MCMPC().describe()["preset"] is None
+    assert RMCMPC(RMCMPCConfig(model="lagged9", samples=8, elite=2, horizon=2)).n_measured == 9
+
+
+def _disturbed_plant_step(x: np.ndarray, u: np.ndarray, d: np.ndarray, dt: float) -> np.ndarray:
+    """RK4 of the 9-state plant (SPEC section 1) with a matched disturbance moment d."""
+    p = QuadrotorParams()
+    J = np.array([p.J_xx, p.J_yy, p.J_zz])
+
+    def f(z: np.ndarray) -> np.ndarray:
+        dz = lagged_rhs(z, u, p)
+        dz[3:6] += d / J
+        return dz
+
+    k1 = f(x)
+    k2 = f(x + 0.5 * dt * k1)
+    k3 = f(x + 0.5 * dt * k2)
+    k4 = f(x + dt * k3)
+    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def test_rmcmpc_removes_the_offset_of_mcmpc_under_constant_disturbance() -> None:
+    d = np.array([0.05, 0.05, 0.05])
+    steps = 1000
+    errors = {}
+    for cls, cfg_cls in ((MCMPC, MCMPCConfig), (RMCMPC, RMCMPCConfig)):
+        c = cls(cfg_cls(samples=48, horizon=40, elite=5, seed=1))
+        x = np.zeros(9)
+        x[:3] = np.radians([10.0, -10.0, 5.0])
+        c.reset(x[:6])
+        angles = []
+        for k in range(steps):
+            u = c.step(k * 0.002, x[:6])
+            x = _disturbed_plant_step(x, u, d, 0.002)
+            angles.append(x[:3])
+        tail = np.array(angles[int(0.6 * steps):])
+        errors[cls.name] = float(np.linalg.norm(tail.mean(axis=0)))
+    assert errors["mcmpc"] > np.radians(5.0), errors  # MCMPC keeps an offset
+    assert errors["rmcmpc"] < errors["mcmpc"] / 3, errors
