@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
+import re
+import signal
 import subprocess
 import sys
 import zipfile
@@ -94,3 +97,25 @@ def test_table_with_seeds(quadrotor_fmu: Path, tmp_path: Path) -> None:
         assert (out / f"condition{c}.png").is_file()
     assert (out / "runs" / "c5-ismc-s1" / "run.json").is_file()
     assert "Performance indices" in p.stdout
+
+
+def test_ctrl_c_writes_partial_result(quadrotor_fmu: Path, tmp_path: Path) -> None:
+    out = tmp_path / "interrupted"
+    p = subprocess.Popen(
+        [sys.executable, "-m", "cosim.cli", "run", "--controller", "lqr", "--condition", "1",
+         "--duration", "600", "--plant", str(quadrotor_fmu), "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    seen = b""
+    while not re.search(rb"[1-9][0-9]*/300000", seen):  # steps are being recorded
+        chunk = os.read(p.stderr.fileno(), 4096)  # type: ignore[union-attr]
+        assert chunk, "cosim run ended before it showed progress"
+        seen += chunk
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err.decode()
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["complete"] is False and meta["interrupted"] is True
+    assert 0 < meta["rows"]["n_steps"] < 300000 and "interrupted" in meta["error"]
+    assert (out / "result.csv").is_file()
