@@ -8,14 +8,20 @@ line on stderr); 130 interrupted with Ctrl-C (what was recorded is written).
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import zipfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from cosim.controllers import controller_names
 from cosim.scenario import CONDITION_NUMBERS
+
+if TYPE_CHECKING:
+    from cosim.master import RunSpec
+    from cosim.results import RunRecord
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -189,6 +195,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_plant_option(table)
     table.add_argument("--out", type=Path, default=Path("results/table"), metavar="DIR",
                        help="output folder (default results/table)")
+    table.add_argument("--resume", action="store_true",
+                       help="reuse runs already saved under DIR/runs with the same controller "
+                            "configuration, condition, seed, duration and plant GUID (runs "
+                            "that were interrupted are run again)")
 
     inspect = sub.add_parser("inspect", help="an FMU's identity, variables and a suggested "
                              "plant map")
@@ -285,6 +295,49 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _plant_guid(plant: Path, plant_map: Path | None) -> str:
+    from cosim.plant import FmuPlant
+    from cosim.plant_map import PlantMap
+
+    fmu = FmuPlant(plant, None if plant_map is None else PlantMap.from_toml(plant_map))
+    try:
+        return str(fmu.guid)
+    finally:
+        fmu.close()
+
+
+def _saved_record(spec: RunSpec, guid: str | None) -> RunRecord | None:
+    """The record of a run saved in ``spec.out_dir`` by the same configuration, else None."""
+    from cosim.controllers import make_controller
+    from cosim.results import RUN_JSON, RunRecord, load_result, to_json_value
+
+    path = Path(spec.out_dir or "") / RUN_JSON
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    ctrl = make_controller(spec.controller, dt=spec.dt, seed=spec.seed, preset=spec.preset,
+                           sigma=spec.sigma, iterations=spec.iterations, samples=spec.samples,
+                           horizon=spec.horizon, model=spec.model)
+    same = (
+        not meta.get("interrupted", True)
+        and meta.get("controller") == spec.controller
+        and meta.get("seed") == spec.seed
+        and meta.get("duration_s") == spec.duration
+        and meta.get("dt_s") == spec.dt
+        and (meta.get("condition") or {}).get("number") == spec.condition
+        and (meta.get("plant") or {}).get("guid") == guid
+        and meta.get("controller_config") == to_json_value(ctrl.describe())
+    )
+    if not same:
+        return None
+    try:
+        result = load_result(path.parent)
+    except (OSError, ValueError, KeyError):
+        return None
+    return RunRecord.from_result(result, spec.condition, spec.out_dir)
+
+
 def cmd_table(args: argparse.Namespace) -> int:
     """``cosim table``: conditions x controllers x seeds, then table and figures."""
     from tqdm import tqdm
@@ -309,12 +362,19 @@ def cmd_table(args: argparse.Namespace) -> int:
     n = int(round(args.duration / 0.002))
     records = []
     interrupted = False
+    reused = 0
+    guid = _plant_guid(plant, args.plant_map) if args.resume else None
     with tqdm(total=n * len(specs), unit="step", mininterval=1.0, file=sys.stderr,
               desc="cosim table") as bar:
         for i, spec in enumerate(specs):
             bar.set_postfix_str(f"run {i + 1}/{len(specs)}: c{spec.condition} "
                                 f"{spec.controller} seed {spec.seed}")
-            rec = run_one(spec, progress=bar.update)
+            rec = _saved_record(spec, guid) if args.resume else None
+            if rec is not None:
+                reused += 1
+                bar.update(n)
+            else:
+                rec = run_one(spec, progress=bar.update)
             records.append(rec)
             if rec.interrupted:
                 interrupted = True
@@ -331,7 +391,8 @@ def cmd_table(args: argparse.Namespace) -> int:
             figures.append(plot_comparison(results, out / f"condition{c}.png"))
     print(format_table_md(table, title))
     print(f"wrote {paths['md']}, {paths['csv']}, {paths['runs']}, {len(figures)} comparison "
-          f"figure(s) and {len(records)} run folder(s) under {out / 'runs'}")
+          f"figure(s) and {len(records)} run folder(s) under {out / 'runs'}"
+          + (f" ({reused} reused)" if args.resume else ""))
     if interrupted:
         print("cosim: interrupted (KeyboardInterrupt); partial table written", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -229,10 +229,14 @@ def _clean_json(obj: object) -> object:
     return obj
 
 
+def to_json_value(data: object) -> object:
+    """``data`` as it reads back from run.json (numpy to lists, NaN to None)."""
+    return _clean_json(json.loads(json.dumps(data, default=_json_default)))
+
+
 def write_json(path: Path, data: dict) -> None:
     """Write ``data`` as indented strict JSON (NaN -> null)."""
-    text = json.dumps(_clean_json(json.loads(json.dumps(data, default=_json_default))), indent=2)
-    Path(path).write_text(text + "\n")
+    Path(path).write_text(json.dumps(to_json_value(data), indent=2) + "\n")
 
 
 def save_result(result: RunResult, out_dir: Path | str) -> tuple[Path, Path]:

@@ -119,3 +119,18 @@ def test_ctrl_c_writes_partial_result(quadrotor_fmu: Path, tmp_path: Path) -> No
     assert meta["complete"] is False and meta["interrupted"] is True
     assert 0 < meta["rows"]["n_steps"] < 300000 and "interrupted" in meta["error"]
     assert (out / "result.csv").is_file()
+
+
+def test_table_resume_reuses_matching_runs(quadrotor_fmu: Path, tmp_path: Path) -> None:
+    out = tmp_path / "t"
+    base = ["table", "--conditions", "1", "--controllers", "lqr", "--plant", str(quadrotor_fmu),
+            "--out", str(out), "--resume"]
+    first = _cosim(*base, "--duration", "0.1")
+    assert first.returncode == 0 and "(0 reused)" in first.stdout, first.stderr
+    saved = (out / "runs" / "c1-lqr-s0" / "run.json").read_text()
+    again = _cosim(*base, "--duration", "0.1")
+    assert again.returncode == 0 and "(1 reused)" in again.stdout
+    assert (out / "runs" / "c1-lqr-s0" / "run.json").read_text() == saved
+    assert again.stdout.split("wrote")[0] == first.stdout.split("wrote")[0]  # same table
+    longer = _cosim(*base, "--duration", "0.2")  # another configuration: run again
+    assert longer.returncode == 0 and "(0 reused)" in longer.stdout
