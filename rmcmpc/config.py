@@ -111,6 +111,8 @@ class MCMPCConfig:
         positive_float("sigma")
         positive_int("iterations")
         positive_int("seed", 0)
+        if self.seed >= 2**63:
+            fail("seed", "must be below 2**63")
         if self.model not in MODELS:
             fail("model", f"must be one of {MODELS}")
         if not isinstance(self.params, QuadrotorParams):

@@ -31,7 +31,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from rmcmpc.sampling import normals3, sample_noise, sincos
+from rmcmpc.sampling import (
+    derive_key_compiled,
+    normal_pair,
+    pair_counter,
+    sample_noise,
+    sincos,
+)
 
 LANES = 8
 """Samples per block (the vectorised inner-loop length)."""
@@ -44,10 +50,12 @@ _TWO_PI = 2.0 * np.pi
 _INV_TWO_PI = 1.0 / (2.0 * np.pi)
 _PI = np.pi
 
-# scratch rows of a block (each LANES long): states 0..8, noise 9..11, cost 12
+# scratch rows of a block (each LANES long): states 0..8, noise 9..11, cost 12,
+# the normal kept for the next horizon step 13
 _E = 9
 _JR = 12
-NROWS = 13
+_KEEP = 13
+NROWS = 14
 MODEL_CODES = {"rigid6": 0, "lagged9": 1}
 
 
@@ -70,70 +78,74 @@ def _rates(phi, th, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz):
 @njit(inline="always", cache=True)
 def _rk4_rigid(x0, x1, x2, x3, x4, x5, u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz):
     h = 0.5 * dt
-    a0, a1, a2, a3, a4, a5 = _rates(x0, x1, x3, x4, x5, u0, u1, u2, ax, ay, az, ijx, ijy, ijz)
-    b0, b1, b2, b3, b4, b5 = _rates(
-        x0 + h * a0, x1 + h * a1, x3 + h * a3, x4 + h * a4, x5 + h * a5,
+    k0, k1, k2, k3, k4, k5 = _rates(x0, x1, x3, x4, x5, u0, u1, u2, ax, ay, az, ijx, ijy, ijz)
+    s0, s1, s2, s3, s4, s5 = k0, k1, k2, k3, k4, k5
+    k0, k1, k2, k3, k4, k5 = _rates(
+        x0 + h * k0, x1 + h * k1, x3 + h * k3, x4 + h * k4, x5 + h * k5,
         u0, u1, u2, ax, ay, az, ijx, ijy, ijz,
     )
-    c0, c1, c2, c3, c4, c5 = _rates(
-        x0 + h * b0, x1 + h * b1, x3 + h * b3, x4 + h * b4, x5 + h * b5,
+    s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
+    s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
+    k0, k1, k2, k3, k4, k5 = _rates(
+        x0 + h * k0, x1 + h * k1, x3 + h * k3, x4 + h * k4, x5 + h * k5,
         u0, u1, u2, ax, ay, az, ijx, ijy, ijz,
     )
-    d0, d1, d2, d3, d4, d5 = _rates(
-        x0 + dt * c0, x1 + dt * c1, x3 + dt * c3, x4 + dt * c4, x5 + dt * c5,
+    s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
+    s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
+    k0, k1, k2, k3, k4, k5 = _rates(
+        x0 + dt * k0, x1 + dt * k1, x3 + dt * k3, x4 + dt * k4, x5 + dt * k5,
         u0, u1, u2, ax, ay, az, ijx, ijy, ijz,
     )
     g = dt / 6.0
     return (
-        x0 + g * (a0 + 2.0 * (b0 + c0) + d0),
-        x1 + g * (a1 + 2.0 * (b1 + c1) + d1),
-        x2 + g * (a2 + 2.0 * (b2 + c2) + d2),
-        x3 + g * (a3 + 2.0 * (b3 + c3) + d3),
-        x4 + g * (a4 + 2.0 * (b4 + c4) + d4),
-        x5 + g * (a5 + 2.0 * (b5 + c5) + d5),
+        x0 + g * (s0 + k0),
+        x1 + g * (s1 + k1),
+        x2 + g * (s2 + k2),
+        x3 + g * (s3 + k3),
+        x4 + g * (s4 + k4),
+        x5 + g * (s5 + k5),
     )
 
 
 @njit(inline="always", cache=True)
 def _rk4_lagged(x0, x1, x2, x3, x4, x5, t0, t1, t2, u0, u1, u2, dt,
                 ax, ay, az, ijx, ijy, ijz, ita):
+    # RK4 in accumulation form (s = k1 + 2 k2 + 2 k3), fewer values live at once
     h = 0.5 * dt
-    a0, a1, a2, a3, a4, a5 = _rates(x0, x1, x3, x4, x5, t0, t1, t2, ax, ay, az, ijx, ijy, ijz)
-    a6 = (u0 - t0) * ita
-    a7 = (u1 - t1) * ita
-    a8 = (u2 - t2) * ita
-    b0, b1, b2, b3, b4, b5 = _rates(
-        x0 + h * a0, x1 + h * a1, x3 + h * a3, x4 + h * a4, x5 + h * a5,
-        t0 + h * a6, t1 + h * a7, t2 + h * a8, ax, ay, az, ijx, ijy, ijz,
+    k0, k1, k2, k3, k4, k5 = _rates(x0, x1, x3, x4, x5, t0, t1, t2, ax, ay, az, ijx, ijy, ijz)
+    k6, k7, k8 = (u0 - t0) * ita, (u1 - t1) * ita, (u2 - t2) * ita
+    s0, s1, s2, s3, s4, s5, s6, s7, s8 = k0, k1, k2, k3, k4, k5, k6, k7, k8
+    y6, y7, y8 = t0 + h * k6, t1 + h * k7, t2 + h * k8
+    k0, k1, k2, k3, k4, k5 = _rates(
+        x0 + h * k0, x1 + h * k1, x3 + h * k3, x4 + h * k4, x5 + h * k5,
+        y6, y7, y8, ax, ay, az, ijx, ijy, ijz,
     )
-    b6 = (u0 - (t0 + h * a6)) * ita
-    b7 = (u1 - (t1 + h * a7)) * ita
-    b8 = (u2 - (t2 + h * a8)) * ita
-    c0, c1, c2, c3, c4, c5 = _rates(
-        x0 + h * b0, x1 + h * b1, x3 + h * b3, x4 + h * b4, x5 + h * b5,
-        t0 + h * b6, t1 + h * b7, t2 + h * b8, ax, ay, az, ijx, ijy, ijz,
+    k6, k7, k8 = (u0 - y6) * ita, (u1 - y7) * ita, (u2 - y8) * ita
+    s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
+    s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
+    s6, s7, s8 = s6 + 2.0 * k6, s7 + 2.0 * k7, s8 + 2.0 * k8
+    y6, y7, y8 = t0 + h * k6, t1 + h * k7, t2 + h * k8
+    k0, k1, k2, k3, k4, k5 = _rates(
+        x0 + h * k0, x1 + h * k1, x3 + h * k3, x4 + h * k4, x5 + h * k5,
+        y6, y7, y8, ax, ay, az, ijx, ijy, ijz,
     )
-    c6 = (u0 - (t0 + h * b6)) * ita
-    c7 = (u1 - (t1 + h * b7)) * ita
-    c8 = (u2 - (t2 + h * b8)) * ita
-    d0, d1, d2, d3, d4, d5 = _rates(
-        x0 + dt * c0, x1 + dt * c1, x3 + dt * c3, x4 + dt * c4, x5 + dt * c5,
-        t0 + dt * c6, t1 + dt * c7, t2 + dt * c8, ax, ay, az, ijx, ijy, ijz,
+    k6, k7, k8 = (u0 - y6) * ita, (u1 - y7) * ita, (u2 - y8) * ita
+    s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
+    s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
+    s6, s7, s8 = s6 + 2.0 * k6, s7 + 2.0 * k7, s8 + 2.0 * k8
+    y6, y7, y8 = t0 + dt * k6, t1 + dt * k7, t2 + dt * k8
+    k0, k1, k2, k3, k4, k5 = _rates(
+        x0 + dt * k0, x1 + dt * k1, x3 + dt * k3, x4 + dt * k4, x5 + dt * k5,
+        y6, y7, y8, ax, ay, az, ijx, ijy, ijz,
     )
-    d6 = (u0 - (t0 + dt * c6)) * ita
-    d7 = (u1 - (t1 + dt * c7)) * ita
-    d8 = (u2 - (t2 + dt * c8)) * ita
+    k6, k7, k8 = (u0 - y6) * ita, (u1 - y7) * ita, (u2 - y8) * ita
+    s0, s1, s2 = s0 + k0, s1 + k1, s2 + k2
+    s3, s4, s5 = s3 + k3, s4 + k4, s5 + k5
+    s6, s7, s8 = s6 + k6, s7 + k7, s8 + k8
     g = dt / 6.0
     return (
-        x0 + g * (a0 + 2.0 * (b0 + c0) + d0),
-        x1 + g * (a1 + 2.0 * (b1 + c1) + d1),
-        x2 + g * (a2 + 2.0 * (b2 + c2) + d2),
-        x3 + g * (a3 + 2.0 * (b3 + c3) + d3),
-        x4 + g * (a4 + 2.0 * (b4 + c4) + d4),
-        x5 + g * (a5 + 2.0 * (b5 + c5) + d5),
-        t0 + g * (a6 + 2.0 * (b6 + c6) + d6),
-        t1 + g * (a7 + 2.0 * (b7 + c7) + d7),
-        t2 + g * (a8 + 2.0 * (b8 + c8) + d8),
+        x0 + g * s0, x1 + g * s1, x2 + g * s2, x3 + g * s3, x4 + g * s4, x5 + g * s5,
+        t0 + g * s6, t1 + g * s7, t2 + g * s8,
     )
 
 
@@ -219,11 +231,21 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                 ar = kind == 2 and i > 0
                 ca = ar_coeff if ar else 0.0
                 cc = cz if ar else 1.0
-                for ln in range(L):
-                    z0, z1, z2 = normals3(key, p0 + ln, i, H)
-                    b[_E * L + ln] = ca * b[_E * L + ln] + cc * z0
-                    b[(_E + 1) * L + ln] = ca * b[(_E + 1) * L + ln] + cc * z1
-                    b[(_E + 2) * L + ln] = ca * b[(_E + 2) * L + ln] + cc * z2
+                j = (3 * i) >> 1
+                if i & 1 == 0:  # flat normals 3i..3i+3: pairs j, j+1; keep the 4th
+                    for ln in range(L):
+                        z0, z1 = normal_pair(key, pair_counter(p0 + ln, j, H))
+                        z2, z3 = normal_pair(key, pair_counter(p0 + ln, j + 1, H))
+                        b[_E * L + ln] = ca * b[_E * L + ln] + cc * z0
+                        b[(_E + 1) * L + ln] = ca * b[(_E + 1) * L + ln] + cc * z1
+                        b[(_E + 2) * L + ln] = ca * b[(_E + 2) * L + ln] + cc * z2
+                        b[_KEEP * L + ln] = z3
+                else:  # flat normal 3i was kept, 3i+1..3i+2 are pair j+1
+                    for ln in range(L):
+                        z1, z2 = normal_pair(key, pair_counter(p0 + ln, j + 1, H))
+                        b[_E * L + ln] = ca * b[_E * L + ln] + cc * b[_KEEP * L + ln]
+                        b[(_E + 1) * L + ln] = ca * b[(_E + 1) * L + ln] + cc * z1
+                        b[(_E + 2) * L + ln] = ca * b[(_E + 2) * L + ln] + cc * z2
             m0, m1, m2 = mean[i, 0], mean[i, 1], mean[i, 2]
             q0, q1, q2 = base[i, 0], base[i, 1], base[i, 2]
             fr = (ref[i, 0], ref[i, 1], ref[i, 2], ref[i, 3], ref[i, 4], ref[i, 5])
@@ -328,6 +350,31 @@ def elite_update(costs, P, n_elite, key, kind, ar_coeff, sigma, mean, out_mean,
 
 
 @njit(cache=True)
+def optimise_phase(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, seed, step,
+                   phase, iterations, P, n_elite, params, dt, buf, costs, out_mean,
+                   elite_idx, elite_cost, scratch):
+    """All I sampling passes of one phase at one control step: rollouts then elite update,
+    each pass around the previous pass's weighted mean, keys from (seed, step, pass, phase).
+
+    Writes U* into out_mean (H, 3); returns (lambda, elite used, pass index), where
+    elite used == 0 means that pass had no finite cost (out_mean is then undefined).
+    """
+    m = mean.copy()
+    lam = np.nan
+    n_used = 0
+    for it in range(iterations):
+        key = derive_key_compiled(seed, step, it, phase)
+        rollout_costs(model, x0, m, base, ref, wrap, W, R, sigma, kind, ar_coeff, key,
+                      params, dt, buf, costs)
+        lam, n_used = elite_update(costs, P, n_elite, key, kind, ar_coeff, sigma, m,
+                                   out_mean, elite_idx, elite_cost, scratch)
+        if n_used == 0:
+            return lam, n_used, it
+        m[:, :] = out_mean
+    return lam, n_used, iterations - 1
+
+
+@njit(cache=True)
 def rk4_point(model, x, u, dt, params, out):
     """One RK4 step of one state: x (9,) -> out (9,), input u (3,) [N m] held over dt [s]."""
     ax = params[1] - params[2]
@@ -377,12 +424,11 @@ def warm_up() -> None:
     params = np.array([0.01, 0.011, 0.015, 0.02])
     buf = np.empty((1, NROWS * LANES))
     costs = np.empty(LANES)
-    rollout_costs(np.int64(0), x0, m, m, ref, 1.0, W, R, 0.1, np.int64(0), 0.0,
-                  np.uint64(1), params, 0.002, buf, costs)
     out = np.empty((H, 3))
     idx = np.empty(2, dtype=np.int64)
     ec = np.empty(2)
-    elite_update(costs, np.int64(LANES), np.int64(2), np.uint64(1), np.int64(0), 0.0, 0.1,
-                 m, out, idx, ec, np.empty((H, 3)))
+    optimise_phase(np.int64(0), x0, m, m, ref, 1.0, W, R, 0.1, np.int64(0), 0.0, np.int64(0),
+                   np.int64(0), np.int64(0), np.int64(1), np.int64(LANES), np.int64(2), params,
+                   0.002, buf, costs, out, idx, ec, np.empty((H, 3)))
     pred = np.empty((H, NX))
     predict(np.int64(0), x0, m, 0.002, params, pred)

@@ -158,26 +158,20 @@ class MCMPC(Controller):
                   ref: np.ndarray) -> np.ndarray:
         """I sampling passes of one phase from the measured state; returns U* (H, 3)."""
         cfg = self._cfg
-        m = mean
-        for it in range(cfg.iterations):
-            key = derive_key(cfg.seed, self._k, it, phase)
-            kernel.rollout_costs(self._model, self._x9, m, base, ref, sp.wrap, sp.W, sp.R,
-                                 cfg.sigma, self._kind, cfg.ar_coeff, key, self._params, cfg.dt,
-                                 sp.buf, sp.costs)
-            lam, n_used = kernel.elite_update(sp.costs, np.int64(cfg.samples),
-                                              np.int64(cfg.elite), key, self._kind,
-                                              cfg.ar_coeff, cfg.sigma, m, sp.out_mean,
-                                              sp.elite_idx, sp.elite_cost, sp.scratch)
-            if n_used == 0:
-                which = "nominal" if phase == PHASE_NOMINAL else "sliding-mode"
-                raise ControllerError(
-                    f"{self.name}: all {cfg.samples} {which} rollouts have non-finite costs at "
-                    f"step {self._k} (iteration {it}); the predicted state left the model's "
-                    f"domain (|theta| -> 90 deg?)"
-                )
-            sp.lam, sp.n_used = float(lam), int(n_used)
-            m = sp.out_mean.copy()
-        return m
+        lam, n_used, it = kernel.optimise_phase(
+            self._model, self._x9, mean, base, ref, sp.wrap, sp.W, sp.R, cfg.sigma, self._kind,
+            cfg.ar_coeff, np.int64(cfg.seed), np.int64(self._k), np.int64(phase),
+            np.int64(cfg.iterations), np.int64(cfg.samples), np.int64(cfg.elite), self._params,
+            cfg.dt, sp.buf, sp.costs, sp.out_mean, sp.elite_idx, sp.elite_cost, sp.scratch)
+        if n_used == 0:
+            which = "nominal" if phase == PHASE_NOMINAL else "sliding-mode"
+            raise ControllerError(
+                f"{self.name}: all {cfg.samples} {which} rollouts have non-finite costs at "
+                f"step {self._k} (sampling iteration {it}); the predicted state left the "
+                f"model's domain (|theta| -> 90 deg?)"
+            )
+        sp.lam, sp.n_used = float(lam), int(n_used)
+        return sp.out_mean.copy()
 
 
 def _shift(U: np.ndarray) -> np.ndarray:
