@@ -140,12 +140,17 @@ class RunResult:
         return None
 
     def compute_time_stats(self) -> dict[str, float]:
-        """Mean, median, 99th percentile and max of the controller compute time [s]."""
+        """Controller compute time [s]: mean, median, 99th percentile and max over
+        all steps, the first step alone (it may include JIT compilation) and the
+        mean without it."""
         ct = self.compute_time[: self.n_steps]
         if ct.size == 0:
-            return {"mean": math.nan, "median": math.nan, "p99": math.nan, "max": math.nan}
+            return {k: math.nan for k in ("mean", "median", "p99", "max", "first",
+                                          "mean_after_first")}
         return {"mean": float(np.mean(ct)), "median": float(np.median(ct)),
-                "p99": float(np.percentile(ct, 99)), "max": float(np.max(ct))}
+                "p99": float(np.percentile(ct, 99)), "max": float(np.max(ct)),
+                "first": float(ct[0]),
+                "mean_after_first": float(np.mean(ct[1:])) if ct.size > 1 else math.nan}
 
     def columns(self) -> list[str]:
         """CSV column names, in order."""
