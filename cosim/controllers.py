@@ -23,7 +23,8 @@ from types import MappingProxyType
 from rmcmpc.interface import Controller
 
 DEFAULT_PRESET = "paper-fit"
-OPTION_NAMES = ("preset", "sigma", "iterations", "samples", "horizon", "model")
+OPTION_NAMES = ("preset", "sigma", "iterations", "samples", "horizon", "model", "noise",
+                "ar_coeff")
 
 
 @dataclass(frozen=True)
@@ -32,7 +33,9 @@ class ControllerOptions:
 
     dt [s]; seed (int); preset (name); sigma (sampling standard deviation,
     N m); iterations (sampling iterations per control step); samples (P);
-    horizon (H, steps); model ("rigid6" | "lagged9").
+    horizon (H, steps); model ("rigid6" | "lagged9"); noise: sampling noise
+    structure ("iid" | "held" | "ar1", see :mod:`rmcmpc.sampling`); ar_coeff:
+    the AR(1) coefficient in (-1, 1) of the ``ar1`` structure.
     """
 
     dt: float = 0.002
@@ -43,6 +46,8 @@ class ControllerOptions:
     samples: int | None = None
     horizon: int | None = None
     model: str | None = None
+    noise: str | None = None
+    ar_coeff: float | None = None
 
 
 @dataclass(frozen=True)
@@ -60,6 +65,10 @@ def _sampling_config(config_cls: type, opts: ControllerOptions) -> object:
     base = {"dt": opts.dt, "seed": opts.seed}
     if opts.model is not None:
         base["model"] = opts.model
+    if opts.noise is not None:
+        base["noise"] = opts.noise
+    if opts.ar_coeff is not None:
+        base["ar_coeff"] = opts.ar_coeff
     config = config_cls(**base)
     preset = opts.preset
     if preset is None and opts.sigma is None and opts.iterations is None:
@@ -143,6 +152,8 @@ def make_controller(
     samples: int | None = None,
     horizon: int | None = None,
     model: str | None = "rigid6",
+    noise: str | None = None,
+    ar_coeff: float | None = None,
 ) -> Controller:
     """Build the controller registered as ``name`` with control period ``dt`` [s].
 
@@ -154,7 +165,8 @@ def make_controller(
     if entry is None:
         raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
     opts = ControllerOptions(dt=dt, seed=seed, preset=preset, sigma=sigma, iterations=iterations,
-                             samples=samples, horizon=horizon, model=model)
+                             samples=samples, horizon=horizon, model=model, noise=noise,
+                             ar_coeff=ar_coeff)
     unused = [k for k in OPTION_NAMES if getattr(opts, k) is not None and k not in entry.accepts
               and not (k == "model" and opts.model == "rigid6")]
     if unused:

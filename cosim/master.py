@@ -212,6 +212,12 @@ class RunSpec:
     :func:`cosim.controllers.make_controller`; ``plant``: path of the FMU;
     ``out_dir``: where to save ``result.csv``, ``run.json`` and (with
     ``figure``) ``attitude.png``, or None to save nothing.
+
+    Plant variations (plant mismatch: the controllers keep their nominal
+    prediction model): ``start_values``, raw FMU start values as
+    ``(("J_xx", 0.013), ...)`` set before initialisation (recorded in
+    run.json under ``plant``); ``disturbance_scale`` multiplies the
+    condition's disturbance amplitude (1.0: Table 2's 0.05 N m).
     """
 
     controller: str
@@ -229,6 +235,10 @@ class RunSpec:
     out_dir: str | None = None
     figure: bool = True
     plant_map: str | None = None  # plant map (TOML) of a third-party FMU; None: our FMU
+    noise: str | None = None  # sampling noise structure (iid | held | ar1); None: iid
+    ar_coeff: float | None = None  # AR(1) coefficient of the ar1 noise; None: config default
+    start_values: tuple[tuple[str, float], ...] = ()
+    disturbance_scale: float = 1.0
 
 
 def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> RunResult:
@@ -236,17 +246,22 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     from cosim.controllers import make_controller
 
     cond = condition(spec.condition)
+    if spec.disturbance_scale != 1.0:
+        cond = _scale_disturbance(cond, spec.disturbance_scale)
     ctrl = make_controller(spec.controller, dt=spec.dt, seed=spec.seed, preset=spec.preset,
                            sigma=spec.sigma, iterations=spec.iterations, samples=spec.samples,
-                           horizon=spec.horizon, model=spec.model)
+                           horizon=spec.horizon, model=spec.model, noise=spec.noise,
+                           ar_coeff=spec.ar_coeff)
     plant_map = None
     if spec.plant_map is not None:
         from cosim.plant_map import PlantMap
 
         plant_map = PlantMap.from_toml(spec.plant_map)
-    plant = FmuPlant(spec.plant, plant_map)
+    plant = FmuPlant(spec.plant, plant_map, start_values=dict(spec.start_values))
     result = run_closed_loop(plant, ctrl, cond, duration=spec.duration, dt=spec.dt,
                              seed=spec.seed, progress=progress)
+    if spec.start_values:
+        result.plant["start_values"] = dict(spec.start_values)
     if spec.out_dir is not None:
         save_result(result, spec.out_dir)
         if spec.figure:
@@ -254,6 +269,20 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
 
             plot_run(result, Path(spec.out_dir) / "attitude.png")
     return result
+
+
+def _scale_disturbance(cond: Condition, scale: float) -> Condition:
+    """``cond`` with its disturbance amplitude [N m] times ``scale`` (no disturbance: unchanged)."""
+    import dataclasses
+
+    if not (math.isfinite(scale) and scale >= 0):
+        raise ValueError(f"disturbance_scale must be a finite number >= 0, got {scale!r}")
+    dist = cond.disturbance
+    if not hasattr(dist, "amplitude"):
+        return cond
+    amp = tuple(scale * a for a in dist.amplitude)  # type: ignore[attr-defined]
+    return dataclasses.replace(cond, name=f"{cond.name} (disturbance x {scale:g})",
+                               disturbance=dataclasses.replace(dist, amplitude=amp))
 
 
 def run_one(spec: RunSpec, progress: Callable[[int], None] | None = None) -> RunRecord:
