@@ -295,6 +295,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _record_line(rec: RunRecord, reused: bool) -> str:
+    """One line per finished run of ``cosim table``."""
+    head = f"condition {rec.condition} {rec.controller} seed {rec.seed}: "
+    head += "reused" if reused else f"{rec.wall_time:.1f} s"
+    if rec.indices is not None:
+        head += "; ISE per-step " + " ".join(f"{v:.4g}" for v in rec.indices.ise)
+    if rec.own_divergence:
+        head += f"; DIVERGED ({rec.own_divergence.splitlines()[0][:200]})"
+    return head
+
+
 def _plant_guid(plant: Path, plant_map: Path | None) -> str:
     from cosim.plant import FmuPlant
     from cosim.plant_map import PlantMap
@@ -370,11 +381,13 @@ def cmd_table(args: argparse.Namespace) -> int:
             bar.set_postfix_str(f"run {i + 1}/{len(specs)}: c{spec.condition} "
                                 f"{spec.controller} seed {spec.seed}")
             rec = _saved_record(spec, guid) if args.resume else None
+            was_saved = rec is not None
             if rec is not None:
                 reused += 1
                 bar.update(n)
             else:
                 rec = run_one(spec, progress=bar.update)
+            bar.write(_record_line(rec, was_saved), file=sys.stderr)
             records.append(rec)
             if rec.interrupted:
                 interrupted = True
