@@ -1,0 +1,283 @@
+"""Campaigns on Dask: file validation, grid expansion, equality with single runs, resume, failures.
+
+Every run is a real closed loop on the real plant FMU (``quadrotor_fmu``
+fixture) with tiny controller settings (0.1 s, P = 32, H = 8; the compiled
+kernel's float64 / rigid6 specialisation the other tests share). The Dask
+clusters are real LocalClusters of worker processes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.campaign import (
+    FAILED_JSON,
+    SPEC_JSON,
+    SUMMARY_CSV,
+    SUMMARY_MD,
+    Campaign,
+    CampaignError,
+    cluster_size,
+    execute_runs,
+    expand,
+    load_campaign,
+    parse_campaign,
+    run_campaign,
+)
+from cosim.master import run_spec
+from cosim.results import RESULT_CSV, RUN_JSON
+
+TINY = {"samples": 32, "horizon": 8}
+
+
+def _doc(**campaign: object) -> dict[str, object]:
+    base: dict[str, object] = {"conditions": [1], "controllers": ["lqr"], "seeds": 1,
+                               "duration": 0.1}
+    base.update(campaign)
+    return {"campaign": base}
+
+
+@pytest.fixture(scope="module")
+def scheduler() -> Iterator[str]:
+    """Address of a LocalCluster of two worker processes shared by this module's tests."""
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=40, env={"NUMBA_NUM_THREADS": "1"}) as cluster:
+        yield cluster.scheduler_address
+
+
+def _csv(run_dir: Path) -> tuple[list[str], np.ndarray]:
+    with open(run_dir / RESULT_CSV) as fh:
+        header = fh.readline().strip().split(",")
+    return header, np.loadtxt(run_dir / RESULT_CSV, delimiter=",", skiprows=1, ndmin=2)
+
+
+def _without_compute_time(run_dir: Path) -> np.ndarray:
+    header, data = _csv(run_dir)
+    keep = [i for i, name in enumerate(header) if name != "compute_time"]
+    return data[:, keep]
+
+
+# --------------------------------------------------------------------------- validation
+
+
+@pytest.mark.parametrize(
+    ("doc", "needle"),
+    [
+        ({"campaing": {}}, "[campaing]: unknown table or key"),
+        ({"controller": {"samples": 3}}, "[campaign]: is missing"),
+        ({"campaign": {"conditions": [1], "controllers": ["lqr"], "duration": 1.0}},
+         "[campaign] seeds: is missing"),
+        (_doc(durtion=1.0), "[campaign] durtion: unknown key"),
+        ({**_doc(), "controller": {"sample": 32}}, "[controller] sample: unknown key"),
+        ({**_doc(), "variations": {"J": [1.0]}}, "[variations] J: unknown key"),
+        (_doc(conditions=[]), "[campaign] conditions: is empty"),
+        (_doc(conditions=[1, 9]), "condition 9 does not exist"),
+        (_doc(conditions="1-x"), "[campaign] conditions: must be a list"),
+        (_doc(conditions=[2, 2]), "lists a condition twice"),
+        (_doc(controllers=[]), "[campaign] controllers: is empty"),
+        (_doc(controllers=["lqr", "pid"]), "unknown controller 'pid'"),
+        (_doc(seeds=0), "[campaign] seeds: must be a count >= 1"),
+        (_doc(seeds=[]), "[campaign] seeds: is empty"),
+        (_doc(seeds=[0, -1]), "seed -1 is not an integer >= 0"),
+        (_doc(duration=-1.0), "[campaign] duration: must be a positive finite number"),
+        (_doc(duration="30"), "[campaign] duration: must be a positive finite number"),
+        (_doc(figures="yes"), "[campaign] figures: must be true or false"),
+        (_doc(plant="missing.fmu"), "[campaign] plant: file"),
+        ({**_doc(), "controller": {"noise": "pink"}}, "[controller] noise: must be one of"),
+        ({**_doc(), "controller": {"noise": []}}, "[controller] noise: is an empty list"),
+        ({**_doc(), "controller": {"ar_coeff": 1.5}}, "[controller] ar_coeff: must be a number"),
+        ({**_doc(), "controller": {"samples": 0}}, "[controller] samples: must be an integer"),
+        ({**_doc(), "controller": {"iterations": [1, 1]}}, "lists a value twice"),
+        ({**_doc(controllers=["mcmpc"]), "controller": {"samples": 5}},
+         "must not exceed samples"),
+        ({**_doc(), "variations": {"J_scale": 1.3}}, "[variations] J_scale: must be a list"),
+        ({**_doc(), "variations": {"J_scale": []}}, "[variations] J_scale: is an empty list"),
+        ({**_doc(), "variations": {"T_a": [0.02, -0.01]}}, "[variations] T_a: must be > 0"),
+        ({**_doc(), "variations": {"disturbance_scale": [True]}}, "must hold finite numbers"),
+    ],
+)
+def test_campaign_file_errors_are_one_clear_line(doc: dict, needle: str) -> None:
+    with pytest.raises(CampaignError) as info:
+        parse_campaign(doc, "grid.toml")
+    msg = str(info.value)
+    assert msg.startswith("grid.toml: ") and needle in msg and "\n" not in msg, msg
+
+
+def test_plant_variations_need_our_fmu(tmp_path: Path, quadrotor_fmu: Path) -> None:
+    (tmp_path / "map.toml").write_text("")
+    doc = {**_doc(plant=str(quadrotor_fmu), plant_map="map.toml"),
+           "variations": {"T_a": [0.03]}}
+    with pytest.raises(CampaignError, match=r"\[variations\] T_a: .* cannot be used with a "
+                                            r"plant_map"):
+        parse_campaign(doc, "grid.toml", tmp_path)
+
+
+def test_load_campaign_reads_toml_and_names_bad_syntax(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[campaign\n")
+    with pytest.raises(CampaignError, match=r"bad.toml: not valid TOML"):
+        load_campaign(bad)
+    example = Path(__file__).resolve().parents[1] / "examples" / "campaign.toml"
+    c = load_campaign(example)
+    assert c.conditions == tuple(range(1, 9)) and c.controllers == ("rmcmpc", "mcmpc")
+    assert c.seeds == tuple(range(10)) and c.duration == 30.0
+
+
+def test_expansion_ids_settings_and_variations(quadrotor_fmu: Path) -> None:
+    doc = {**_doc(conditions="2,5", controllers=["rmcmpc", "lqr"], seeds=[3, 4]),
+           "controller": {**TINY, "noise": ["iid", "ar1"], "ar_coeff": 0.5},
+           "variations": {"J_scale": [1.0, 1.3], "disturbance_scale": [2.0]}}
+    c = parse_campaign(doc, "grid.toml")
+    runs = expand(c, quadrotor_fmu)
+    ids = [r.run_id for r in runs]
+    assert len(ids) == len(set(ids))
+    # rmcmpc: 2 conditions x 2 noise x 2 J_scale x 2 seeds; lqr takes no noise setting
+    assert sum(r.spec.controller == "rmcmpc" for r in runs) == 16
+    assert sum(r.spec.controller == "lqr" for r in runs) == 8
+    by_id = {r.run_id: r for r in runs}
+    r = by_id["c2-rmcmpc-noise_ar1-J_scale_1.3-disturbance_scale_2.0-s4"]
+    assert (r.spec.noise, r.spec.ar_coeff, r.spec.samples, r.spec.horizon) == ("ar1", 0.5, 32, 8)
+    assert dict(r.spec.start_values) == pytest.approx({"J_xx": 0.013, "J_yy": 0.0143,
+                                                       "J_zz": 0.0195})
+    assert r.spec.disturbance_scale == 2.0 and r.spec.seed == 4
+    lqr = by_id["c5-lqr-J_scale_1.0-disturbance_scale_2.0-s3"]
+    assert lqr.spec.noise is None and lqr.spec.samples is None
+    assert expand(c, quadrotor_fmu) == runs  # stable
+
+
+def test_cluster_size_keeps_workers_times_threads_within_cores() -> None:
+    assert cluster_size(None, 2) == (2, 1)
+    assert cluster_size(1, 2) == (1, 2)
+    assert cluster_size(3, 8) == (3, 2)
+    with pytest.raises(CampaignError, match="workers must be an integer >= 1"):
+        cluster_size(0, 2)
+
+
+# --------------------------------------------------------------------------- running
+
+
+def test_campaign_equals_runs_made_one_by_one(quadrotor_fmu: Path, tmp_path: Path) -> None:
+    """2 conditions x 2 controllers x 2 seeds on its own LocalCluster (2 workers) = run_spec."""
+    doc = {**_doc(conditions=[1, 6], controllers=["rmcmpc", "mcmpc"], seeds=[0, 1],
+                  plant=str(quadrotor_fmu)), "controller": dict(TINY)}
+    campaign = parse_campaign(doc, "grid.toml")
+    result = run_campaign(campaign, tmp_path / "camp", workers=2, progress=False)
+    assert result.workers == 2 and result.threads == 1
+    assert len(result.records) == 8 and not result.failures and result.made == 8
+    for run in expand(campaign):
+        alone = tmp_path / "alone" / run.run_id
+        run_spec(dataclasses.replace(run.spec, out_dir=str(alone), figure=False))
+        there = tmp_path / "camp" / "runs" / run.run_id
+        assert _csv(there)[0] == _csv(alone)[0]
+        np.testing.assert_array_equal(_without_compute_time(there), _without_compute_time(alone))
+        a, b = (json.loads((d / RUN_JSON).read_text()) for d in (there, alone))
+        assert a["indices"] == b["indices"] and a["controller_config"] == b["controller_config"]
+    summary = (tmp_path / "camp" / SUMMARY_CSV).read_text().splitlines()
+    assert len(summary) == 1 + 2 * 2 * 3  # header + condition x controller x angle
+    md = (tmp_path / "camp" / SUMMARY_MD).read_text()
+    assert "Mean ± sample std over 2 seeds" in md and "Wall time of this session" in md
+
+
+def _mtimes(run_dir: Path) -> dict[str, tuple[int, int]]:
+    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in run_dir.iterdir()}
+
+
+def test_interrupted_campaign_resumes_without_redoing_finished_runs(
+    quadrotor_fmu: Path, tmp_path: Path, scheduler: str
+) -> None:
+    doc = {**_doc(conditions=[1, 2], controllers=["lqr", "smc"], seeds=[0, 1],
+                  plant=str(quadrotor_fmu))}
+    campaign = parse_campaign(doc, "grid.toml")
+    runs = expand(campaign)
+    out = tmp_path / "camp"
+    first = execute_runs(runs[::2], out / "runs", scheduler=scheduler, progress=False)
+    assert first.made == 4 and not first.failures
+    before = {r.run_id: _mtimes(out / "runs" / r.run_id) for r in runs[::2]}
+    # what a killed session leaves behind: a half-written run in its temporary folder
+    half = out / "runs" / f".tmp-{runs[1].run_id}-deadbeef"
+    half.mkdir()
+    (half / RESULT_CSV).write_text("t,phi\n0,")
+    result = run_campaign(campaign, out, scheduler=scheduler, progress=False)
+    assert (result.resumed, result.made, len(result.records)) == (4, 4, 8)
+    assert not half.exists()
+    for run_id, files in before.items():
+        assert _mtimes(out / "runs" / run_id) == files  # not rewritten
+    for run in runs:
+        assert (out / "runs" / run.run_id / SPEC_JSON).is_file()
+    again = run_campaign(campaign, out, scheduler=scheduler, progress=False)
+    assert (again.resumed, again.made) == (8, 0)
+    sessions = json.loads((out / "campaign.json").read_text())["sessions"]
+    assert [s["made"] for s in sessions] == [4, 0]
+    # the same folder with other settings is refused, naming the setting
+    longer = dataclasses.replace(campaign, duration=0.2)
+    with pytest.raises(CampaignError, match=r"made with other settings \(duration: 0.1 there, "
+                                            r"0.2 now\)"):
+        run_campaign(longer, out, scheduler=scheduler, progress=False)
+
+
+def test_failing_run_is_recorded_and_the_others_complete(
+    quadrotor_fmu: Path, tmp_path: Path, scheduler: str
+) -> None:
+    doc = {**_doc(conditions=[1, 2], controllers=["lqr"], seeds=[0, 1],
+                  plant=str(quadrotor_fmu))}
+    campaign = parse_campaign(doc, "grid.toml")
+    good = expand(campaign)
+    bad = list(good)
+    gone = str(tmp_path / "gone" / "Quadrotor.fmu")  # e.g. a plant deleted under a worker
+    bad[1] = dataclasses.replace(bad[1], spec=dataclasses.replace(bad[1].spec, plant=gone))
+    out = tmp_path / "camp"
+    result = run_campaign(campaign, out, scheduler=scheduler, progress=False, runs=bad)
+    assert len(result.records) == 3 and [o.run_id for o in result.failures] == [bad[1].run_id]
+    failed = json.loads((out / "runs" / bad[1].run_id / FAILED_JSON).read_text())
+    assert failed["error"] == f"PlantLoadError: {gone}: plant FMU file does not exist"
+    assert "Traceback" in failed["traceback"] and failed["run_id"] == bad[1].run_id
+    assert not (out / "runs" / bad[1].run_id / RUN_JSON).exists()
+    md = (out / SUMMARY_MD).read_text()
+    assert "1 failed" in md and f"- {bad[1].run_id}: PlantLoadError: {gone}" in md
+    rows = (out / SUMMARY_CSV).read_text().splitlines()
+    assert rows[0].split(",")[:8] == ["variant", "condition", "controller", "angle", "runs",
+                                      "diverged", "failed", "ISE_mean"]
+    assert rows[1].split(",")[1:7] == ["1", "lqr", "phi", "2", "0", "1"]
+    # started again, the failed run is retried (here with the plant back) and the rest skipped
+    again = run_campaign(campaign, out, scheduler=scheduler, progress=False)
+    assert (again.resumed, again.made, len(again.failures)) == (3, 1, 0)
+    assert (out / "runs" / good[1].run_id / RUN_JSON).is_file()
+    assert not (out / "runs" / good[1].run_id / FAILED_JSON).exists()
+
+
+def test_plant_variations_reach_the_fmu(quadrotor_fmu: Path, tmp_path: Path,
+                                        scheduler: str) -> None:
+    doc = {**_doc(conditions=[2], controllers=["lqr"], seeds=[0], plant=str(quadrotor_fmu)),
+           "variations": {"J_scale": [1.0, 2.0], "T_a": [0.04], "disturbance_scale": [3.0]}}
+    campaign = parse_campaign(doc, "grid.toml")
+    out = tmp_path / "camp"
+    result = run_campaign(campaign, out, scheduler=scheduler, progress=False)
+    assert len(result.records) == 2 and not result.failures
+    nominal, heavy = (out / "runs" / f"c2-lqr-J_scale_{s}-T_a_0.04-disturbance_scale_3.0-s0"
+                      for s in ("1.0", "2.0"))
+    meta = json.loads((heavy / RUN_JSON).read_text())
+    assert meta["plant"]["start_values"] == pytest.approx(
+        {"J_xx": 0.02, "J_yy": 0.022, "J_zz": 0.03, "T_a": 0.04})
+    assert meta["condition"]["disturbance"]["amplitude_Nm"] == pytest.approx([0.15] * 3)
+    # the controller keeps its nominal model; the plant differs, so the trajectory does
+    assert not np.array_equal(_without_compute_time(nominal), _without_compute_time(heavy))
+    _, data = _csv(heavy)
+    assert np.allclose(data[:-1, -4:-1], 0.15)  # d_x, d_y, d_z columns
+    assert "J_scale = 2.0" in (out / SUMMARY_MD).read_text()
+    assert os.path.isfile(out / "runs.csv")
+
+
+def test_campaign_object_is_frozen() -> None:
+    c = parse_campaign(_doc(), "grid.toml")
+    assert isinstance(c, Campaign)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        c.duration = 1.0  # type: ignore[misc]
