@@ -61,6 +61,7 @@ def test_matrices_accept_arrays_and_are_immutable() -> None:
         ({"iterations": 0}, "iterations"),
         ({"seed": -1}, "seed"),
         ({"seed": True}, "seed"),
+        ({"seed": 2**63}, "seed"),
         ({"model": "rigid7"}, "model"),
         ({"noise": "pink"}, "noise"),
         ({"ar_coeff": 1.0}, "ar_coeff"),
