@@ -150,6 +150,18 @@ def _disturbed_plant_step(x: np.ndarray, u: np.ndarray, d: np.ndarray, dt: float
 
 
 def test_rmcmpc_removes_the_offset_of_mcmpc_under_constant_disturbance() -> None:
+    import numba
+
+    # one thread: results do not depend on it (tested above), and a small P gains
+    # nothing from a second thread on a shared machine
+    numba.set_num_threads(1)
+    try:
+        _offset_removal()
+    finally:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+
+
+def _offset_removal() -> None:
     d = np.array([0.05, 0.05, 0.05])
     steps = 1000
     errors = {}
