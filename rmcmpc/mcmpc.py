@@ -95,6 +95,8 @@ class MCMPC(Controller):
         ref = self._reference(t)
         self._x9[: self._nx] = xm
         u_n = self._optimise(PHASE_NOMINAL, self._nominal, self._mean_n, self._zeros_h3, ref)
+        if not np.all(np.isfinite(u_n[0])):
+            raise ControllerError(f"{self.name}: command is not finite at step {self._k}: {u_n[0]}")
         self._diag = {
             "u": u_n[0].copy(),
             "u_n": u_n[0].copy(),
