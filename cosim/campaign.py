@@ -706,7 +706,9 @@ def execute_runs(
     progress: bool = True,
     desc: str = "campaign",
     redo_changed: bool = False,
+    resume: bool = True,
     log: Callable[[str], None] | None = None,
+    on_outcome: Callable[[RunOutcome], None] | None = None,
 ) -> CampaignResult:
     """Run ``runs`` as Dask tasks into ``runs_dir/<run_id>/``, skipping those already done.
 
@@ -716,8 +718,11 @@ def execute_runs(
     kernel's threads set per worker. Runs found done are loaded, not made
     again; failed ones are retried. A done run folder made with other
     settings raises :class:`CampaignError`, or is made again when
-    ``redo_changed``. ``progress``: a progress bar with ETA on stderr.
-    Ctrl-C stops the campaign and returns what finished (``interrupted``).
+    ``redo_changed``; with ``resume=False`` every run is made again.
+    ``progress``: a progress bar with ETA on stderr; ``log``: where the
+    one-line notes go (default stderr); ``on_outcome``: called with each
+    :class:`RunOutcome` as it arrives (resumed ones first). Ctrl-C stops the
+    campaign and returns what finished (``interrupted``).
     """
     from tqdm import tqdm
 
@@ -736,7 +741,7 @@ def execute_runs(
     for run in runs:
         run_dir = root / run.run_id
         status = run_status(run_dir)
-        if status == "done":
+        if status == "done" and resume:
             try:
                 _check_existing(run, run_dir)
             except CampaignError:
@@ -750,6 +755,9 @@ def execute_runs(
             retried += status == "failed"
             todo.append(run)
     outcomes: dict[str, RunOutcome] = dict(done)
+    if on_outcome is not None:
+        for o in done.values():
+            on_outcome(o)
     interrupted = False
     if not todo:
         n_workers, threads = 0, None
@@ -800,6 +808,8 @@ def execute_runs(
                     out = RunOutcome(run.run_id, None, message, variant=run.variant)
                 outcomes[run.run_id] = out
                 failed += out.failed
+                if on_outcome is not None:
+                    on_outcome(out)
                 bar.update(1)
                 bar.set_postfix_str(f"last {run.run_id}" + (f", {failed} failed" if failed
                                                             else ""))
@@ -1067,3 +1077,42 @@ def run_campaign(
                   outlier_factor=campaign.outlier_factor, source=campaign.source,
                   sessions=sessions)
     return result
+
+
+def default_out_dir(campaign: Campaign) -> Path:
+    """``results/<campaign name>`` (characters other than letters, digits, ``._-`` as ``_``)."""
+    safe = "".join(ch if ch.isalnum() or ch in "._-" else "_" for ch in campaign.name)
+    return Path("results") / (safe or "campaign")
+
+
+def campaign_command(spec_file: str | Path, *, scheduler: str | None = None,
+                     workers: int | None = None, out: str | Path | None = None) -> int:
+    """``cosim campaign SPEC.toml``: run, summarise, print; returns the exit status.
+
+    0: every run has a result (diverged runs included); 1: some runs failed
+    (recorded in their folder, retried when started again); 130: interrupted.
+    Raises :class:`CampaignError` for a bad campaign file or folder.
+    """
+    campaign = load_campaign(spec_file)
+    if workers is not None and scheduler is not None:
+        raise CampaignError("--workers sizes a local cluster; it cannot be used with "
+                            "--scheduler (the external cluster has its own workers)")
+    plant = None
+    if campaign.plant is None:
+        from plant_fmu.build import ensure_fmu
+
+        plant = ensure_fmu()
+    out_dir = Path(out) if out is not None else default_out_dir(campaign)
+    result = run_campaign(campaign, out_dir, scheduler=scheduler, workers=workers, plant=plant)
+    print((out_dir / SUMMARY_MD).read_text(), end="")
+    print(f"wrote {out_dir / SUMMARY_MD}, {out_dir / SUMMARY_CSV}, {out_dir / RUNS_CSV} and "
+          f"{len(result.outcomes)} run folder(s) under {out_dir / 'runs'}")
+    if result.interrupted:
+        print("cosim campaign: interrupted; finished runs are kept, start it again to go on",
+              file=sys.stderr)
+        return 130
+    if result.failures:
+        print(f"cosim campaign: {len(result.failures)} run(s) failed (see their failed.json); "
+              "they are retried when the campaign is started again", file=sys.stderr)
+        return 1
+    return 0
