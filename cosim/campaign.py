@@ -687,9 +687,12 @@ def cluster_size(workers: int | None = None, cores: int | None = None) -> tuple[
 
 def _check_existing(run: CampaignRun, run_dir: Path) -> None:
     stored = json.loads((run_dir / SPEC_JSON).read_text())
-    want = spec_document(run)
-    if stored.get("spec") != want["spec"]:
-        old, new = stored.get("spec") or {}, want["spec"]
+    old = dict(stored.get("spec") or {})
+    new = dict(spec_document(run)["spec"])  # type: ignore[call-overload]
+    for loose in ("figure",):  # does not change the result
+        old.pop(loose, None)
+        new.pop(loose, None)
+    if old != new:
         diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
         k = diff[0] if diff else "?"
         raise CampaignError(
