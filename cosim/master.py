@@ -260,6 +260,7 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     plant = FmuPlant(spec.plant, plant_map, start_values=dict(spec.start_values))
     result = run_closed_loop(plant, ctrl, cond, duration=spec.duration, dt=spec.dt,
                              seed=spec.seed, progress=progress)
+    result.plant["plant_map"] = spec.plant_map
     if spec.start_values:
         result.plant["start_values"] = dict(spec.start_values)
     if spec.out_dir is not None:
