@@ -75,12 +75,14 @@ import json
 import math
 import os
 import shutil
+import signal
 import sys
+import threading
 import time
 import tomllib
 import traceback
 import uuid
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -685,6 +687,19 @@ def cluster_size(workers: int | None = None, cores: int | None = None) -> tuple[
     return workers, max(1, cores // workers)
 
 
+@contextlib.contextmanager
+def _workers_ignore_ctrl_c() -> Iterator[None]:
+    """Ignore SIGINT while worker processes are started, so that they inherit it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def _check_existing(run: CampaignRun, run_dir: Path) -> None:
     stored = json.loads((run_dir / SPEC_JSON).read_text())
     old = dict(stored.get("spec") or {})
@@ -784,9 +799,11 @@ def execute_runs(
             from dask.distributed import Client, LocalCluster, as_completed
 
             if scheduler is None:
-                cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, silence_logs=40,
-                                       env={"NUMBA_NUM_THREADS": str(threads)})
+                with _workers_ignore_ctrl_c():  # Ctrl-C stops the client, which closes them
+                    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1,
+                                           processes=True, dashboard_address=None,
+                                           silence_logs=40,
+                                           env={"NUMBA_NUM_THREADS": str(threads)})
                 client = Client(cluster)
             else:
                 try:
@@ -813,9 +830,9 @@ def execute_runs(
                 failed += out.failed
                 if on_outcome is not None:
                     on_outcome(out)
-                bar.update(1)
                 bar.set_postfix_str(f"last {run.run_id}" + (f", {failed} failed" if failed
-                                                            else ""))
+                                                            else ""), refresh=False)
+                bar.update(1)
         except KeyboardInterrupt:
             interrupted = True
         finally:
