@@ -21,6 +21,17 @@ no library calls (polynomial sin/cos/log from :mod:`rmcmpc.sampling`), so LLVM
 vectorises it. Noise is generated in the loop from counters (no storage), the
 cost is accumulated in the loop, trajectories are never stored.
 
+Trigonometry: the rates need sin/cos of phi and theta at the four RK4 stages.
+Each block keeps sin/cos of its current angles; a stage's values are rotated
+from them by the stage's angle increment d (addition theorem with Taylor
+polynomials of sin d, cos d - 1, :func:`_rot`, no range reduction), and the
+next step's by the step's increment. The rotation is exact (< 3e-18) for
+|d| <= :data:`_ROT_MAX`; each lane sums its squared increments, and a block
+step in which any lane exceeds _ROT_MAX^2 is recomputed with range-reduced
+sin/cos (:func:`_step_exact`, from a copy of the previous states). Which path
+a block takes depends on its own samples only, so the results do not depend
+on the thread count.
+
 Floating point: ``fastmath`` is limited to FMA contraction, reciprocal
 division and signed zeros, so NaN/inf propagate and are detected, and each
 sample's arithmetic does not depend on the thread that computes it.
@@ -50,12 +61,22 @@ _TWO_PI = 2.0 * np.pi
 _INV_TWO_PI = 1.0 / (2.0 * np.pi)
 _PI = np.pi
 
-# scratch rows of a block (each LANES long): states 0..8, noise 9..11, cost 12,
-# the normal kept for the next horizon step 13
-_E = 9
-_JR = 12
-_KEEP = 13
-NROWS = 14
+# scratch rows of a block (each LANES long): the 9 states, a copy of the previous
+# step's states (for the exact fallback), the four propagated trig values (sin phi,
+# cos phi, sin theta, cos theta), noise, cost, the normal kept for the next
+# horizon step, the per-lane step-size check. Constant row offsets: LLVM needs
+# them to see the lanes are independent and vectorise.
+_XB = 9
+_T = 18
+_E = 22
+_JR = 25
+_KEEP = 26
+_CHK = 27
+NROWS = 28
+
+_ROT_MAX = 0.125
+"""Largest angle increment |d| [rad] the Taylor rotation :func:`_rot` is exact for."""
+_ROT_MAX2 = _ROT_MAX * _ROT_MAX
 MODEL_CODES = {"rigid6": 0, "lagged9": 1}
 
 
@@ -72,6 +93,135 @@ def _rates(phi, th, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz):
         (ax * wy * wz + tx) * ijx,
         (ay * wx * wz + ty) * ijy,
         (az * wx * wy + tz) * ijz,
+    )
+
+
+@njit(inline="always", cache=True)
+def _rot(s, c, d):
+    """(sin(a + d), cos(a + d)) from s = sin a, c = cos a, by the addition theorem.
+
+    sin d and cos d - 1 are Taylor polynomials (to d^9 and d^10): truncation
+    error below 3e-18 for |d| <= _ROT_MAX = 1/8, no range reduction.
+    """
+    d2 = d * d
+    cm1 = d2 * (-0.5 + d2 * (1.0 / 24.0 + d2 * (-1.0 / 720.0 + d2 * (
+        1.0 / 40320.0 - d2 * (1.0 / 3628800.0)))))
+    sd = d + (d * d2) * (-1.0 / 6.0 + d2 * (1.0 / 120.0 + d2 * (
+        -1.0 / 5040.0 + d2 * (1.0 / 362880.0))))
+    return s + (s * cm1 + c * sd), c + (c * cm1 - s * sd)
+
+
+@njit(inline="always", cache=True)
+def _rates_sc(sp, cp, st, ct, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz):
+    """:func:`_rates` with the sines and cosines of phi and theta given."""
+    ic = 1.0 / ct
+    a = wy * sp + wz * cp
+    return (
+        wx + a * st * ic,
+        wy * cp - wz * sp,
+        a * ic,
+        (ax * wy * wz + tx) * ijx,
+        (ay * wx * wz + ty) * ijy,
+        (az * wx * wy + tz) * ijz,
+    )
+
+
+@njit(inline="always", cache=True)
+def _rk4_rigid_rot(x0, x1, x2, x3, x4, x5, sp, cp, st, ct, u0, u1, u2, dt,
+                   ax, ay, az, ijx, ijy, ijz):
+    """RK4 step of the rigid model with the stage angles' sin/cos rotated from the
+    step's (sp, cp, st, ct) by :func:`_rot`; also returns the rotated sin/cos of the
+    new angles and chk = the sum of the squared angle increments (the rotations are
+    exact when chk <= _ROT_MAX2)."""
+    h = 0.5 * dt
+    k0, k1, k2, k3, k4, k5 = _rates_sc(sp, cp, st, ct, x3, x4, x5, u0, u1, u2,
+                                       ax, ay, az, ijx, ijy, ijz)
+    s0, s1, s2, s3, s4, s5 = k0, k1, k2, k3, k4, k5
+    d0, d1 = h * k0, h * k1
+    chk = d0 * d0 + d1 * d1
+    sp_, cp_ = _rot(sp, cp, d0)
+    st_, ct_ = _rot(st, ct, d1)
+    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ct_, x3 + h * k3, x4 + h * k4,
+                                       x5 + h * k5, u0, u1, u2, ax, ay, az, ijx, ijy, ijz)
+    s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
+    s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
+    d0, d1 = h * k0, h * k1
+    chk += d0 * d0 + d1 * d1
+    sp_, cp_ = _rot(sp, cp, d0)
+    st_, ct_ = _rot(st, ct, d1)
+    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ct_, x3 + h * k3, x4 + h * k4,
+                                       x5 + h * k5, u0, u1, u2, ax, ay, az, ijx, ijy, ijz)
+    s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
+    s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
+    d0, d1 = dt * k0, dt * k1
+    chk += d0 * d0 + d1 * d1
+    sp_, cp_ = _rot(sp, cp, d0)
+    st_, ct_ = _rot(st, ct, d1)
+    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ct_, x3 + dt * k3, x4 + dt * k4,
+                                       x5 + dt * k5, u0, u1, u2, ax, ay, az, ijx, ijy, ijz)
+    g = dt / 6.0
+    y0 = x0 + g * (s0 + k0)
+    y1 = x1 + g * (s1 + k1)
+    d0, d1 = y0 - x0, y1 - x1
+    chk += d0 * d0 + d1 * d1
+    sp_, cp_ = _rot(sp, cp, d0)
+    st_, ct_ = _rot(st, ct, d1)
+    return (
+        y0, y1, x2 + g * (s2 + k2), x3 + g * (s3 + k3), x4 + g * (s4 + k4),
+        x5 + g * (s5 + k5), sp_, cp_, st_, ct_, chk,
+    )
+
+
+@njit(inline="always", cache=True)
+def _rk4_lagged_rot(x0, x1, x2, x3, x4, x5, t0, t1, t2, sp, cp, st, ct, u0, u1, u2, dt,
+                    ax, ay, az, ijx, ijy, ijz, ita):
+    """:func:`_rk4_lagged` with rotated sin/cos, as :func:`_rk4_rigid_rot`."""
+    h = 0.5 * dt
+    k0, k1, k2, k3, k4, k5 = _rates_sc(sp, cp, st, ct, x3, x4, x5, t0, t1, t2,
+                                       ax, ay, az, ijx, ijy, ijz)
+    k6, k7, k8 = (u0 - t0) * ita, (u1 - t1) * ita, (u2 - t2) * ita
+    s0, s1, s2, s3, s4, s5, s6, s7, s8 = k0, k1, k2, k3, k4, k5, k6, k7, k8
+    y6, y7, y8 = t0 + h * k6, t1 + h * k7, t2 + h * k8
+    d0, d1 = h * k0, h * k1
+    chk = d0 * d0 + d1 * d1
+    sp_, cp_ = _rot(sp, cp, d0)
+    st_, ct_ = _rot(st, ct, d1)
+    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ct_, x3 + h * k3, x4 + h * k4,
+                                       x5 + h * k5, y6, y7, y8, ax, ay, az, ijx, ijy, ijz)
+    k6, k7, k8 = (u0 - y6) * ita, (u1 - y7) * ita, (u2 - y8) * ita
+    s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
+    s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
+    s6, s7, s8 = s6 + 2.0 * k6, s7 + 2.0 * k7, s8 + 2.0 * k8
+    y6, y7, y8 = t0 + h * k6, t1 + h * k7, t2 + h * k8
+    d0, d1 = h * k0, h * k1
+    chk += d0 * d0 + d1 * d1
+    sp_, cp_ = _rot(sp, cp, d0)
+    st_, ct_ = _rot(st, ct, d1)
+    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ct_, x3 + h * k3, x4 + h * k4,
+                                       x5 + h * k5, y6, y7, y8, ax, ay, az, ijx, ijy, ijz)
+    k6, k7, k8 = (u0 - y6) * ita, (u1 - y7) * ita, (u2 - y8) * ita
+    s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
+    s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
+    s6, s7, s8 = s6 + 2.0 * k6, s7 + 2.0 * k7, s8 + 2.0 * k8
+    y6, y7, y8 = t0 + dt * k6, t1 + dt * k7, t2 + dt * k8
+    d0, d1 = dt * k0, dt * k1
+    chk += d0 * d0 + d1 * d1
+    sp_, cp_ = _rot(sp, cp, d0)
+    st_, ct_ = _rot(st, ct, d1)
+    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ct_, x3 + dt * k3, x4 + dt * k4,
+                                       x5 + dt * k5, y6, y7, y8, ax, ay, az, ijx, ijy, ijz)
+    k6, k7, k8 = (u0 - y6) * ita, (u1 - y7) * ita, (u2 - y8) * ita
+    g = dt / 6.0
+    z0 = x0 + g * (s0 + k0)
+    z1 = x1 + g * (s1 + k1)
+    d0, d1 = z0 - x0, z1 - x1
+    chk += d0 * d0 + d1 * d1
+    sp_, cp_ = _rot(sp, cp, d0)
+    st_, ct_ = _rot(st, ct, d1)
+    return (
+        z0, z1, x2 + g * (s2 + k2), x3 + g * (s3 + k3), x4 + g * (s4 + k4),
+        x5 + g * (s5 + k5), t0 + g * (s6 + k6), t1 + g * (s7 + k7), t2 + g * (s8 + k8),
+        sp_, cp_, st_, ct_, chk,
     )
 
 
@@ -175,6 +325,43 @@ def _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
     )
 
 
+@njit(fastmath=_FM, cache=True)
+def _step_exact(model, b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, ita):
+    """One horizon step of one block with range-reduced sin/cos (the fast path's fallback):
+    from the previous states saved in rows _XB.. to the state rows, and the sin/cos
+    of the new angles to rows _T.. (see rollout_costs)."""
+    L = LANES
+    xa = _XB * L
+    for ln in range(L):
+        u0 = base[i, 0] + (mean[i, 0] + sigma * b[_E * L + ln])
+        u1 = base[i, 1] + (mean[i, 1] + sigma * b[(_E + 1) * L + ln])
+        u2 = base[i, 2] + (mean[i, 2] + sigma * b[(_E + 2) * L + ln])
+        if model == 0:
+            y0, y1, y2, y3, y4, y5 = _rk4_rigid(
+                b[xa + ln], b[xa + L + ln], b[xa + 2 * L + ln], b[xa + 3 * L + ln],
+                b[xa + 4 * L + ln], b[xa + 5 * L + ln], u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz)
+        else:
+            y0, y1, y2, y3, y4, y5, y6, y7, y8 = _rk4_lagged(
+                b[xa + ln], b[xa + L + ln], b[xa + 2 * L + ln], b[xa + 3 * L + ln],
+                b[xa + 4 * L + ln], b[xa + 5 * L + ln], b[xa + 6 * L + ln], b[xa + 7 * L + ln],
+                b[xa + 8 * L + ln], u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz, ita)
+            b[6 * L + ln] = y6
+            b[7 * L + ln] = y7
+            b[8 * L + ln] = y8
+        b[ln] = y0
+        b[L + ln] = y1
+        b[2 * L + ln] = y2
+        b[3 * L + ln] = y3
+        b[4 * L + ln] = y4
+        b[5 * L + ln] = y5
+        sp, cp = sincos(y0)
+        st, ct = sincos(y1)
+        b[_T * L + ln] = sp
+        b[(_T + 1) * L + ln] = cp
+        b[(_T + 2) * L + ln] = st
+        b[(_T + 3) * L + ln] = ct
+
+
 @njit(parallel=True, fastmath=_FM, cache=True)
 def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key,
                   params, dt, buf, costs):
@@ -207,21 +394,18 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
     )
     rt = (R[0, 0], 2 * R[0, 1], 2 * R[0, 2], R[1, 1], 2 * R[1, 2], R[2, 2])
     cz = np.sqrt(1.0 - ar_coeff * ar_coeff)
-    s0, s1, s2, s3, s4, s5 = x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]
-    s6, s7, s8 = x0[6], x0[7], x0[8]
+    sp0, cp0 = sincos(x0[0])
+    st0, ct0 = sincos(x0[1])
     for blk in prange(nblk):
         b = buf[blk]
         p0 = blk * L
         for ln in range(L):
-            b[ln] = s0
-            b[L + ln] = s1
-            b[2 * L + ln] = s2
-            b[3 * L + ln] = s3
-            b[4 * L + ln] = s4
-            b[5 * L + ln] = s5
-            b[6 * L + ln] = s6
-            b[7 * L + ln] = s7
-            b[8 * L + ln] = s8
+            for r in range(NX):
+                b[r * L + ln] = x0[r]
+            b[_T * L + ln] = sp0
+            b[(_T + 1) * L + ln] = cp0
+            b[(_T + 2) * L + ln] = st0
+            b[(_T + 3) * L + ln] = ct0
             b[_E * L + ln] = 0.0
             b[(_E + 1) * L + ln] = 0.0
             b[(_E + 2) * L + ln] = 0.0
@@ -249,6 +433,7 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
             m0, m1, m2 = mean[i, 0], mean[i, 1], mean[i, 2]
             q0, q1, q2 = base[i, 0], base[i, 1], base[i, 2]
             fr = (ref[i, 0], ref[i, 1], ref[i, 2], ref[i, 3], ref[i, 4], ref[i, 5])
+            # fast path: stage and next-step sin/cos rotated by _rot (no range reduction)
             if model == 0:
                 for ln in range(L):
                     v0 = m0 + sigma * b[_E * L + ln]
@@ -256,11 +441,18 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                     v2 = m2 + sigma * b[(_E + 2) * L + ln]
                     x0_, x1_, x2_ = b[ln], b[L + ln], b[2 * L + ln]
                     x3_, x4_, x5_ = b[3 * L + ln], b[4 * L + ln], b[5 * L + ln]
+                    b[_XB * L + ln] = x0_
+                    b[(_XB + 1) * L + ln] = x1_
+                    b[(_XB + 2) * L + ln] = x2_
+                    b[(_XB + 3) * L + ln] = x3_
+                    b[(_XB + 4) * L + ln] = x4_
+                    b[(_XB + 5) * L + ln] = x5_
                     b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
                                                    fr, wrap, wt, rt)
-                    y0, y1, y2, y3, y4, y5 = _rk4_rigid(
-                        x0_, x1_, x2_, x3_, x4_, x5_, q0 + v0, q1 + v1, q2 + v2, dt,
-                        ax, ay, az, ijx, ijy, ijz,
+                    y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, chk = _rk4_rigid_rot(
+                        x0_, x1_, x2_, x3_, x4_, x5_, b[_T * L + ln], b[(_T + 1) * L + ln],
+                        b[(_T + 2) * L + ln], b[(_T + 3) * L + ln], q0 + v0, q1 + v1, q2 + v2,
+                        dt, ax, ay, az, ijx, ijy, ijz,
                     )
                     b[ln] = y0
                     b[L + ln] = y1
@@ -268,6 +460,11 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                     b[3 * L + ln] = y3
                     b[4 * L + ln] = y4
                     b[5 * L + ln] = y5
+                    b[_T * L + ln] = c0
+                    b[(_T + 1) * L + ln] = c1
+                    b[(_T + 2) * L + ln] = c2
+                    b[(_T + 3) * L + ln] = c3
+                    b[_CHK * L + ln] = chk
             else:
                 for ln in range(L):
                     v0 = m0 + sigma * b[_E * L + ln]
@@ -275,12 +472,22 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                     v2 = m2 + sigma * b[(_E + 2) * L + ln]
                     x0_, x1_, x2_ = b[ln], b[L + ln], b[2 * L + ln]
                     x3_, x4_, x5_ = b[3 * L + ln], b[4 * L + ln], b[5 * L + ln]
+                    t0_, t1_, t2_ = b[6 * L + ln], b[7 * L + ln], b[8 * L + ln]
+                    b[_XB * L + ln] = x0_
+                    b[(_XB + 1) * L + ln] = x1_
+                    b[(_XB + 2) * L + ln] = x2_
+                    b[(_XB + 3) * L + ln] = x3_
+                    b[(_XB + 4) * L + ln] = x4_
+                    b[(_XB + 5) * L + ln] = x5_
+                    b[(_XB + 6) * L + ln] = t0_
+                    b[(_XB + 7) * L + ln] = t1_
+                    b[(_XB + 8) * L + ln] = t2_
                     b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
                                                    fr, wrap, wt, rt)
-                    y0, y1, y2, y3, y4, y5, y6, y7, y8 = _rk4_lagged(
-                        x0_, x1_, x2_, x3_, x4_, x5_, b[6 * L + ln], b[7 * L + ln],
-                        b[8 * L + ln], q0 + v0, q1 + v1, q2 + v2, dt,
-                        ax, ay, az, ijx, ijy, ijz, ita,
+                    y0, y1, y2, y3, y4, y5, y6, y7, y8, c0, c1, c2, c3, chk = _rk4_lagged_rot(
+                        x0_, x1_, x2_, x3_, x4_, x5_, t0_, t1_, t2_, b[_T * L + ln],
+                        b[(_T + 1) * L + ln], b[(_T + 2) * L + ln], b[(_T + 3) * L + ln],
+                        q0 + v0, q1 + v1, q2 + v2, dt, ax, ay, az, ijx, ijy, ijz, ita,
                     )
                     b[ln] = y0
                     b[L + ln] = y1
@@ -291,6 +498,20 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                     b[6 * L + ln] = y6
                     b[7 * L + ln] = y7
                     b[8 * L + ln] = y8
+                    b[_T * L + ln] = c0
+                    b[(_T + 1) * L + ln] = c1
+                    b[(_T + 2) * L + ln] = c2
+                    b[(_T + 3) * L + ln] = c3
+                    b[_CHK * L + ln] = chk
+            # an angle increment beyond _ROT_MAX in any lane (fast spin, theta near
+            # 90 deg): redo this block's step with full range-reduced sin/cos
+            slow = False
+            for ln in range(L):
+                if b[_CHK * L + ln] > _ROT_MAX2:
+                    slow = True
+            if slow:
+                _step_exact(model, b, mean, base, sigma, i, dt,
+                            ax, ay, az, ijx, ijy, ijz, ita)
         for ln in range(L):
             costs[p0 + ln] = b[_JR * L + ln]
 

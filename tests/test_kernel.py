@@ -180,3 +180,41 @@ def test_noise_kind_codes() -> None:
     assert [sampling.noise_code(k) for k in sampling.NOISE_KINDS] == [0, 1, 2]
     with pytest.raises(ValueError, match="unknown noise structure 'x'"):
         sampling.noise_code("x")
+
+
+@pytest.mark.parametrize("model", ["rigid6", "lagged9"])
+@pytest.mark.parametrize(("rates", "sigma"), [
+    ([1.0, -0.5, 0.3], 0.1),  # small angle increments: rotated sin/cos (fast path)
+    ([100.0, -80.0, 5.0], 0.1),  # > _ROT_MAX per step in every lane: exact fallback
+    ([6.0, -4.0, 1.0], 40.0),  # some blocks' steps fall back, others not
+])
+def test_kernel_costs_equal_numpy_rollouts_fast_and_fallback(model, rates, sigma) -> None:
+    from rmcmpc.models import QuadrotorParams, rk4_step, wrap_angle
+
+    P, H, dt = 24, 12, 0.002
+    x0 = np.zeros(9 if model == "lagged9" else 6)
+    x0[:6] = [0.4, 1.2, -2.0, *rates]  # theta = 1.2 rad: tan and 1/cos are steep there
+    if model == "lagged9":
+        x0[6:] = [0.01, -0.02, 0.005]
+    rng = np.random.default_rng(3)
+    mean = 0.05 * rng.standard_normal((H, 3))
+    base = 0.02 * rng.standard_normal((H, 3))
+    ref = 0.1 * rng.standard_normal((H, 6))
+    W = np.diag([5.0, 4.0, 3.0, 0.2, 0.3, 0.1])
+    W[1, 4] = W[4, 1] = 0.05
+    R = np.diag([1.0, 2.0, 0.5])
+    key = derive_key(2, 1, 0, 0)
+    J = _kernel_costs(kernel.MODEL_CODES[model], x0, mean, base, ref, 1.0, W, R, sigma, 0, 0.0,
+                      key, P, dt)
+    p = QuadrotorParams(J_xx=0.010, J_yy=0.011, J_zz=0.015, T_a=0.02)
+    U = mean + sigma * noise(key, P, H)
+    X = np.tile(x0, (P, 1))
+    expected = np.zeros(P)
+    for i in range(H):
+        e = X[:, :6] - ref[i]
+        e[:, :3] = wrap_angle(e[:, :3])
+        expected += np.einsum("pa,ab,pb->p", e, W, e) + np.einsum("pa,ab,pb->p", U[:, i], R,
+                                                                  U[:, i])
+        X = rk4_step(model, X, base[i] + U[:, i], dt, p)
+    assert np.all(np.isfinite(expected))
+    np.testing.assert_allclose(J, expected, rtol=1e-11)
