@@ -327,17 +327,26 @@ def _saved_record(spec: RunSpec, guid: str | None) -> RunRecord | None:
         meta = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
+    from cosim.master import _scale_disturbance
+    from cosim.scenario import condition
+
     ctrl = make_controller(spec.controller, dt=spec.dt, seed=spec.seed, preset=spec.preset,
                            sigma=spec.sigma, iterations=spec.iterations, samples=spec.samples,
-                           horizon=spec.horizon, model=spec.model)
+                           horizon=spec.horizon, model=spec.model, noise=spec.noise,
+                           ar_coeff=spec.ar_coeff)
+    cond = condition(spec.condition)
+    if spec.disturbance_scale != 1.0:
+        cond = _scale_disturbance(cond, spec.disturbance_scale)
+    plant_meta = meta.get("plant") or {}
     same = (
         not meta.get("interrupted", True)
         and meta.get("controller") == spec.controller
         and meta.get("seed") == spec.seed
         and meta.get("duration_s") == spec.duration
         and meta.get("dt_s") == spec.dt
-        and (meta.get("condition") or {}).get("number") == spec.condition
-        and (meta.get("plant") or {}).get("guid") == guid
+        and meta.get("condition") == to_json_value(cond.describe())
+        and plant_meta.get("guid") == guid
+        and (plant_meta.get("start_values") or {}) == to_json_value(dict(spec.start_values))
         and meta.get("controller_config") == to_json_value(ctrl.describe())
     )
     if not same:
