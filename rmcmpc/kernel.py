@@ -43,9 +43,11 @@ import numpy as np
 from numba import njit, prange
 
 from rmcmpc.sampling import (
+    _bits_f64,
+    _f64_bits,
+    counter_offset,
     derive_key_compiled,
-    normal_pair,
-    pair_counter,
+    normal_pair_offset,
     sample_noise,
     sincos,
 )
@@ -72,7 +74,8 @@ _E = 22
 _JR = 25
 _KEEP = 26
 _CHK = 27
-NROWS = 28
+_LB = 28  # per-lane counter offset (p 2H) * increment, uint64 bits
+NROWS = 29
 
 _ROT_MAX = 0.125
 """Largest angle increment |d| [rad] the Taylor rotation :func:`_rot` is exact for."""
@@ -410,23 +413,28 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
             b[(_E + 1) * L + ln] = 0.0
             b[(_E + 2) * L + ln] = 0.0
             b[_JR * L + ln] = 0.0
+            b[_LB * L + ln] = _bits_f64(counter_offset(np.uint64((p0 + ln) * 2 * H)))
         for i in range(H):
             if kind != 1 or i == 0:
                 ar = kind == 2 and i > 0
                 ca = ar_coeff if ar else 0.0
                 cc = cz if ar else 1.0
                 j = (3 * i) >> 1
+                # key + pair_counter * increment = (key + (j + 1) increment) + lane part
+                kj = key + counter_offset(np.uint64(j + 1))
+                kj1 = key + counter_offset(np.uint64(j + 2))
                 if i & 1 == 0:  # flat normals 3i..3i+3: pairs j, j+1; keep the 4th
                     for ln in range(L):
-                        z0, z1 = normal_pair(key, pair_counter(p0 + ln, j, H))
-                        z2, z3 = normal_pair(key, pair_counter(p0 + ln, j + 1, H))
+                        lb = _f64_bits(b[_LB * L + ln])
+                        z0, z1 = normal_pair_offset(kj + lb)
+                        z2, z3 = normal_pair_offset(kj1 + lb)
                         b[_E * L + ln] = ca * b[_E * L + ln] + cc * z0
                         b[(_E + 1) * L + ln] = ca * b[(_E + 1) * L + ln] + cc * z1
                         b[(_E + 2) * L + ln] = ca * b[(_E + 2) * L + ln] + cc * z2
                         b[_KEEP * L + ln] = z3
                 else:  # flat normal 3i was kept, 3i+1..3i+2 are pair j+1
                     for ln in range(L):
-                        z1, z2 = normal_pair(key, pair_counter(p0 + ln, j + 1, H))
+                        z1, z2 = normal_pair_offset(kj1 + _f64_bits(b[_LB * L + ln]))
                         b[_E * L + ln] = ca * b[_E * L + ln] + cc * b[_KEEP * L + ln]
                         b[(_E + 1) * L + ln] = ca * b[(_E + 1) * L + ln] + cc * z1
                         b[(_E + 2) * L + ln] = ca * b[(_E + 2) * L + ln] + cc * z2

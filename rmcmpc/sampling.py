@@ -231,7 +231,20 @@ def normal_pair(key, c):
     The hash's high 32 bits give the radius uniform u1 = (m + 1/2) 2**-32, the
     low 32 bits the angle: 2 bits choose the quadrant, 30 bits r in (-pi/4, pi/4).
     """
-    h = _mix64(key + c * _GOLDEN)
+    return normal_pair_offset(key + c * _GOLDEN)
+
+
+@njit(inline="always", cache=True)
+def counter_offset(c):
+    """c * golden-ratio increment (mod 2**64) for counter c (uint64): the kernel adds
+    the per-lane and per-step parts of key + c * increment instead of multiplying."""
+    return c * _GOLDEN
+
+
+@njit(inline="always", cache=True)
+def normal_pair_offset(z):
+    """:func:`normal_pair` from z = key + c * golden-ratio increment (uint64)."""
+    h = _mix64(z)
     u1 = (_u32_to_f64(h >> _S32) + 0.5) * _INV_2P32
     rad = np.sqrt(-2.0 * log_unit(u1))
     r = ((_u32_to_f64(h & _LOW30) + 0.5) * _INV_2P30 - 0.5) * _PI_2
