@@ -4,6 +4,7 @@ Usage::
 
     python benchmarks/step_time.py [--threads 2] [--samples 500] [--horizon 100]
                                    [--iterations 1] [--steps 300] [--warmup 30]
+                                   [--layer workqueue] [--kernel-cpu 200] [--no-fresh]
 
 For each controller and prediction model it runs a closed loop against the
 numpy rigid-body model (the plant is not timed), and prints the median wall
@@ -12,6 +13,12 @@ the first-call time (compile or on-disk cache load, in this process), and one
 JSON line per case. It then measures, in a fresh Python process, the time
 from interpreter start to the first completed control step (the cache is
 warm by then). Load average is printed: the machine may be shared.
+
+``--kernel-cpu N`` first measures the CPU time of one sampling pass (P
+rollouts of H RK4 steps with noise and cost, :func:`rmcmpc.kernel.rollout_costs`)
+on one numba thread, best of three runs of N passes, per model: on a loaded
+machine this is steadier than wall time. ``--layer`` chooses numba's
+threading layer (default: the one rmcmpc.kernel selects).
 """
 
 from __future__ import annotations
@@ -58,6 +65,35 @@ def _case(cls, cfg, steps: int, warmup: int) -> tuple[float, float, np.ndarray]:
     return first, float(np.median(times)), np.asarray(times)
 
 
+def _kernel_cpu(model: str, samples: int, horizon: int, n: int) -> float:
+    """Best-of-3 CPU time [ms] of one sampling pass on the calling thread (numba threads = 1)."""
+    from rmcmpc import kernel
+    from rmcmpc.config import RMCMPCConfig
+    from rmcmpc.sampling import derive_key
+
+    cfg = RMCMPCConfig(samples=samples, horizon=horizon, model=model)
+    rng = np.random.default_rng(0)
+    x9 = np.zeros(kernel.NX)
+    x9[:6] = [*np.radians([40.0, -30.0, 20.0]), 0.3, -0.2, 0.1]
+    mean = 0.01 * rng.standard_normal((horizon, 3))
+    ref = np.zeros((horizon, 6))
+    p = cfg.params
+    params = np.array([p.J_xx, p.J_yy, p.J_zz, p.T_a])
+    nb = kernel.n_blocks(samples)
+    args = (np.int64(kernel.MODEL_CODES[model]), x9, mean, np.zeros((horizon, 3)), ref, 1.0,
+            cfg.array("Q_n"), cfg.array("R_n"), cfg.sigma, np.int64(0), 0.0,
+            derive_key(1, 0, 0, 0), params, cfg.dt, np.empty((nb, kernel.NROWS * kernel.LANES)),
+            np.empty(nb * kernel.LANES))
+    kernel.rollout_costs(*args)
+    best = np.inf
+    for _ in range(3):
+        t = time.process_time()
+        for _ in range(n):
+            kernel.rollout_costs(*args)
+        best = min(best, (time.process_time() - t) / n)
+    return best * 1e3
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=2)
@@ -67,16 +103,33 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--warmup", type=int, default=30)
     ap.add_argument("--no-fresh", action="store_true", help="skip the fresh-process measurement")
+    ap.add_argument("--layer", choices=("default", "omp", "workqueue", "tbb"),
+                    help="numba threading layer (set before the first parallel call)")
+    ap.add_argument("--kernel-cpu", type=int, default=0, metavar="N",
+                    help="also time N sampling passes per model on one thread (CPU time)")
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
     import numba
+
+    if args.layer:
+        numba.config.THREADING_LAYER = args.layer
 
     from rmcmpc.config import MCMPCConfig, RMCMPCConfig
     from rmcmpc.mcmpc import MCMPC
     from rmcmpc.rmcmpc import RMCMPC
 
     print(f"import: {time.perf_counter() - t0:.2f} s")
+    if args.kernel_cpu:
+        numba.set_num_threads(1)
+        for model in ("rigid6", "lagged9"):
+            ms = _kernel_cpu(model, args.samples, args.horizon, args.kernel_cpu)
+            print(f"sampling pass {model:8s} float64 P={args.samples} H={args.horizon}: "
+                  f"{ms:.3f} ms CPU on 1 thread ({ms * 1e6 / (args.samples * args.horizon):.1f}"
+                  f" ns per sample-step)")
+            print(json.dumps({"case": "sampling_pass_cpu", "model": model, "dtype": "float64",
+                              "samples": args.samples, "horizon": args.horizon,
+                              "cpu_ms": round(ms, 4)}))
     numba.set_num_threads(args.threads)
     print(f"numba {numba.__version__}, threads {numba.get_num_threads()}, "
           f"load average {os.getloadavg()}")
@@ -104,6 +157,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(line))
     if not args.no_fresh:
         env = dict(os.environ, NUMBA_NUM_THREADS=str(args.threads))
+        if args.layer:
+            env["NUMBA_THREADING_LAYER"] = args.layer
         out = subprocess.run([sys.executable, "-c", _FRESH, str(args.samples), str(args.horizon)],
                              capture_output=True, text=True, env=env, check=True)
         print(f"fresh process, interpreter start to first RMCMPC step (warm cache): "

@@ -48,7 +48,6 @@ from rmcmpc.sampling import (
     counter_offset,
     derive_key_compiled,
     normal_pair_offset,
-    sample_noise,
     sincos,
 )
 
@@ -524,7 +523,7 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
             costs[p0 + ln] = b[_JR * L + ln]
 
 
-@njit(cache=True)
+@njit(fastmath=_FM, cache=True)
 def elite_update(costs, P, n_elite, key, kind, ar_coeff, sigma, mean, out_mean,
                  elite_idx, elite_cost, scratch):
     """Elite selection and weighted mean of one sampling pass (Eqs. 25-26, 32).
@@ -534,7 +533,7 @@ def elite_update(costs, P, n_elite, key, kind, ar_coeff, sigma, mean, out_mean,
     (all 1 when lambda == 0), and writes out_mean = mean + sigma * sum w e / sum w
     (= sum w U^p / sum w) using the regenerated noise of the elite samples.
     Returns (lambda, number of elite samples used); 0 used means no finite cost.
-    scratch: (H, 3) work array.
+    scratch: (H, 3) work array (the weighted noise sum).
     """
     n_used = 0
     for p in range(P):
@@ -561,20 +560,35 @@ def elite_update(costs, P, n_elite, key, kind, ar_coeff, sigma, mean, out_mean,
     lam = 0.0
     for k in range(n_used):
         lam += elite_cost[k]
-    for i in range(H):
-        for a in range(3):
-            out_mean[i, a] = 0.0
+    # The noise structures are linear in the i.i.d. normals eps, so the weighted sum
+    # of the elite noise is the structure applied to S = sum_k w_k eps_k. S is
+    # regenerated pair by pair in rows of LANES pairs (constant offsets, so that
+    # LLVM vectorises over the pairs of one elite sample): row c, lane ln holds
+    # pair j = c LANES + ln, i.e. flat normals 2j (column ln) and 2j + 1 (LANES + ln).
+    L = LANES
+    npair = 2 if kind == 1 else (3 * H + 1) >> 1
+    srow = np.zeros((-(-npair // L), 2 * L))
     wsum = 0.0
     for k in range(n_used):
         w = np.exp(-(elite_cost[k] - jmin) / lam) if lam > 0.0 else 1.0
         wsum += w
-        sample_noise(key, elite_idx[k], H, kind, ar_coeff, scratch)
-        for i in range(H):
-            for a in range(3):
-                out_mean[i, a] += w * scratch[i, a]
+        kp = key + counter_offset(np.uint64(elite_idx[k] * 2 * H))
+        for c in range(srow.shape[0]):
+            r = srow[c]
+            for ln in range(L):
+                z0, z1 = normal_pair_offset(kp + counter_offset(np.uint64(c * L + ln + 1)))
+                r[ln] += w * z0
+                r[L + ln] += w * z1
+    cz = np.sqrt(1.0 - ar_coeff * ar_coeff)
     for i in range(H):
         for a in range(3):
-            out_mean[i, a] = mean[i, a] + sigma * (out_mean[i, a] / wsum)
+            n = 3 * i + a if kind != 1 else a
+            j = n >> 1
+            t = srow[j // L, (n & 1) * L + j % L]
+            if kind == 2 and i > 0:
+                t = ar_coeff * scratch[i - 1, a] + cz * t
+            scratch[i, a] = t
+            out_mean[i, a] = mean[i, a] + sigma * (t / wsum)
     return lam, n_used
 
 
