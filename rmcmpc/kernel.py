@@ -35,10 +35,24 @@ on the thread count.
 Floating point: ``fastmath`` is limited to FMA contraction, reciprocal
 division and signed zeros, so NaN/inf propagate and are detected, and each
 sample's arithmetic does not depend on the thread that computes it.
+
+Threading: importing this module selects numba's ``workqueue`` threading layer
+(:data:`THREADING_LAYER`) unless the user chose one (``NUMBA_THREADING_LAYER``
+or ``numba.config.THREADING_LAYER``) — on a machine shared with other work the
+OpenMP layer's spinning threads made 2 threads slower than 1. The workqueue
+layer must not be entered by two Python threads at once, so
+:func:`optimise_phase` (the only parallel entry point) holds a lock.
+
+Caching: numba's on-disk cache is keyed on this file only; after editing
+:mod:`rmcmpc.sampling` (inlined here), touch this file to force a recompile.
 """
 
 from __future__ import annotations
 
+import os
+import threading
+
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -80,6 +94,20 @@ _ROT_MAX = 0.125
 """Largest angle increment |d| [rad] the Taylor rotation :func:`_rot` is exact for."""
 _ROT_MAX2 = _ROT_MAX * _ROT_MAX
 MODEL_CODES = {"rigid6": 0, "lagged9": 1}
+
+THREADING_LAYER = "workqueue"
+"""numba threading layer selected at import when the user has not chosen one."""
+
+_LAUNCH_LOCK = threading.Lock()
+
+
+def _select_threading_layer() -> None:
+    if os.environ.get("NUMBA_THREADING_LAYER") or numba.config.THREADING_LAYER != "default":
+        return
+    numba.config.THREADING_LAYER = THREADING_LAYER
+
+
+_select_threading_layer()
 
 
 @njit(inline="always", cache=True)
@@ -592,10 +620,20 @@ def elite_update(costs, P, n_elite, key, kind, ar_coeff, sigma, mean, out_mean,
     return lam, n_used
 
 
-@njit(cache=True)
 def optimise_phase(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, seed, step,
                    phase, iterations, P, n_elite, params, dt, buf, costs, out_mean,
                    elite_idx, elite_cost, scratch):
+    """All I sampling passes of one phase (:func:`_optimise_phase`), one caller at a time."""
+    with _LAUNCH_LOCK:
+        return _optimise_phase(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
+                               seed, step, phase, iterations, P, n_elite, params, dt, buf, costs,
+                               out_mean, elite_idx, elite_cost, scratch)
+
+
+@njit(cache=True)
+def _optimise_phase(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, seed, step,
+                    phase, iterations, P, n_elite, params, dt, buf, costs, out_mean,
+                    elite_idx, elite_cost, scratch):
     """All I sampling passes of one phase at one control step: rollouts then elite update,
     each pass around the previous pass's weighted mean, keys from (seed, step, pass, phase).
 

@@ -218,3 +218,29 @@ def test_kernel_costs_equal_numpy_rollouts_fast_and_fallback(model, rates, sigma
         X = rk4_step(model, X, base[i] + U[:, i], dt, p)
     assert np.all(np.isfinite(expected))
     np.testing.assert_allclose(J, expected, rtol=1e-11)
+
+
+def test_controllers_in_two_python_threads_equal_sequential_runs() -> None:
+    """The parallel kernel is entered by one Python thread at a time (workqueue layer)."""
+    import threading
+
+    from rmcmpc.config import RMCMPCConfig
+    from rmcmpc.rmcmpc import RMCMPC
+
+    def run(seed: int, out: dict) -> None:
+        c = RMCMPC(RMCMPCConfig(samples=24, horizon=6, elite=3, seed=seed))
+        x = np.array([0.3, -0.2, 0.1, 0.0, 0.0, 0.0])
+        c.reset(x)
+        out[seed] = np.array([c.step(k * 0.002, x) for k in range(20)])
+
+    sequential: dict = {}
+    run(1, sequential)
+    run(2, sequential)
+    threaded: dict = {}
+    threads = [threading.Thread(target=run, args=(s, threaded)) for s in (1, 2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for s in (1, 2):
+        np.testing.assert_array_equal(threaded[s], sequential[s])
