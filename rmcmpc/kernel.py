@@ -25,7 +25,7 @@ Trigonometry: the rates need sin/cos of phi and theta at the four RK4 stages.
 Each block keeps sin/cos of its current angles; a stage's values are rotated
 from them by the stage's angle increment d (addition theorem with Taylor
 polynomials of sin d, cos d - 1, :func:`_rot`, no range reduction), and the
-next step's by the step's increment. The rotation is exact (< 3e-18) for
+next step's by the step's increment. The rotation is exact (< 2.5e-17) for
 |d| <= :data:`_ROT_MAX`; each lane sums its squared increments, and a block
 step in which any lane exceeds _ROT_MAX^2 is recomputed with range-reduced
 sin/cos (:func:`_step_exact`, from a copy of the previous states). Which path
@@ -90,8 +90,9 @@ _CHK = 27
 _LB = 28  # per-lane counter offset (p 2H) * increment, uint64 bits
 NROWS = 29
 
-_ROT_MAX = 0.125
-"""Largest angle increment |d| [rad] the Taylor rotation :func:`_rot` is exact for."""
+_ROT_MAX = 1.0 / 32.0
+"""Largest angle increment |d| [rad] the Taylor rotation :func:`_rot` is exact for
+(2.5e-17); at dt = 2 ms the fast path holds up to angular rates of about 7 rad/s."""
 _ROT_MAX2 = _ROT_MAX * _ROT_MAX
 MODEL_CODES = {"rigid6": 0, "lagged9": 1}
 
@@ -130,14 +131,12 @@ def _rates(phi, th, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz):
 def _rot(s, c, d):
     """(sin(a + d), cos(a + d)) from s = sin a, c = cos a, by the addition theorem.
 
-    sin d and cos d - 1 are Taylor polynomials (to d^9 and d^10): truncation
-    error below 3e-18 for |d| <= _ROT_MAX = 1/8, no range reduction.
+    sin d and cos d - 1 are Taylor polynomials (to d^7 and d^6): truncation
+    error below 2.5e-17 for |d| <= _ROT_MAX = 1/32, no range reduction.
     """
     d2 = d * d
-    cm1 = d2 * (-0.5 + d2 * (1.0 / 24.0 + d2 * (-1.0 / 720.0 + d2 * (
-        1.0 / 40320.0 - d2 * (1.0 / 3628800.0)))))
-    sd = d + (d * d2) * (-1.0 / 6.0 + d2 * (1.0 / 120.0 + d2 * (
-        -1.0 / 5040.0 + d2 * (1.0 / 362880.0))))
+    cm1 = d2 * (-0.5 + d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
+    sd = d + (d * d2) * (-1.0 / 6.0 + d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0)))
     return s + (s * cm1 + c * sd), c + (c * cm1 - s * sd)
 
 

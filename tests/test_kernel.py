@@ -36,6 +36,25 @@ def test_polynomial_sincos_matches_libm() -> None:
     np.testing.assert_allclose(out[:, 1], np.cos(x), rtol=0, atol=4e-16)
 
 
+@njit(cache=True)
+def _rot_array(a, d):
+    out = np.empty((a.size, 2))
+    for k in range(a.size):
+        s, c = sincos(a[k])
+        out[k, 0], out[k, 1] = kernel._rot(s, c, d[k])
+    return out
+
+
+def test_rotated_sincos_matches_libm_within_the_fast_path_bound() -> None:
+    rng = np.random.default_rng(1)
+    a = rng.uniform(-4.0, 4.0, 200_000)
+    d = rng.uniform(-kernel._ROT_MAX, kernel._ROT_MAX, a.size)
+    d[:4] = [kernel._ROT_MAX, -kernel._ROT_MAX, 0.0, 1e-300]
+    out = _rot_array(a, d)
+    np.testing.assert_allclose(out[:, 0], np.sin(a + d), rtol=0, atol=5e-16)
+    np.testing.assert_allclose(out[:, 1], np.cos(a + d), rtol=0, atol=5e-16)
+
+
 def test_polynomial_log_matches_libm() -> None:
     rng = np.random.default_rng(0)
     u = np.concatenate([rng.random(50_000), 2.0 ** -np.arange(0.0, 32.0, 0.01), [1.0, 2.0**-32]])
