@@ -156,6 +156,21 @@ def _rates_sc(sp, cp, st, ct, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz)
 
 
 @njit(inline="always", cache=True)
+def _rates_sj(sp, cp, st, ct, wx, wy, wz, ex, ey, ez, bx, by, bz):
+    """:func:`_rates_sc` with the inertia folded in: b = a / J, e = tau / J."""
+    ic = 1.0 / ct
+    a = wy * sp + wz * cp
+    return (
+        wx + a * st * ic,
+        wy * cp - wz * sp,
+        a * ic,
+        bx * wy * wz + ex,
+        by * wx * wz + ey,
+        bz * wx * wy + ez,
+    )
+
+
+@njit(inline="always", cache=True)
 def _rk4_rigid_rot(x0, x1, x2, x3, x4, x5, sp, cp, st, ct, u0, u1, u2, dt,
                    ax, ay, az, ijx, ijy, ijz):
     """RK4 step of the rigid model with the stage angles' sin/cos rotated from the
@@ -163,31 +178,33 @@ def _rk4_rigid_rot(x0, x1, x2, x3, x4, x5, sp, cp, st, ct, u0, u1, u2, dt,
     new angles and chk = the sum of the squared angle increments (the rotations are
     exact when chk <= _ROT_MAX2)."""
     h = 0.5 * dt
-    k0, k1, k2, k3, k4, k5 = _rates_sc(sp, cp, st, ct, x3, x4, x5, u0, u1, u2,
-                                       ax, ay, az, ijx, ijy, ijz)
+    # the input is held over the step: scale it once, (a w w + u) / J = (a / J) w w + u / J
+    bx, by, bz = ax * ijx, ay * ijy, az * ijz
+    ex, ey, ez = u0 * ijx, u1 * ijy, u2 * ijz
+    k0, k1, k2, k3, k4, k5 = _rates_sj(sp, cp, st, ct, x3, x4, x5, ex, ey, ez, bx, by, bz)
     s0, s1, s2, s3, s4, s5 = k0, k1, k2, k3, k4, k5
     d0, d1 = h * k0, h * k1
     chk = d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
-    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ct_, x3 + h * k3, x4 + h * k4,
-                                       x5 + h * k5, u0, u1, u2, ax, ay, az, ijx, ijy, ijz)
+    k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ct_, x3 + h * k3, x4 + h * k4,
+                                       x5 + h * k5, ex, ey, ez, bx, by, bz)
     s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
     s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
     d0, d1 = h * k0, h * k1
     chk += d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
-    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ct_, x3 + h * k3, x4 + h * k4,
-                                       x5 + h * k5, u0, u1, u2, ax, ay, az, ijx, ijy, ijz)
+    k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ct_, x3 + h * k3, x4 + h * k4,
+                                       x5 + h * k5, ex, ey, ez, bx, by, bz)
     s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
     s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
     d0, d1 = dt * k0, dt * k1
     chk += d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
-    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ct_, x3 + dt * k3, x4 + dt * k4,
-                                       x5 + dt * k5, u0, u1, u2, ax, ay, az, ijx, ijy, ijz)
+    k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ct_, x3 + dt * k3, x4 + dt * k4,
+                                       x5 + dt * k5, ex, ey, ez, bx, by, bz)
     g = dt / 6.0
     y0 = x0 + g * (s0 + k0)
     y1 = x1 + g * (s1 + k1)
