@@ -6,7 +6,10 @@ from the first four (:func:`derive_key`). The normals of sample p are indexed
 flat, n = 3 i + axis, and taken in pairs: pair j (normals 2j, 2j+1) hashes the
 counter ``p 2H + j + 1`` added (times the golden-ratio increment) to the key
 with the splitmix64 finaliser, and Box-Muller turns the 64-bit hash into two
-normals (:func:`normal_pair`). Because draws depend on no generator state,
+normals (:func:`normal_pair`). The compiled kernel forms key + c * increment
+as a sum of a per-step and a per-lane offset (:func:`counter_offset`,
+:func:`normal_pair_offset`), the same number modulo 2**64 with one 64-bit
+multiply (emulated on AVX2) fewer per pair. Because draws depend on no generator state,
 they are the same whatever the thread count or the order in which samples are
 processed, and the few elite samples' noise can be regenerated instead of
 stored.
