@@ -148,6 +148,21 @@ def _add_controller_options(p: argparse.ArgumentParser) -> None:
                    help="sampling iterations per control step (overrides the preset)")
     g.add_argument("--model", choices=("rigid6", "lagged9"), default="rigid6",
                    help="prediction model (default rigid6)")
+    g.add_argument("--noise", choices=("iid", "held", "ar1"), default=None,
+                   help="sampling noise structure: iid per sample, step and axis (default), "
+                        "held over the horizon, or ar1 (first-order autoregressive)")
+    g.add_argument("--ar-coeff", type=float, default=None, metavar="A",
+                   help="AR(1) coefficient in (-1, 1) of --noise ar1 (default 0.9)")
+
+
+def _add_cluster_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("Dask (each run is one task)")
+    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of a running Dask scheduler, e.g. tcp://host:8786 (default: "
+                        "a local cluster of worker processes)")
+    g.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                   help="worker processes of the local cluster (default: one per core; "
+                        "kernel threads per worker = cores // N)")
 
 
 def _add_plant_option(p: argparse.ArgumentParser) -> None:
@@ -193,12 +208,21 @@ def build_parser() -> argparse.ArgumentParser:
                             "the other seeds (default 10)")
     _add_controller_options(table)
     _add_plant_option(table)
+    _add_cluster_options(table)
     table.add_argument("--out", type=Path, default=Path("results/table"), metavar="DIR",
                        help="output folder (default results/table)")
     table.add_argument("--resume", action="store_true",
                        help="reuse runs already saved under DIR/runs with the same controller "
                             "configuration, condition, seed, duration and plant GUID (runs "
                             "that were interrupted are run again)")
+
+    campaign = sub.add_parser("campaign", help="a grid of seeds x conditions x controllers x "
+                              "settings x plant variations on Dask (resumable); summary.md/csv")
+    campaign.add_argument("spec", type=Path, metavar="SPEC.toml",
+                          help="campaign file (see README, examples/campaign.toml)")
+    _add_cluster_options(campaign)
+    campaign.add_argument("--out", type=Path, default=None, metavar="DIR",
+                          help="output folder (default results/<campaign name>)")
 
     inspect = sub.add_parser("inspect", help="an FMU's identity, variables and a suggested "
                              "plant map")
@@ -223,7 +247,8 @@ def _resolve_plant(args: argparse.Namespace) -> Path:
 
 def _controller_kwargs(args: argparse.Namespace) -> dict[str, object]:
     return {"preset": args.preset, "sigma": args.sigma, "iterations": args.iterations,
-            "samples": args.samples, "horizon": args.horizon, "model": args.model}
+            "samples": args.samples, "horizon": args.horizon, "model": args.model,
+            "noise": args.noise, "ar_coeff": args.ar_coeff}
 
 
 def _check_controller(name: str, args: argparse.Namespace, seed: int) -> None:
@@ -363,7 +388,7 @@ def cmd_table(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from cosim.figures import plot_comparison
-    from cosim.master import RunSpec, run_one
+    from cosim.master import RunSpec
     from cosim.results import build_table, format_table_md, load_result, write_table
 
     for name in args.controllers:
@@ -379,28 +404,21 @@ def cmd_table(args: argparse.Namespace) -> int:
                 **_controller_kwargs(args))  # type: ignore[arg-type]
         for c in args.conditions for ctrl in args.controllers for s in seeds
     ]
-    n = int(round(args.duration / 0.002))
-    records = []
-    interrupted = False
-    reused = 0
-    guid = _plant_guid(plant, args.plant_map) if args.resume else None
-    with tqdm(total=n * len(specs), unit="step", mininterval=1.0, file=sys.stderr,
-              desc="cosim table") as bar:
-        for i, spec in enumerate(specs):
-            bar.set_postfix_str(f"run {i + 1}/{len(specs)}: c{spec.condition} "
-                                f"{spec.controller} seed {spec.seed}")
-            rec = _saved_record(spec, guid) if args.resume else None
-            was_saved = rec is not None
-            if rec is not None:
-                reused += 1
-                bar.update(n)
-            else:
-                rec = run_one(spec, progress=bar.update)
-            bar.write(_record_line(rec, was_saved), file=sys.stderr)
-            records.append(rec)
-            if rec.interrupted:
-                interrupted = True
-                break
+    from cosim.campaign import CampaignError, CampaignRun, RunOutcome, execute_runs
+
+    def show(o: RunOutcome) -> None:
+        line = (_record_line(o.record, o.resumed) if o.record is not None
+                else f"{o.run_id}: FAILED: {o.error}")
+        tqdm.write(line, file=sys.stderr)
+
+    try:  # the campaign machinery: each run a Dask task, resumable, failures recorded
+        made = execute_runs([CampaignRun(Path(s.out_dir or "").name, s) for s in specs],
+                            out / "runs", scheduler=args.scheduler, workers=args.workers,
+                            desc="cosim table", resume=args.resume, redo_changed=True,
+                            on_outcome=show)
+    except CampaignError as exc:
+        raise UsageError(str(exc)) from None
+    records, interrupted, reused = made.records, made.interrupted, made.resumed
     table = build_table(records, args.conditions, args.controllers, args.outlier_factor)
     title = (f"Performance indices, {args.duration:g} s per run, "
              f"controllers {', '.join(args.controllers)}")
@@ -418,6 +436,10 @@ def cmd_table(args: argparse.Namespace) -> int:
     if interrupted:
         print("cosim: interrupted (KeyboardInterrupt); partial table written", file=sys.stderr)
         return EXIT_INTERRUPTED
+    if made.failures:
+        print(f"cosim: {len(made.failures)} run(s) failed (see their failed.json; retried with "
+              "--resume)", file=sys.stderr)
+        return EXIT_FAILED
     return EXIT_OK
 
 
@@ -442,8 +464,19 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_campaign(args: argparse.Namespace) -> int:
+    """``cosim campaign SPEC.toml``: see :func:`cosim.campaign.campaign_command`."""
+    from cosim.campaign import CampaignError, campaign_command
+
+    try:
+        return campaign_command(args.spec, scheduler=args.scheduler, workers=args.workers,
+                                out=args.out)
+    except CampaignError as exc:
+        raise UsageError(str(exc)) from None
+
+
 COMMANDS = {"run": cmd_run, "table": cmd_table, "build-plant": cmd_build_plant,
-            "inspect": cmd_inspect}
+            "inspect": cmd_inspect, "campaign": cmd_campaign}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
