@@ -42,6 +42,8 @@ or ``numba.config.THREADING_LAYER``) — on a machine shared with other work the
 OpenMP layer's spinning threads made 2 threads slower than 1. The workqueue
 layer must not be entered by two Python threads at once, so
 :func:`optimise_phase` (the only parallel entry point) holds a lock.
+Every compiled function here is self-contained (helpers are inlined), so that
+each on-disk cache entry stands alone.
 
 Caching: numba's on-disk cache is keyed on this file only; after editing
 :mod:`rmcmpc.sampling` (inlined here), touch this file to force a recompile.
@@ -60,7 +62,7 @@ from rmcmpc.sampling import (
     _bits_f64,
     _f64_bits,
     counter_offset,
-    derive_key_compiled,
+    derive_key,
     normal_pair_offset,
     sincos,
 )
@@ -371,7 +373,7 @@ def _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
     )
 
 
-@njit(fastmath=_FM, cache=True)
+@njit(inline="always", fastmath=_FM, cache=True)
 def _step_exact(model, b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, ita):
     """One horizon step of one block with range-reduced sin/cos (the fast path's fallback):
     from the previous states saved in rows _XB.. to the state rows, and the sin/cos
@@ -639,36 +641,30 @@ def elite_update(costs, P, n_elite, key, kind, ar_coeff, sigma, mean, out_mean,
 def optimise_phase(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, seed, step,
                    phase, iterations, P, n_elite, params, dt, buf, costs, out_mean,
                    elite_idx, elite_cost, scratch):
-    """All I sampling passes of one phase (:func:`_optimise_phase`), one caller at a time."""
-    with _LAUNCH_LOCK:
-        return _optimise_phase(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
-                               seed, step, phase, iterations, P, n_elite, params, dt, buf, costs,
-                               out_mean, elite_idx, elite_cost, scratch)
-
-
-@njit(cache=True)
-def _optimise_phase(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, seed, step,
-                    phase, iterations, P, n_elite, params, dt, buf, costs, out_mean,
-                    elite_idx, elite_cost, scratch):
     """All I sampling passes of one phase at one control step: rollouts then elite update,
     each pass around the previous pass's weighted mean, keys from (seed, step, pass, phase).
 
     Writes U* into out_mean (H, 3); returns (lambda, elite used, pass index), where
     elite used == 0 means that pass had no finite cost (out_mean is then undefined).
+    One Python thread at a time (the workqueue layer is not re-entrant). The loop is
+    in Python, not in a cached compiled caller of the parallel kernel: numba's cache
+    of such a caller, written by several processes compiling at once (a campaign's
+    workers), can be inconsistent and crash (numba issue 4807).
     """
-    m = mean.copy()
-    lam = np.nan
-    n_used = 0
-    for it in range(iterations):
-        key = derive_key_compiled(seed, step, it, phase)
-        rollout_costs(model, x0, m, base, ref, wrap, W, R, sigma, kind, ar_coeff, key,
-                      params, dt, buf, costs)
-        lam, n_used = elite_update(costs, P, n_elite, key, kind, ar_coeff, sigma, m,
-                                   out_mean, elite_idx, elite_cost, scratch)
-        if n_used == 0:
-            return lam, n_used, it
-        m[:, :] = out_mean
-    return lam, n_used, iterations - 1
+    with _LAUNCH_LOCK:
+        m = mean.copy()
+        lam = np.nan
+        n_used = 0
+        for it in range(int(iterations)):
+            key = derive_key(int(seed), int(step), it, int(phase))
+            rollout_costs(model, x0, m, base, ref, wrap, W, R, sigma, kind, ar_coeff, key,
+                          params, dt, buf, costs)
+            lam, n_used = elite_update(costs, P, n_elite, key, kind, ar_coeff, sigma, m,
+                                       out_mean, elite_idx, elite_cost, scratch)
+            if n_used == 0:
+                return lam, n_used, it
+            m[:, :] = out_mean
+        return lam, n_used, int(iterations) - 1
 
 
 @njit(cache=True)
