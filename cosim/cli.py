@@ -8,7 +8,6 @@ line on stderr); 130 interrupted with Ctrl-C (what was recorded is written).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import zipfile
@@ -20,7 +19,6 @@ from cosim.controllers import controller_names
 from cosim.scenario import CONDITION_NUMBERS
 
 if TYPE_CHECKING:
-    from cosim.master import RunSpec
     from cosim.results import RunRecord
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -329,58 +327,6 @@ def _record_line(rec: RunRecord, reused: bool) -> str:
     if rec.own_divergence:
         head += f"; DIVERGED ({rec.own_divergence.splitlines()[0][:200]})"
     return head
-
-
-def _plant_guid(plant: Path, plant_map: Path | None) -> str:
-    from cosim.plant import FmuPlant
-    from cosim.plant_map import PlantMap
-
-    fmu = FmuPlant(plant, None if plant_map is None else PlantMap.from_toml(plant_map))
-    try:
-        return str(fmu.guid)
-    finally:
-        fmu.close()
-
-
-def _saved_record(spec: RunSpec, guid: str | None) -> RunRecord | None:
-    """The record of a run saved in ``spec.out_dir`` by the same configuration, else None."""
-    from cosim.controllers import make_controller
-    from cosim.results import RUN_JSON, RunRecord, load_result, to_json_value
-
-    path = Path(spec.out_dir or "") / RUN_JSON
-    try:
-        meta = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    from cosim.master import _scale_disturbance
-    from cosim.scenario import condition
-
-    ctrl = make_controller(spec.controller, dt=spec.dt, seed=spec.seed, preset=spec.preset,
-                           sigma=spec.sigma, iterations=spec.iterations, samples=spec.samples,
-                           horizon=spec.horizon, model=spec.model, noise=spec.noise,
-                           ar_coeff=spec.ar_coeff)
-    cond = condition(spec.condition)
-    if spec.disturbance_scale != 1.0:
-        cond = _scale_disturbance(cond, spec.disturbance_scale)
-    plant_meta = meta.get("plant") or {}
-    same = (
-        not meta.get("interrupted", True)
-        and meta.get("controller") == spec.controller
-        and meta.get("seed") == spec.seed
-        and meta.get("duration_s") == spec.duration
-        and meta.get("dt_s") == spec.dt
-        and meta.get("condition") == to_json_value(cond.describe())
-        and plant_meta.get("guid") == guid
-        and (plant_meta.get("start_values") or {}) == to_json_value(dict(spec.start_values))
-        and meta.get("controller_config") == to_json_value(ctrl.describe())
-    )
-    if not same:
-        return None
-    try:
-        result = load_result(path.parent)
-    except (OSError, ValueError, KeyError):
-        return None
-    return RunRecord.from_result(result, spec.condition, spec.out_dir)
 
 
 def cmd_table(args: argparse.Namespace) -> int:

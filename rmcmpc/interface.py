@@ -84,7 +84,10 @@ class Controller(ABC):
 
 
 def check_measurement(x: np.ndarray, n: int) -> np.ndarray:
-    """Validate a measured state: shape (n,) or longer, all finite; returns the first n as float64."""
+    """Validate a measured state: shape (n,) or longer, all finite.
+
+    Returns the first n entries as float64.
+    """
     arr = np.asarray(x, dtype=np.float64).reshape(-1)
     if arr.size < n:
         raise ControllerError(f"measured state has {arr.size} entries, the controller needs {n}")

@@ -39,7 +39,9 @@ class QuadrotorParams:
         for name in ("J_xx", "J_yy", "J_zz", "T_a", "mass", "arm"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise ValueError(f"QuadrotorParams.{name} must be a positive finite number, got {value!r}")
+                raise ValueError(
+                    f"QuadrotorParams.{name} must be a positive finite number, got {value!r}"
+                )
 
 
 MODELS = ("rigid6", "lagged9")
