@@ -179,24 +179,16 @@ def _is_number(v: object) -> bool:
 
 
 def _parse_conditions(value: object, src: str) -> tuple[int, ...]:
-    from cosim.scenario import CONDITION_NUMBERS
+    from cosim.scenario import CONDITION_NUMBERS, parse_condition_list
 
     where = "[campaign] conditions"
     items: list[int] = []
     if isinstance(value, str):
-        for part in value.split(","):
-            part = part.strip()
-            try:
-                if "-" in part:
-                    a, b = (int(s) for s in part.split("-", 1))
-                    if a > b:
-                        raise ValueError
-                    items.extend(range(a, b + 1))
-                else:
-                    items.append(int(part))
-            except ValueError:
-                _fail(src, where, "must be a list of condition numbers or a string such as "
-                      "'1-8' or '1,3,5-8'", value)
+        try:
+            items = parse_condition_list(value)
+        except ValueError as exc:
+            _fail(src, where, f"must be a list of condition numbers or a string such as "
+                  f"'1-8' or '1,3,5-8' ({exc})", value)
     elif isinstance(value, list):
         for v in value:
             if isinstance(v, bool) or not isinstance(v, int):

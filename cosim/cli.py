@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from cosim.controllers import controller_names
-from cosim.scenario import CONDITION_NUMBERS
+from cosim.scenario import CONDITION_NUMBERS, parse_condition_list
 
 if TYPE_CHECKING:
     from cosim.results import RunRecord
@@ -81,25 +81,10 @@ def _condition(text: str) -> int:
 
 def parse_conditions(text: str) -> list[int]:
     """Parse a condition list such as ``1-8``, ``2`` or ``1,3,5-8`` (sorted, unique)."""
-    out: set[int] = set()
-    for part in text.split(","):
-        part = part.strip()
-        try:
-            if "-" in part:
-                a, b = (int(s) for s in part.split("-", 1))
-                if a > b:
-                    raise ValueError
-                vals = range(a, b + 1)
-            else:
-                vals = range(int(part), int(part) + 1)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"bad condition list {text!r}; use e.g. 1-8, 2 or 1,3,5-8") from None
-        bad = [v for v in vals if v not in CONDITION_NUMBERS]
-        if bad:
-            raise argparse.ArgumentTypeError(f"condition must be 1-8, got {bad[0]} in {text!r}")
-        out.update(vals)
-    return sorted(out)
+    try:
+        return sorted(set(parse_condition_list(text)))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def parse_controllers(text: str) -> list[str]:

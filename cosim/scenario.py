@@ -362,6 +362,31 @@ class Condition:
         }
 
 
+def parse_condition_list(text: str) -> list[int]:
+    """Parse a condition list such as ``1-8``, ``2`` or ``1,3,5-8`` into numbers, in order.
+
+    Raises ValueError (naming the list) for bad syntax or a condition outside 1-8.
+    Duplicates are kept: callers decide whether they are an error.
+    """
+    items: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            if "-" in part:
+                a, b = (int(s) for s in part.split("-", 1))
+                if a > b:
+                    raise ValueError
+                items.extend(range(a, b + 1))
+            else:
+                items.append(int(part))
+        except ValueError:
+            raise ValueError(f"bad condition list {text!r}; use e.g. 1-8, 2 or 1,3,5-8") from None
+    for v in items:
+        if v not in CONDITION_NUMBERS:
+            raise ValueError(f"condition must be 1-8, got {v} in {text!r}")
+    return items
+
+
 def condition(n: int) -> Condition:
     """The paper's condition ``n`` (1-8) of SPEC section 5 / Table 3.
 
