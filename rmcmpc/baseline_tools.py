@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from rmcmpc.interface import ControllerError, Target
+from rmcmpc.interface import Controller, ControllerError, Target, check_measurement, zero_target
 from rmcmpc.models import QuadrotorParams, rigid_body_rhs, wrap_angle
 
 Matrix = tuple[tuple[float, ...], ...]
@@ -189,6 +189,51 @@ class TargetSampler:
             )
         rate = tracking_error(xc[1], xc[0]) / self._dt
         return xc[0].copy(), rate
+
+
+class RigidBodyBaseline(Controller):
+    """What LQR, SMC and ISMC share: the six rigid-body states at ``config.dt``,
+    the checked target sampler and the diagnostics of the last step."""
+
+    def __init__(self, config: object, config_type: type) -> None:
+        if not isinstance(config, config_type):
+            raise TypeError(f"{type(self).__name__} needs an {config_type.__name__}, "
+                            f"got {type(config).__name__}")
+        self.config = config
+        self._owner = type(self).__name__
+        self._sampler = TargetSampler(zero_target, self.dt, self._owner)
+        self._last: dict[str, np.ndarray] = {}
+
+    @property
+    def n_measured(self) -> int:
+        return 6
+
+    @property
+    def dt(self) -> float:
+        return self.config.dt  # type: ignore[attr-defined]
+
+    def _start(self, x0: np.ndarray, t0: float, target: Target) -> tuple[np.ndarray, np.ndarray]:
+        """Common part of ``reset``: checks x0 and the target now (not at the first step).
+
+        Returns the measured state (6,) and the target x_c(t0) (6,).
+        """
+        xm = check_measurement(x0, 6)
+        self._sampler = TargetSampler(target, self.dt, self._owner)
+        x_c, _ = self._sampler.at(t0)
+        self._last = {}
+        return xm, x_c
+
+    def _measure(self, x: np.ndarray) -> np.ndarray:
+        """The measured rigid-body state (6,), refused at the Euler singularity."""
+        xm = check_measurement(x, 6)
+        if abs(np.cos(xm[1])) < 1e-6:
+            raise ControllerError(
+                f"{self._owner}: theta = {xm[1]} rad is at the Euler singularity (90 deg)"
+            )
+        return xm
+
+    def diagnostics(self) -> dict[str, float | np.ndarray]:
+        return {k: v.copy() for k, v in self._last.items()}
 
 
 def to_jsonable(m: object) -> object:

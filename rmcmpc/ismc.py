@@ -48,7 +48,7 @@ import numpy as np
 
 from rmcmpc.baseline_tools import (
     Matrix,
-    TargetSampler,
+    RigidBodyBaseline,
     Vector3,
     as_matrix,
     as_positive_vector3,
@@ -59,7 +59,7 @@ from rmcmpc.baseline_tools import (
     to_jsonable,
     tracking_error,
 )
-from rmcmpc.interface import Controller, ControllerError, Target, check_measurement, zero_target
+from rmcmpc.interface import ControllerError, Target, zero_target
 from rmcmpc.lqr import _check_weights, design_lqr, lqr_q_default, lqr_r_default
 from rmcmpc.models import QuadrotorParams, rk4_step
 from rmcmpc.smc import (
@@ -106,43 +106,26 @@ class ISMCConfig:
         return dominated_disturbance(self.S_n, self.K, self.params)
 
 
-class ISMC(Controller):
+class ISMC(RigidBodyBaseline):
     """Integral SMC around the LQR law: u = u_n + u_s (module docstring)."""
 
     name = "ismc"
 
     def __init__(self, config: ISMCConfig | None = None) -> None:
-        self.config = config if config is not None else ISMCConfig()
-        if not isinstance(self.config, ISMCConfig):
-            raise TypeError(f"ISMC needs an ISMCConfig, got {type(self.config).__name__}")
+        super().__init__(config if config is not None else ISMCConfig(), ISMCConfig)
         c = self.config
         self.K_lqr, self.poles = design_lqr(c.Q, c.R, c.params, "ISMCConfig")
         self.law = SwitchingLaw(c.S_n, c.K, c.phi_b, c.params)
-        self._sampler = TargetSampler(zero_target, c.dt, "ISMC")
         self._z: np.ndarray | None = None
-        self._last: dict[str, np.ndarray] = {}
-
-    @property
-    def n_measured(self) -> int:
-        return 6
-
-    @property
-    def dt(self) -> float:
-        return self.config.dt
 
     def reset(self, x0: np.ndarray, t0: float = 0.0, target: Target = zero_target) -> None:
-        xm = check_measurement(x0, 6)
-        self._sampler = TargetSampler(target, self.config.dt, "ISMC")
-        x_c, _ = self._sampler.at(t0)
+        xm, x_c = self._start(x0, t0, target)
         self._z = self.law.S @ tracking_error(xm, x_c)  # z(0) = S_n e(0): s(0) = 0
-        self._last = {}
 
     def step(self, t: float, x: np.ndarray) -> np.ndarray:
         if self._z is None:
             raise ControllerError("ISMC.step called before reset(x0, t0, target)")
-        xm = check_measurement(x, 6)
-        if abs(np.cos(xm[1])) < 1e-6:
-            raise ControllerError(f"ISMC: theta = {xm[1]} rad is at the Euler singularity (90 deg)")
+        xm = self._measure(x)
         c = self.config
         x_c, x_c_rate = self._sampler.at(t)
         e = tracking_error(xm, x_c)
@@ -160,7 +143,7 @@ class ISMC(Controller):
 
     def diagnostics(self) -> dict[str, float | np.ndarray]:
         """``u_n`` (LQR part) and ``u_s`` (switching part) [N m], ``s`` and ``z`` (3,) [rad]."""
-        return {k: v.copy() for k, v in self._last.items()}
+        return super().diagnostics()
 
     def describe(self) -> dict[str, object]:
         c = self.config

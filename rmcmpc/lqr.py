@@ -37,7 +37,7 @@ import numpy as np
 
 from rmcmpc.baseline_tools import (
     Matrix,
-    TargetSampler,
+    RigidBodyBaseline,
     as_matrix,
     check_dt,
     check_params,
@@ -46,7 +46,7 @@ from rmcmpc.baseline_tools import (
     to_jsonable,
     tracking_error,
 )
-from rmcmpc.interface import Controller, Target, check_measurement, zero_target
+from rmcmpc.interface import Target, check_measurement, zero_target
 from rmcmpc.linearize import linearize
 from rmcmpc.models import QuadrotorParams
 
@@ -115,37 +115,22 @@ def design_lqr(
     return K, E
 
 
-class LQR(Controller):
+class LQR(RigidBodyBaseline):
     """LQR attitude controller: u = -K (x - x_c), K from :func:`design_lqr`."""
 
     name = "lqr"
 
     def __init__(self, config: LQRConfig | None = None) -> None:
-        self.config = config if config is not None else LQRConfig()
-        if not isinstance(self.config, LQRConfig):
-            raise TypeError(f"LQR needs an LQRConfig, got {type(self.config).__name__}")
+        super().__init__(config if config is not None else LQRConfig(), LQRConfig)
         self.K, self.poles = design_lqr(
             self.config.Q, self.config.R, self.config.params, "LQRConfig"
         )
-        self._sampler = TargetSampler(zero_target, self.config.dt, "LQR")
-        self._last: dict[str, np.ndarray] = {}
-
-    @property
-    def n_measured(self) -> int:
-        return 6
-
-    @property
-    def dt(self) -> float:
-        return self.config.dt
 
     def reset(self, x0: np.ndarray, t0: float = 0.0, target: Target = zero_target) -> None:
-        check_measurement(x0, 6)
-        self._sampler = TargetSampler(target, self.config.dt, "LQR")
-        self._sampler.at(t0)  # fail now, not at the first step, for a bad target
-        self._last = {}
+        self._start(x0, t0, target)
 
     def step(self, t: float, x: np.ndarray) -> np.ndarray:
-        xm = check_measurement(x, 6)
+        xm = check_measurement(x, 6)  # u = -K e has no singularity of its own
         x_c, _ = self._sampler.at(t)
         e = tracking_error(xm, x_c)
         u = -self.K @ e
@@ -154,7 +139,7 @@ class LQR(Controller):
 
     def diagnostics(self) -> dict[str, float | np.ndarray]:
         """``e``: the wrapped tracking error x - x_c of the last step, (6,) [rad, rad/s]."""
-        return {k: v.copy() for k, v in self._last.items()}
+        return super().diagnostics()
 
     def describe(self) -> dict[str, object]:
         return {

@@ -48,7 +48,7 @@ import numpy as np
 
 from rmcmpc.baseline_tools import (
     Matrix,
-    TargetSampler,
+    RigidBodyBaseline,
     Vector3,
     as_matrix,
     as_positive_vector3,
@@ -62,7 +62,7 @@ from rmcmpc.baseline_tools import (
     to_jsonable,
     tracking_error,
 )
-from rmcmpc.interface import Controller, ControllerError, Target, check_measurement, zero_target
+from rmcmpc.interface import Target, zero_target
 from rmcmpc.models import QuadrotorParams
 
 SWITCHING_GAIN_DEFAULT: Vector3 = (60.0, 60.0, 60.0)
@@ -130,38 +130,21 @@ class SwitchingLaw:
         return -self.Sg_inv @ (self.K * sat(s / self.phi_b))
 
 
-class SMC(Controller):
+class SMC(RigidBodyBaseline):
     """Conventional SMC with boundary layer: u = u_eq + u_sw (module docstring)."""
 
     name = "smc"
 
     def __init__(self, config: SMCConfig | None = None) -> None:
-        self.config = config if config is not None else SMCConfig()
-        if not isinstance(self.config, SMCConfig):
-            raise TypeError(f"SMC needs an SMCConfig, got {type(self.config).__name__}")
+        super().__init__(config if config is not None else SMCConfig(), SMCConfig)
         c = self.config
         self.law = SwitchingLaw(c.S_n, c.K, c.phi_b, c.params)
-        self._sampler = TargetSampler(zero_target, c.dt, "SMC")
-        self._last: dict[str, np.ndarray] = {}
-
-    @property
-    def n_measured(self) -> int:
-        return 6
-
-    @property
-    def dt(self) -> float:
-        return self.config.dt
 
     def reset(self, x0: np.ndarray, t0: float = 0.0, target: Target = zero_target) -> None:
-        check_measurement(x0, 6)
-        self._sampler = TargetSampler(target, self.config.dt, "SMC")
-        self._sampler.at(t0)
-        self._last = {}
+        self._start(x0, t0, target)
 
     def step(self, t: float, x: np.ndarray) -> np.ndarray:
-        xm = check_measurement(x, 6)
-        if abs(np.cos(xm[1])) < 1e-6:
-            raise ControllerError(f"SMC: theta = {xm[1]} rad is at the Euler singularity (90 deg)")
+        xm = self._measure(x)
         x_c, x_c_dot = self._sampler.at(t)
         s = self.law.S @ tracking_error(xm, x_c)
         u_eq = -self.law.Sg_inv @ (self.law.S @ (drift(xm, self.config.params) - x_c_dot))
@@ -173,7 +156,7 @@ class SMC(Controller):
 
     def diagnostics(self) -> dict[str, float | np.ndarray]:
         """``s`` (3,) [rad]; ``u_eq`` and ``u_sw`` [N m], also as ``u_n`` and ``u_s``."""
-        return {k: v.copy() for k, v in self._last.items()}
+        return super().diagnostics()
 
     def describe(self) -> dict[str, object]:
         c = self.config
