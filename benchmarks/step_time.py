@@ -69,7 +69,7 @@ def _kernel_cpu(model: str, samples: int, horizon: int, n: int) -> float:
     """Best-of-3 CPU time [ms] of one sampling pass on the calling thread (numba threads = 1)."""
     from rmcmpc import kernel
     from rmcmpc.config import RMCMPCConfig
-    from rmcmpc.sampling import derive_key
+    from rmcmpc.sampling import derive_key, pair_count
 
     cfg = RMCMPCConfig(samples=samples, horizon=horizon, model=model)
     rng = np.random.default_rng(0)
@@ -79,11 +79,11 @@ def _kernel_cpu(model: str, samples: int, horizon: int, n: int) -> float:
     ref = np.zeros((horizon, 6))
     p = cfg.params
     params = np.array([p.J_xx, p.J_yy, p.J_zz, p.T_a])
-    nb = kernel.n_blocks(samples)
+    buf, nbuf, costs = kernel.buffers(samples, horizon)
     args = (np.int64(kernel.MODEL_CODES[model]), x9, mean, np.zeros((horizon, 3)), ref, 1.0,
             cfg.array("Q_n"), cfg.array("R_n"), cfg.sigma, np.int64(0), 0.0,
-            derive_key(1, 0, 0, 0), params, cfg.dt, np.empty((nb, kernel.NROWS * kernel.LANES)),
-            np.empty(nb * kernel.LANES))
+            derive_key(1, 0, 0, 0), np.int64(pair_count(0, horizon)), params, cfg.dt, buf, nbuf,
+            costs)
     kernel.rollout_costs(*args)
     best = np.inf
     for _ in range(3):

@@ -108,6 +108,11 @@ class MCMPCConfig:
             raise ConfigError(
                 f"{cls}.elite (P* = {self.elite}) must not exceed samples (P = {self.samples})"
             )
+        if 2 * self.samples * self.horizon > 2**32:  # the noise counters p 2H + j are 32-bit
+            raise ConfigError(
+                f"{cls}.samples x horizon (P H = {self.samples * self.horizon}) must not exceed "
+                f"2**31, the range of the noise counters"
+            )
         positive_float("sigma")
         positive_int("iterations")
         positive_int("seed", 0)

@@ -17,9 +17,13 @@ not costed.
 Layout: samples are processed in blocks of :data:`LANES`, parallel over blocks
 (``prange``); each block keeps its states structure-of-arrays in one scratch
 row (component-major, lane-minor) and every inner loop runs over the lanes with
-no library calls (polynomial sin/cos/log from :mod:`rmcmpc.sampling`), so LLVM
-vectorises it. Noise is generated in the loop from counters (no storage), the
-cost is accumulated in the loop, trajectories are never stored.
+no library calls (polynomial sin/cos from :mod:`rmcmpc.sampling`), so LLVM
+vectorises it. Each block first draws its i.i.d. normals from counters into its
+row of the float32 noise buffer (:func:`rmcmpc.sampling.fill_normals`, 8 lanes
+of single precision per vector); the elite update reads the elite samples'
+noise back from there. The cost is accumulated in the loop (a short form when W
+couples each angle with its own rate only and R is diagonal, as Table 2's
+weights do); trajectories are never stored.
 
 Trigonometry: the rates need sin/cos of phi and theta at the four RK4 stages.
 Each block keeps sin/cos of its current angles; a stage's values are rotated
@@ -58,14 +62,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from rmcmpc.sampling import (
-    _bits_f64,
-    _f64_bits,
-    counter_offset,
-    derive_key,
-    normal_pair_offset,
-    sincos,
-)
+from rmcmpc.sampling import derive_key, fill_normals, pair_count, sincos
 
 LANES = 8
 """Samples per block (the vectorised inner-loop length)."""
@@ -80,17 +77,15 @@ _PI = np.pi
 
 # scratch rows of a block (each LANES long): the 9 states, a copy of the previous
 # step's states (for the exact fallback), the four propagated trig values (sin phi,
-# cos phi, sin theta, cos theta), noise, cost, the normal kept for the next
-# horizon step, the per-lane step-size check. Constant row offsets: LLVM needs
-# them to see the lanes are independent and vectorise.
+# cos phi, sin theta, cos theta), the structured noise e of the step, cost, the
+# per-lane step-size check. Constant row offsets: LLVM needs them to see the
+# lanes are independent and vectorise.
 _XB = 9
 _T = 18
 _E = 22
 _JR = 25
-_KEEP = 26
-_CHK = 27
-_LB = 28  # per-lane counter offset (p 2H) * increment, uint64 bits
-NROWS = 29
+_CHK = 26
+NROWS = 27
 
 _ROT_MAX = 1.0 / 32.0
 """Largest angle increment |d| [rad] the Taylor rotation :func:`_rot` is exact for
@@ -373,6 +368,27 @@ def _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
     )
 
 
+@njit(inline="always", cache=True)
+def _stage_cost_axis(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
+    """:func:`_stage_cost` for W coupling each angle with its own rate only and R diagonal
+    (Table 2's Q_n and S_n^T Q_s S_n): 9 + 3 weights instead of 21 + 6."""
+    d0 = x0 - fr[0]
+    d1 = x1 - fr[1]
+    d2 = x2 - fr[2]
+    d0 = d0 + wrap * _TWO_PI * np.floor((_PI - d0) * _INV_TWO_PI)
+    d1 = d1 + wrap * _TWO_PI * np.floor((_PI - d1) * _INV_TWO_PI)
+    d2 = d2 + wrap * _TWO_PI * np.floor((_PI - d2) * _INV_TWO_PI)
+    d3 = x3 - fr[3]
+    d4 = x4 - fr[4]
+    d5 = x5 - fr[5]
+    return (
+        d0 * (wt[0] * d0 + wt[3] * d3) + d3 * (wt[15] * d3)
+        + d1 * (wt[6] * d1 + wt[9] * d4) + d4 * (wt[18] * d4)
+        + d2 * (wt[11] * d2 + wt[14] * d5) + d5 * (wt[20] * d5)
+        + v0 * (rt[0] * v0) + v1 * (rt[3] * v1) + v2 * (rt[5] * v2)
+    )
+
+
 @njit(inline="always", fastmath=_FM, cache=True)
 def _step_exact(model, b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, ita):
     """One horizon step of one block with range-reduced sin/cos (the fast path's fallback):
@@ -411,16 +427,19 @@ def _step_exact(model, b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, i
 
 
 @njit(parallel=True, fastmath=_FM, cache=True)
-def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key,
-                  params, dt, buf, costs):
+def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair,
+                  params, dt, buf, nbuf, costs):
     """Costs of all sampled input sequences of one sampling pass (see module docstring).
 
     model: 0 rigid6, 1 lagged9; x0 (9,) start state; mean, base (H, 3) [N m]
     (input = base + mean + sigma e, the cost penalises mean + sigma e);
     ref (H, 6) state reference; wrap 1.0 to wrap the angle errors, 0.0 not;
-    W (6, 6), R (3, 3) cost weights; sigma [N m]; kind 0 iid, 1 held, 2 ar1;
-    key (uint64) noise stream; params (4,) J_xx, J_yy, J_zz [kg m^2], T_a [s];
-    dt [s]; buf (n_blocks, NROWS * LANES) scratch; costs (n_blocks * LANES,) out.
+    W (6, 6), R (3, 3) cost weights; sigma [N m]; kind 0 iid, 1 held, 2 ar1 (coefficient
+    ar_coeff); key (uint64) noise stream and npair normal pairs per sample
+    (:func:`rmcmpc.sampling.pair_count`); params (4,) J_xx, J_yy, J_zz [kg m^2], T_a [s];
+    dt [s]; buf (n_blocks, NROWS * LANES) scratch; nbuf (n_blocks, >= 2 npair, LANES)
+    float32, out: the pass's i.i.d. normals (read back by :func:`elite_update`);
+    costs (n_blocks * LANES,) out.
     """
     H = mean.shape[0]
     nblk = buf.shape[0]
@@ -441,12 +460,27 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
         W[5, 5],
     )
     rt = (R[0, 0], 2 * R[0, 1], 2 * R[0, 2], R[1, 1], 2 * R[1, 2], R[2, 2])
+    # W couples each angle with its own rate only and R is diagonal: the short cost
+    axis_w = True
+    for r in range(6):
+        for c in range(6):
+            if r != c and abs(r - c) != 3 and W[r, c] != 0.0:
+                axis_w = False
+    for r in range(3):
+        for c in range(3):
+            if r != c and R[r, c] != 0.0:
+                axis_w = False
     cz = np.sqrt(1.0 - ar_coeff * ar_coeff)
     sp0, cp0 = sincos(x0[0])
     st0, ct0 = sincos(x0[1])
     for blk in prange(nblk):
         b = buf[blk]
+        nb = nbuf[blk]
         p0 = blk * L
+        # the block's normals (sampling.fill_normals, no fastmath: the bits noise() gives).
+        # Lane count from nbuf, not the constant L: with a constant trip count LLVM
+        # unrolls that loop instead of vectorising it (5x slower).
+        fill_normals(key, p0, nbuf.shape[2], H, npair, nb)
         for ln in range(L):
             for r in range(NX):
                 b[r * L + ln] = x0[r]
@@ -458,31 +492,15 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
             b[(_E + 1) * L + ln] = 0.0
             b[(_E + 2) * L + ln] = 0.0
             b[_JR * L + ln] = 0.0
-            b[_LB * L + ln] = _bits_f64(counter_offset(np.uint64((p0 + ln) * 2 * H)))
         for i in range(H):
-            if kind != 1 or i == 0:
-                ar = kind == 2 and i > 0
-                ca = ar_coeff if ar else 0.0
-                cc = cz if ar else 1.0
-                j = (3 * i) >> 1
-                # key + pair_counter * increment = (key + (j + 1) increment) + lane part
-                kj = key + counter_offset(np.uint64(j + 1))
-                kj1 = key + counter_offset(np.uint64(j + 2))
-                if i & 1 == 0:  # flat normals 3i..3i+3: pairs j, j+1; keep the 4th
-                    for ln in range(L):
-                        lb = _f64_bits(b[_LB * L + ln])
-                        z0, z1 = normal_pair_offset(kj + lb)
-                        z2, z3 = normal_pair_offset(kj1 + lb)
-                        b[_E * L + ln] = ca * b[_E * L + ln] + cc * z0
-                        b[(_E + 1) * L + ln] = ca * b[(_E + 1) * L + ln] + cc * z1
-                        b[(_E + 2) * L + ln] = ca * b[(_E + 2) * L + ln] + cc * z2
-                        b[_KEEP * L + ln] = z3
-                else:  # flat normal 3i was kept, 3i+1..3i+2 are pair j+1
-                    for ln in range(L):
-                        z1, z2 = normal_pair_offset(kj1 + _f64_bits(b[_LB * L + ln]))
-                        b[_E * L + ln] = ca * b[_E * L + ln] + cc * b[_KEEP * L + ln]
-                        b[(_E + 1) * L + ln] = ca * b[(_E + 1) * L + ln] + cc * z1
-                        b[(_E + 2) * L + ln] = ca * b[(_E + 2) * L + ln] + cc * z2
+            if kind != 1 or i == 0:  # e = a e + sqrt(1 - a^2) eps (ar1), e = eps (iid, held)
+                ca = ar_coeff if kind == 2 and i > 0 else 0.0
+                cc = cz if kind == 2 and i > 0 else 1.0
+                n0 = 3 * i
+                for ln in range(L):
+                    b[_E * L + ln] = ca * b[_E * L + ln] + cc * nb[n0, ln]
+                    b[(_E + 1) * L + ln] = ca * b[(_E + 1) * L + ln] + cc * nb[n0 + 1, ln]
+                    b[(_E + 2) * L + ln] = ca * b[(_E + 2) * L + ln] + cc * nb[n0 + 2, ln]
             m0, m1, m2 = mean[i, 0], mean[i, 1], mean[i, 2]
             q0, q1, q2 = base[i, 0], base[i, 1], base[i, 2]
             fr = (ref[i, 0], ref[i, 1], ref[i, 2], ref[i, 3], ref[i, 4], ref[i, 5])
@@ -500,8 +518,12 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                     b[(_XB + 3) * L + ln] = x3_
                     b[(_XB + 4) * L + ln] = x4_
                     b[(_XB + 5) * L + ln] = x5_
-                    b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
-                                                   fr, wrap, wt, rt)
+                    if axis_w:
+                        b[_JR * L + ln] += _stage_cost_axis(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1,
+                                                            v2, fr, wrap, wt, rt)
+                    else:
+                        b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
+                                                       fr, wrap, wt, rt)
                     y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, chk = _rk4_rigid_rot(
                         x0_, x1_, x2_, x3_, x4_, x5_, b[_T * L + ln], b[(_T + 1) * L + ln],
                         b[(_T + 2) * L + ln], b[(_T + 3) * L + ln], q0 + v0, q1 + v1, q2 + v2,
@@ -535,8 +557,12 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                     b[(_XB + 6) * L + ln] = t0_
                     b[(_XB + 7) * L + ln] = t1_
                     b[(_XB + 8) * L + ln] = t2_
-                    b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
-                                                   fr, wrap, wt, rt)
+                    if axis_w:
+                        b[_JR * L + ln] += _stage_cost_axis(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1,
+                                                            v2, fr, wrap, wt, rt)
+                    else:
+                        b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
+                                                       fr, wrap, wt, rt)
                     y0, y1, y2, y3, y4, y5, y6, y7, y8, c0, c1, c2, c3, chk = _rk4_lagged_rot(
                         x0_, x1_, x2_, x3_, x4_, x5_, t0_, t1_, t2_, b[_T * L + ln],
                         b[(_T + 1) * L + ln], b[(_T + 2) * L + ln], b[(_T + 3) * L + ln],
@@ -570,14 +596,15 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
 
 
 @njit(fastmath=_FM, cache=True)
-def elite_update(costs, P, n_elite, key, kind, ar_coeff, sigma, mean, out_mean,
+def elite_update(costs, P, n_elite, nbuf, kind, ar_coeff, sigma, mean, out_mean,
                  elite_idx, elite_cost, scratch):
     """Elite selection and weighted mean of one sampling pass (Eqs. 25-26, 32).
 
     Keeps the n_elite lowest finite costs among costs[:P] (ties: lower sample
     index first), lambda = their sum, weights exp(-(J - J_min) / lambda)
     (all 1 when lambda == 0), and writes out_mean = mean + sigma * sum w e / sum w
-    (= sum w U^p / sum w) using the regenerated noise of the elite samples.
+    (= sum w U^p / sum w) with the elite samples' noise read from nbuf (the
+    pass's normals, as :func:`rollout_costs` left them).
     Returns (lambda, number of elite samples used); 0 used means no finite cost.
     scratch: (H, 3) work array (the weighted noise sum).
     """
@@ -607,30 +634,21 @@ def elite_update(costs, P, n_elite, key, kind, ar_coeff, sigma, mean, out_mean,
     for k in range(n_used):
         lam += elite_cost[k]
     # The noise structures are linear in the i.i.d. normals eps, so the weighted sum
-    # of the elite noise is the structure applied to S = sum_k w_k eps_k. S is
-    # regenerated pair by pair in rows of LANES pairs (constant offsets, so that
-    # LLVM vectorises over the pairs of one elite sample): row c, lane ln holds
-    # pair j = c LANES + ln, i.e. flat normals 2j (column ln) and 2j + 1 (LANES + ln).
-    L = LANES
-    npair = 2 if kind == 1 else (3 * H + 1) >> 1
-    srow = np.zeros((-(-npair // L), 2 * L))
+    # of the elite noise is the structure applied to S = sum_k w_k eps_k.
+    nn = 3 if kind == 1 else 3 * H
+    srow = np.zeros(nn)
     wsum = 0.0
     for k in range(n_used):
         w = np.exp(-(elite_cost[k] - jmin) / lam) if lam > 0.0 else 1.0
         wsum += w
-        kp = key + counter_offset(np.uint64(elite_idx[k] * 2 * H))
-        for c in range(srow.shape[0]):
-            r = srow[c]
-            for ln in range(L):
-                z0, z1 = normal_pair_offset(kp + counter_offset(np.uint64(c * L + ln + 1)))
-                r[ln] += w * z0
-                r[L + ln] += w * z1
+        nb = nbuf[elite_idx[k] // LANES]
+        ln = elite_idx[k] % LANES
+        for n in range(nn):
+            srow[n] += w * nb[n, ln]
     cz = np.sqrt(1.0 - ar_coeff * ar_coeff)
     for i in range(H):
         for a in range(3):
-            n = 3 * i + a if kind != 1 else a
-            j = n >> 1
-            t = srow[j // L, (n & 1) * L + j % L]
+            t = srow[3 * i + a if kind != 1 else a]
             if kind == 2 and i > 0:
                 t = ar_coeff * scratch[i - 1, a] + cz * t
             scratch[i, a] = t
@@ -639,7 +657,7 @@ def elite_update(costs, P, n_elite, key, kind, ar_coeff, sigma, mean, out_mean,
 
 
 def optimise_phase(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, seed, step,
-                   phase, iterations, P, n_elite, params, dt, buf, costs, out_mean,
+                   phase, iterations, P, n_elite, params, dt, buf, nbuf, costs, out_mean,
                    elite_idx, elite_cost, scratch):
     """All I sampling passes of one phase at one control step: rollouts then elite update,
     each pass around the previous pass's weighted mean, keys from (seed, step, pass, phase).
@@ -651,6 +669,8 @@ def optimise_phase(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff
     of such a caller, written by several processes compiling at once (a campaign's
     workers), can be inconsistent and crash (numba issue 4807).
     """
+    H = mean.shape[0]
+    npair = np.int64(pair_count(kind, H))
     with _LAUNCH_LOCK:
         m = mean.copy()
         lam = np.nan
@@ -658,8 +678,8 @@ def optimise_phase(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff
         for it in range(int(iterations)):
             key = derive_key(int(seed), int(step), it, int(phase))
             rollout_costs(model, x0, m, base, ref, wrap, W, R, sigma, kind, ar_coeff, key,
-                          params, dt, buf, costs)
-            lam, n_used = elite_update(costs, P, n_elite, key, kind, ar_coeff, sigma, m,
+                          npair, params, dt, buf, nbuf, costs)
+            lam, n_used = elite_update(costs, P, n_elite, nbuf, kind, ar_coeff, sigma, m,
                                        out_mean, elite_idx, elite_cost, scratch)
             if n_used == 0:
                 return lam, n_used, it
@@ -706,6 +726,15 @@ def n_blocks(samples: int) -> int:
     return -(-int(samples) // LANES)
 
 
+def buffers(samples: int, horizon: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(buf, nbuf, costs): the work arrays of :func:`rollout_costs` for P samples and
+    horizon H (nbuf has room for the i.i.d. structure's ceil(3H / 2) pairs)."""
+    nb = n_blocks(samples)
+    rows = 2 * pair_count(0, horizon)
+    return (np.empty((nb, NROWS * LANES)), np.empty((nb, rows, LANES), dtype=np.float32),
+            np.empty(nb * LANES))
+
+
 def warm_up() -> None:
     """Compile (or load from the on-disk cache) every kernel with the project's argument types."""
     H = 2
@@ -715,13 +744,12 @@ def warm_up() -> None:
     W = np.eye(6)
     R = np.eye(3)
     params = np.array([0.01, 0.011, 0.015, 0.02])
-    buf = np.empty((1, NROWS * LANES))
-    costs = np.empty(LANES)
+    buf, nbuf, costs = buffers(LANES, H)
     out = np.empty((H, 3))
     idx = np.empty(2, dtype=np.int64)
     ec = np.empty(2)
     optimise_phase(np.int64(0), x0, m, m, ref, 1.0, W, R, 0.1, np.int64(0), 0.0, np.int64(0),
                    np.int64(0), np.int64(0), np.int64(1), np.int64(LANES), np.int64(2), params,
-                   0.002, buf, costs, out, idx, ec, np.empty((H, 3)))
+                   0.002, buf, nbuf, costs, out, idx, ec, np.empty((H, 3)))
     pred = np.empty((H, NX))
     predict(np.int64(0), x0, m, 0.002, params, pred)

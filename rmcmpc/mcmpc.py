@@ -26,8 +26,7 @@ class _SamplingPass:
         self.W = np.ascontiguousarray(W, dtype=np.float64)
         self.R = np.ascontiguousarray(R, dtype=np.float64)
         self.wrap = 1.0 if wrap else 0.0
-        self.buf = np.empty((kernel.n_blocks(P), kernel.NROWS * kernel.LANES))
-        self.costs = np.empty(kernel.n_blocks(P) * kernel.LANES)
+        self.buf, self.nbuf, self.costs = kernel.buffers(P, H)
         self.out_mean = np.empty((H, 3))
         self.scratch = np.empty((H, 3))
         self.elite_idx = np.zeros(cfg.elite, dtype=np.int64)
@@ -164,7 +163,7 @@ class MCMPC(Controller):
             self._model, self._x9, mean, base, ref, sp.wrap, sp.W, sp.R, cfg.sigma, self._kind,
             cfg.ar_coeff, np.int64(cfg.seed), np.int64(self._k), np.int64(phase),
             np.int64(cfg.iterations), np.int64(cfg.samples), np.int64(cfg.elite), self._params,
-            cfg.dt, sp.buf, sp.costs, sp.out_mean, sp.elite_idx, sp.elite_cost, sp.scratch)
+            cfg.dt, sp.buf, sp.nbuf, sp.costs, sp.out_mean, sp.elite_idx, sp.elite_cost, sp.scratch)
         if n_used == 0:
             which = "nominal" if phase == PHASE_NOMINAL else "sliding-mode"
             raise ControllerError(

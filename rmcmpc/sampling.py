@@ -2,26 +2,28 @@
 
 Every normal draw is a pure function of ``(seed, control step, sampling
 iteration, phase, sample, horizon index, axis)``: a 64-bit key is derived
-from the first four (:func:`derive_key`). The normals of sample p are indexed
-flat, n = 3 i + axis, and taken in pairs: pair j (normals 2j, 2j+1) hashes the
-counter ``p 2H + j + 1`` added (times the golden-ratio increment) to the key
-with the splitmix64 finaliser, and Box-Muller turns the 64-bit hash into two
-normals (:func:`normal_pair`). The compiled kernel forms key + c * increment
-as a sum of a per-step and a per-lane offset (:func:`counter_offset`,
-:func:`normal_pair_offset`), the same number modulo 2**64 with one 64-bit
-multiply (emulated on AVX2) fewer per pair. Because draws depend on no generator state,
+from the first four (:func:`derive_key`) and split into two 32-bit subkeys.
+The normals of sample p are indexed flat, n = 3 i + axis, and taken in pairs:
+pair j (normals 2j, 2j+1) has the counter c = p 2H + j, which two keyed
+lowbias32 hashes of a Weyl sequence turn into two uniforms, and Box-Muller into
+two normals (:func:`normal_pair`). Because draws depend on no generator state,
 they are the same whatever the thread count or the order in which samples are
-processed, and the few elite samples' noise can be regenerated instead of
-stored.
+processed.
 
-The transcendental functions are written out as polynomials on bit patterns
-(no library calls) so that the compiled kernel vectorises over samples:
+Precision: the draws are made in single precision (32-bit integer hashes,
+float32 logarithm, square root, sine and cosine), 8 lanes to an AVX2 vector,
+and handed on as float64. That is what keeps 300,000 draws per RMCMPC step
+from costing as much as the rollouts. The radius uniform has 23 bits, so
+|e| <= 5.77 (a tail mass of 8e-9 is cut off); the angle has 24 bits. The
+rollouts, costs and weights are all float64. The polynomials' FMAs are written
+out (llvm.fma) and :func:`fill_normals` is compiled without fastmath, so the
+scalar path (:func:`noise`, for references) and the kernel's vector path give
+the same bits.
 
-* :func:`sincos`: rounding to a multiple of pi/2 by the 1.5 * 2**52 trick,
-  Cody-Waite reduction (three parts), fdlibm's minimax polynomials on
-  [-pi/4, pi/4], quadrant by sign-bit flips; error ~1e-16 for |x| < 1e5.
-* :func:`log_unit`: ln x from the exponent bits and an atanh series of the
-  mantissa on [sqrt(1/2), sqrt(2)); error ~1e-16 for normal x.
+:func:`sincos` (float64, for the kernel's states): rounding to a multiple of
+pi/2 by the 1.5 * 2**52 trick, Cody-Waite reduction (three parts), fdlibm's
+minimax polynomials on [-pi/4, pi/4], quadrant by sign-bit flips; error ~1e-16
+for |x| < 1e5. No library calls, so that the kernel vectorises over samples.
 
 Noise structures (``kind``), each with stationary variance 1 per axis
 (the controller multiplies by sigma):
@@ -53,22 +55,13 @@ _S30 = np.uint64(30)
 _S27 = np.uint64(27)
 _S31 = np.uint64(31)
 _S32 = np.uint64(32)
-_S52 = np.uint64(52)
 _S62 = np.uint64(62)
 _ZERO = np.uint64(0)
 _ONE = np.uint64(1)
 _TWO = np.uint64(2)
-_LOW30 = np.uint64(0x3FFFFFFF)
-_BIT30 = np.uint64(1 << 30)
-_BIT31 = np.uint64(1 << 31)
-_MANT = np.uint64(0x000FFFFFFFFFFFFF)
-_ONE_BITS = np.uint64(0x3FF0000000000000)
-_MAGIC52_BITS = np.uint64(0x4330000000000000)
-_MAGIC52 = 2.0**52
 _ROUND52 = 1.5 * 2.0**52
 
 _TWO_OVER_PI = 2.0 / math.pi
-_PI_2 = 0.5 * math.pi
 # pi/2 in three parts (fdlibm): the first has 33 significant bits, so q * part is exact.
 _PIO2_1 = 1.57079632673412561417e00
 _PIO2_2 = 6.07710050630396597660e-11
@@ -87,11 +80,6 @@ _C3 = 2.48015872894767294178e-05
 _C4 = -2.75573143513906633035e-07
 _C5 = 2.08757232129817482790e-09
 _C6 = -1.13596475577881948265e-11
-_LN2_HI = 6.93147180369123816490e-01
-_LN2_LO = 1.90821492927058770002e-10
-_SQRT2 = math.sqrt(2.0)
-_INV_2P32 = 2.0**-32
-_INV_2P30 = 2.0**-30
 
 
 def noise_code(kind: str) -> int:
@@ -162,12 +150,6 @@ def _mix64(z):
 
 
 @njit(inline="always", cache=True)
-def _u32_to_f64(m):
-    """float64(m) for 0 <= m < 2**52 (uint64), by the 2**52 magic number."""
-    return _bits_f64(m | _MAGIC52_BITS) - _MAGIC52
-
-
-@njit(inline="always", cache=True)
 def _sin_poly(r, r2):
     """sin r on |r| <= pi/4 (minimax coefficients of fdlibm's __kernel_sin)."""
     r4 = r2 * r2
@@ -202,114 +184,201 @@ def sincos(x):
     return sn, cs
 
 
-@njit(inline="always", cache=True)
-def log_unit(x):
-    """Natural log of a positive normal float64 x (used for x in (0, 1]); ~1e-16."""
-    b = _f64_bits(x)
-    e = _u32_to_f64(b >> _S52) - 1023.0
-    f = _bits_f64((b & _MANT) | _ONE_BITS)  # in [1, 2)
-    big = f > _SQRT2
-    f = f * 0.5 if big else f
-    e = e + 1.0 if big else e
-    z = (f - 1.0) / (f + 1.0)
-    z2 = z * z
-    p = 1.0 / 21.0
-    p = 1.0 / 19.0 + z2 * p
-    p = 1.0 / 17.0 + z2 * p
-    p = 1.0 / 15.0 + z2 * p
-    p = 1.0 / 13.0 + z2 * p
-    p = 1.0 / 11.0 + z2 * p
-    p = 1.0 / 9.0 + z2 * p
-    p = 1.0 / 7.0 + z2 * p
-    p = 1.0 / 5.0 + z2 * p
-    p = 1.0 / 3.0 + z2 * p
-    lnf = 2.0 * z + 2.0 * z * z2 * p
-    return e * _LN2_HI + (e * _LN2_LO + lnf)
+@intrinsic
+def _fma32(typingctx, a, b, c):
+    """a * b + c rounded once (llvm.fma.f32): the same result in scalar and vector code."""
+    if not all(isinstance(v, types.Float) and v.bitwidth == 32 for v in (a, b, c)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        f32 = llvm_ir.FloatType()
+        fn = builder.module.declare_intrinsic("llvm.fma", [f32],
+                                              llvm_ir.FunctionType(f32, [f32, f32, f32]))
+        return builder.call(fn, list(args))
+
+    return types.float32(types.float32, types.float32, types.float32), codegen
 
 
-@njit(inline="always", cache=True)
-def normal_pair(key, c):
-    """Two independent N(0, 1) draws from counter c (uint64) under key, by Box-Muller.
+def _lowbias32(builder, x):
+    """Chris Wellons' lowbias32 integer hash (a bijection of 32-bit words), as LLVM IR."""
+    i32 = llvm_ir.IntType(32)
+    x = builder.xor(x, builder.lshr(x, llvm_ir.Constant(i32, 16)))
+    x = builder.mul(x, llvm_ir.Constant(i32, 0x7FEB352D))
+    x = builder.xor(x, builder.lshr(x, llvm_ir.Constant(i32, 15)))
+    x = builder.mul(x, llvm_ir.Constant(i32, 0x846CA68B))
+    return builder.xor(x, builder.lshr(x, llvm_ir.Constant(i32, 16)))
 
-    The hash's high 32 bits give the radius uniform u1 = (m + 1/2) 2**-32, the
-    low 32 bits the angle: 2 bits choose the quadrant, 30 bits r in (-pi/4, pi/4).
+
+@intrinsic
+def _pair_bits(typingctx, c, ka, kb):
+    """The uniforms of pair counter c (< 2**32) under the 32-bit subkeys ka, kb.
+
+    w = c * 0x9E3779B9, h1 = h(w + ka), h2 = h(w + kb) (mod 2**32) with h = lowbias32,
+    in 32-bit integers (so that they vectorise 8 wide). The Weyl step matters: with
+    h(c ^ k) the sign bit of the angle was biased by 3.7 standard errors for some keys
+    at the kernel's counter pattern. Returns float32: u1 in [1, 2) from the top 23
+    bits of h1, t in [1, 2) from the low 22 bits of h2, swap = bit 30 and neg = bit 31
+    of h2 (as 0.0 or 1.0).
     """
-    return normal_pair_offset(key + c * _GOLDEN)
+    if not all(isinstance(v, types.Integer) for v in (c, ka, kb)):
+        return None
+    ret = types.UniTuple(types.float32, 4)
+
+    def codegen(context, builder, signature, args):
+        i32 = llvm_ir.IntType(32)
+        f32 = llvm_ir.FloatType()
+        c32, a32, b32 = (builder.trunc(v, i32) if v.type.width > 32 else v for v in args)
+        w = builder.mul(c32, llvm_ir.Constant(i32, 0x9E3779B9))  # Weyl: spread the counters
+        h1 = _lowbias32(builder, builder.add(w, a32))
+        h2 = _lowbias32(builder, builder.add(w, b32))
+        one = llvm_ir.Constant(i32, 0x3F800000)
+        u1 = builder.or_(builder.lshr(h1, llvm_ir.Constant(i32, 9)), one)
+        t = builder.or_(builder.shl(builder.and_(h2, llvm_ir.Constant(i32, 0x3FFFFF)),
+                                    llvm_ir.Constant(i32, 1)), one)
+        swap = builder.and_(builder.lshr(h2, llvm_ir.Constant(i32, 30)), llvm_ir.Constant(i32, 1))
+        neg = builder.lshr(h2, llvm_ir.Constant(i32, 31))
+        vals = [builder.bitcast(u1, f32), builder.bitcast(t, f32),
+                builder.uitofp(swap, f32), builder.uitofp(neg, f32)]
+        return context.make_tuple(builder, ret, vals)
+
+    return ret(c, ka, kb), codegen
+
+
+@intrinsic
+def _split32(typingctx, x):
+    """(m, e) with x = m 2**e, m in [1, 2), for a positive normal float32 x (float32 both)."""
+    if not isinstance(x, types.Float) or x.bitwidth != 32:
+        return None
+    ret = types.UniTuple(types.float32, 2)
+
+    def codegen(context, builder, signature, args):
+        i32 = llvm_ir.IntType(32)
+        f32 = llvm_ir.FloatType()
+        b = builder.bitcast(args[0], i32)
+        e = builder.sub(builder.lshr(b, llvm_ir.Constant(i32, 23)), llvm_ir.Constant(i32, 127))
+        m = builder.or_(builder.and_(b, llvm_ir.Constant(i32, 0x7FFFFF)),
+                        llvm_ir.Constant(i32, 0x3F800000))
+        return context.make_tuple(builder, ret, [builder.bitcast(m, f32), builder.sitofp(e, f32)])
+
+    return ret(x), codegen
+
+
+def _f32(v: float) -> np.float32:
+    return np.float32(v)
+
+
+# single-precision constants (np.float32 globals keep numba's arithmetic in float32)
+_F_HALF = _f32(0.5)
+_F_ONE = _f32(1.0)
+_F_THREE_HALVES = _f32(1.5)
+_F_M2 = _f32(-2.0)
+_F_SQRT2 = _f32(math.sqrt(2.0))
+_F_PI_2 = _f32(math.pi / 2.0)
+_F_2M23 = _f32(2.0**-23)
+_F_2M24 = _f32(2.0**-24)
+# Cephes logf: ln(1 + x) = x - x^2/2 + x^3 P(x) on [sqrt(1/2) - 1, sqrt(2) - 1]
+_FL = tuple(_f32(v) for v in (7.0376836292e-2, -1.1514610310e-1, 1.1676998740e-1,
+                               -1.2420140846e-1, 1.4249322787e-1, -1.6668057665e-1,
+                               2.0000714765e-1, -2.4999993993e-1, 3.3333331174e-1))
+_FL_LN2_HI = _f32(0.693359375)
+_FL_LN2_LO = _f32(-2.12194440e-4)
+# Cephes sinf / cosf on [-pi/4, pi/4]
+_FS = tuple(_f32(v) for v in (-1.9515295891e-4, 8.3321608736e-3, -1.6666654611e-1))
+_FC = tuple(_f32(v) for v in (2.443315711809948e-5, -1.388731625493765e-3, 4.166664568298827e-2))
 
 
 @njit(inline="always", cache=True)
-def counter_offset(c):
-    """c * golden-ratio increment (mod 2**64) for counter c (uint64): the kernel adds
-    the per-lane and per-step parts of key + c * increment instead of multiplying."""
-    return c * _GOLDEN
+def _log32(u):
+    """ln u for a positive normal float32 u (Cephes logf, explicit FMAs; ~1 ulp)."""
+    m, e = _split32(u)
+    big = m > _F_SQRT2
+    m = m * _F_HALF if big else m
+    e = e + _F_ONE if big else e
+    x = m - _F_ONE
+    z = x * x
+    # P(x) = sum_k _FL[k] x^(8-k) by Estrin's scheme (depth 4 instead of Horner's 8)
+    z2 = z * z
+    p01 = _fma32(_FL[0], x, _FL[1])
+    p23 = _fma32(_FL[2], x, _FL[3])
+    p45 = _fma32(_FL[4], x, _FL[5])
+    p67 = _fma32(_FL[6], x, _FL[7])
+    p = _fma32(_fma32(_fma32(p01, z, p23), z2, _fma32(p45, z, p67)), x, _FL[8])
+    y = _fma32(_FL_LN2_LO, e, (p * x) * z)
+    y = _fma32(-_F_HALF, z, y)
+    return _fma32(_FL_LN2_HI, e, x + y)
 
 
 @njit(inline="always", cache=True)
-def normal_pair_offset(z):
-    """:func:`normal_pair` from z = key + c * golden-ratio increment (uint64)."""
-    h = _mix64(z)
-    u1 = (_u32_to_f64(h >> _S32) + 0.5) * _INV_2P32
-    rad = np.sqrt(-2.0 * log_unit(u1))
-    r = ((_u32_to_f64(h & _LOW30) + 0.5) * _INV_2P30 - 0.5) * _PI_2
-    r2 = r * r
-    s = _sin_poly(r, r2)
-    c0 = _cos_poly(r2)
-    rot = (h & _BIT30) != _ZERO  # rotate by 90 deg: (c, s) -> (-s, c)
-    a = -s if rot else c0
-    b = c0 if rot else s
-    sign = (h & _BIT31) << _S32  # rotate by 180 deg: bit 31 into the sign bits
-    a = _bits_f64(_f64_bits(a) ^ sign)
-    b = _bits_f64(_f64_bits(b) ^ sign)
+def normal_pair(c, ka, kb):
+    """Two independent N(0, 1) draws (float32 precision, returned as float64) of pair counter
+    c under the subkeys (ka, kb) of :func:`subkeys`, by Box-Muller.
+
+    Single precision throughout and FMAs written out, so that the draws are the same
+    bits in scalar and vectorised code: the radius uniform has 23 bits (tails to
+    5.8 sigma), the angle 24 (a quadrant from 2 bits, 22 within it).
+    """
+    u1, t, swap, neg = _pair_bits(c, ka, kb)
+    u1 = (u1 - _F_ONE) + _F_2M24  # (m + 1/2) 2**-23, in (0, 1)
+    rad = np.sqrt(_F_M2 * _log32(u1))
+    r = ((t - _F_THREE_HALVES) + _F_2M23) * _F_PI_2  # in (-pi/4, pi/4)
+    z = r * r
+    s = _fma32(_fma32(_fma32(_FS[0], z, _FS[1]), z, _FS[2]), z * r, r)
+    c0 = _fma32(_fma32(_fma32(_FC[0], z, _FC[1]), z, _FC[2]), z * z, _fma32(-_F_HALF, z, _F_ONE))
+    a = -s if swap > _F_HALF else c0  # quarter turn: (c, s) -> (-s, c)
+    b = c0 if swap > _F_HALF else s
+    a = -a if neg > _F_HALF else a  # half turn
+    b = -b if neg > _F_HALF else b
     return rad * a, rad * b
 
 
-@njit(inline="always", cache=True)
-def pair_counter(p, j, H):
-    """Counter of pair j (0 <= j < 2H) of sample p: normals 2j, 2j+1 of the flat (i, axis) index."""
-    return np.uint64(p * 2 * H + j + 1)
+_LOW32 = np.uint64(0xFFFFFFFF)
 
 
 @njit(inline="always", cache=True)
-def normals3(key, p, i, H):
-    """The three standard normals of sample p, horizon index i (0..H-1): flat indices 3i..3i+2."""
-    n = 3 * i
-    j = n >> 1
-    x0, x1 = normal_pair(key, pair_counter(p, j, H))
-    y0, y1 = normal_pair(key, pair_counter(p, j + 1, H))
-    if n & 1 == 0:
-        return x0, x1, y0
-    return x1, y0, y1
+def subkeys(key):
+    """The two 32-bit subkeys of a 64-bit pass key (uint32)."""
+    return np.uint32(key & _LOW32), np.uint32(key >> _S32)
 
 
-@njit(inline="always", cache=True)
-def sample_noise(key, p, H, kind, ar_coeff, out):
-    """Fill out (H, 3) with the structured noise of sample p (see the module docstring)."""
-    cz = math.sqrt(1.0 - ar_coeff * ar_coeff)
-    e0 = 0.0
-    e1 = 0.0
-    e2 = 0.0
-    for i in range(H):
-        if kind == 1 and i > 0:
-            pass
-        else:
-            z0, z1, z2 = normals3(key, p, i, H)
-            if kind == 2 and i > 0:
-                e0 = ar_coeff * e0 + cz * z0
-                e1 = ar_coeff * e1 + cz * z1
-                e2 = ar_coeff * e2 + cz * z2
-            else:
-                e0 = z0
-                e1 = z1
-                e2 = z2
-        out[i, 0] = e0
-        out[i, 1] = e1
-        out[i, 2] = e2
+def pair_count(kind: int, horizon: int) -> int:
+    """Normal pairs drawn per sample: ceil(3H / 2), or 2 for the held structure (kind 1)."""
+    return 2 if int(kind) == 1 else (3 * int(horizon) + 1) // 2
+
+
+@njit(cache=True)
+def fill_normals(key, p0, n, H, npair, out):
+    """The i.i.d. normals of samples p0 .. p0 + n - 1: out[2j + t, l] = normal 2j + t of
+    sample p0 + l (flat index 3 i + axis), pairs j < npair; out float32 (>= 2 npair, >= n).
+
+    Pair j of sample p has counter p 2H + j (mod 2**32). Compiled without fastmath and
+    called, not inlined, by the kernel, so every caller gets the same bits.
+    """
+    ka, kb = subkeys(key)
+    stride = np.uint32(2 * H)
+    for j in range(npair):
+        c0 = np.uint32((p0 * 2 * H + j) & 0xFFFFFFFF)
+        for ln in range(n):
+            z0, z1 = normal_pair(c0 + np.uint32(ln) * stride, ka, kb)
+            out[2 * j, ln] = z0
+            out[2 * j + 1, ln] = z1
 
 
 @njit(cache=True)
 def _fill_noise(key, samples, H, kind, ar_coeff, out):
-    for n in range(samples.size):
-        sample_noise(key, samples[n], H, kind, ar_coeff, out[n])
+    """out (n, H, 3): the structured noise of the listed samples (see the module docstring)."""
+    npair = 2 if kind == 1 else (3 * H + 1) // 2
+    raw = np.empty((2 * npair, 1), dtype=np.float32)
+    cz = math.sqrt(1.0 - ar_coeff * ar_coeff)
+    for k in range(samples.size):
+        fill_normals(key, samples[k], 1, H, npair, raw)
+        for i in range(H):
+            for a in range(3):
+                if kind == 1:
+                    out[k, i, a] = raw[a, 0]
+                elif kind == 2 and i > 0:
+                    out[k, i, a] = ar_coeff * out[k, i - 1, a] + cz * raw[3 * i + a, 0]
+                else:
+                    out[k, i, a] = raw[3 * i + a, 0]
 
 
 def noise(

@@ -54,6 +54,7 @@ def test_matrices_accept_arrays_and_are_immutable() -> None:
         ({"samples": 0}, "samples"),
         ({"elite": 0}, "elite"),
         ({"elite": 11, "samples": 10}, "elite"),
+        ({"samples": 2**21, "horizon": 2**10 + 1}, "samples"),  # 32-bit noise counters
         ({"sigma": 0.0}, "sigma"),
         ({"sigma": -0.1}, "sigma"),
         ({"sigma": math.nan}, "sigma"),

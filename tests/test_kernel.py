@@ -8,7 +8,7 @@ from numba import njit
 from scipy import stats
 
 from rmcmpc import kernel, sampling
-from rmcmpc.sampling import derive_key, log_unit, noise, sincos
+from rmcmpc.sampling import derive_key, noise, sincos
 
 
 @njit(cache=True)
@@ -18,14 +18,6 @@ def _sincos_array(x):
         s, c = sincos(x[k])
         out[k, 0] = s
         out[k, 1] = c
-    return out
-
-
-@njit(cache=True)
-def _log_array(x):
-    out = np.empty(x.size)
-    for k in range(x.size):
-        out[k] = log_unit(x[k])
     return out
 
 
@@ -55,10 +47,20 @@ def test_rotated_sincos_matches_libm_within_the_fast_path_bound() -> None:
     np.testing.assert_allclose(out[:, 1], np.cos(a + d), rtol=0, atol=5e-16)
 
 
-def test_polynomial_log_matches_libm() -> None:
-    rng = np.random.default_rng(0)
-    u = np.concatenate([rng.random(50_000), 2.0 ** -np.arange(0.0, 32.0, 0.01), [1.0, 2.0**-32]])
-    np.testing.assert_allclose(_log_array(u), np.log(u), rtol=3e-16, atol=3e-16)
+def test_normal_pair_is_box_muller_of_its_uniforms_in_single_precision() -> None:
+    """Each pair is (sqrt(-2 ln u1) cos a, sqrt(-2 ln u1) sin a) to float32 rounding, and
+    the draws are the same bits whether made one sample at a time or a block at once."""
+    key = derive_key(3, 0, 0, 0)
+    block = np.empty((20, 16), dtype=np.float32)
+    sampling.fill_normals(key, 100, 16, 5, 10, block)
+    one = np.empty((20, 1), dtype=np.float32)
+    for ln in range(16):
+        sampling.fill_normals(key, 100 + ln, 1, 5, 10, one)
+        np.testing.assert_array_equal(one[:, 0], block[:, ln])
+    z = block.astype(np.float64)
+    r2 = z[0::2] ** 2 + z[1::2] ** 2  # -2 ln u1: u1 = exp(-r2 / 2) must be in (0, 1)
+    assert np.all(r2 > 0) and np.all(r2 < -2 * np.log(2.0**-24) * (1 + 1e-6))
+    assert z.dtype == np.float64 and np.all(np.isfinite(z))
 
 
 def test_keys_differ_by_every_counter() -> None:
@@ -86,6 +88,19 @@ def test_normals_are_standard_normal() -> None:
     for a, b in [(e[:, :, 0], e[:, :, 1]), (e[:, :, 0], e[:, :, 2]),
                  (e[:, 1:, 1], e[:, :-1, 1]), (e[1:, :, 2], e[:-1, :, 2])]:
         assert abs(np.corrcoef(a.ravel(), b.ravel())[0, 1]) < 5 / np.sqrt(a.size)
+
+
+def test_normals_have_no_sign_or_angle_bias_under_any_of_several_keys() -> None:
+    """A weak hash shows up for some keys only (h(c ^ key) had a 3.7-sigma sign bias for
+    one): every key's draws must pass, with the kernel's counter pattern p 2H + j."""
+    for seed in range(12):
+        e = noise(derive_key(seed, 5, 0, 1), 2000, 50, "iid")
+        z = e.ravel()
+        assert abs((z < 0).mean() - 0.5) < 4.5 * 0.5 / np.sqrt(z.size), seed
+        pairs = e.reshape(2000, -1)
+        angle = np.arctan2(pairs[:, 1::2], pairs[:, 0::2]).ravel()
+        assert stats.kstest(angle, "uniform", args=(-np.pi, 2 * np.pi)).pvalue > 1e-4, seed
+        assert stats.kstest(z, "norm").pvalue > 1e-4, seed
 
 
 def test_noise_depends_only_on_counters() -> None:
@@ -126,14 +141,23 @@ def test_held_and_iid_noise_statistics() -> None:
 
 def _kernel_costs(model: int, x0, mean, base, ref, wrap, W, R, sigma, kind, a, key, P, dt=0.002):
     params = np.array([0.010, 0.011, 0.015, 0.02])
-    nb = kernel.n_blocks(P)
-    buf = np.empty((nb, kernel.NROWS * kernel.LANES))
-    costs = np.empty(nb * kernel.LANES)
+    H = mean.shape[0]
+    buf, nbuf, costs = kernel.buffers(P, H)
     x9 = np.zeros(kernel.NX)
     x9[: x0.size] = x0
     kernel.rollout_costs(np.int64(model), x9, mean, base, ref, float(wrap), W, R, float(sigma),
-                         np.int64(kind), float(a), key, params, float(dt), buf, costs)
+                         np.int64(kind), float(a), key, np.int64(sampling.pair_count(kind, H)),
+                         params, float(dt), buf, nbuf, costs)
     return costs[:P]
+
+
+def _normals(key, P: int, H: int) -> np.ndarray:
+    """The noise buffer of one i.i.d. pass over P samples, as the kernel fills it."""
+    _, nbuf, _ = kernel.buffers(P, H)
+    for blk in range(nbuf.shape[0]):
+        sampling.fill_normals(key, blk * kernel.LANES, kernel.LANES, H,
+                              sampling.pair_count(0, H), nbuf[blk])
+    return nbuf
 
 
 def test_kernel_wraps_angle_errors_and_weights_inputs() -> None:
@@ -164,7 +188,8 @@ def test_elite_selection_lambda_weights_by_hand() -> None:
     out = np.empty((H, 3))
     idx = np.empty(3, dtype=np.int64)
     ec = np.empty(3)
-    lam, n_used = kernel.elite_update(costs, np.int64(8), np.int64(3), key, np.int64(0), 0.0,
+    nbuf = _normals(key, 8, H)
+    lam, n_used = kernel.elite_update(costs, np.int64(8), np.int64(3), nbuf, np.int64(0), 0.0,
                                       sigma, mean, out, idx, ec, np.empty((H, 3)))
     assert n_used == 3
     assert idx.tolist() == [1, 5, 6]  # lowest finite costs, ties by sample index
@@ -175,10 +200,10 @@ def test_elite_selection_lambda_weights_by_hand() -> None:
     np.testing.assert_allclose(out, np.einsum("p,pha->ha", w, U) / w.sum(), rtol=1e-14)
     # fewer finite costs than P*: the finite ones are used; none finite: reported
     lam, n_used = kernel.elite_update(np.array([np.nan, 4.0, np.inf] + [np.nan] * 5),
-                                      np.int64(8), np.int64(3), key, np.int64(0), 0.0, sigma,
+                                      np.int64(8), np.int64(3), nbuf, np.int64(0), 0.0, sigma,
                                       mean, out, idx, ec, np.empty((H, 3)))
     assert (n_used, lam, idx[0]) == (1, 4.0, 1)
-    lam, n_used = kernel.elite_update(np.full(8, np.nan), np.int64(8), np.int64(3), key,
+    lam, n_used = kernel.elite_update(np.full(8, np.nan), np.int64(8), np.int64(3), nbuf,
                                       np.int64(0), 0.0, sigma, mean, out, idx, ec,
                                       np.empty((H, 3)))
     assert n_used == 0
@@ -188,8 +213,8 @@ def test_elite_all_zero_costs_gives_equal_weights() -> None:
     key = derive_key(0, 0, 0, 0)
     mean = np.zeros((2, 3))
     out = np.empty((2, 3))
-    lam, n_used = kernel.elite_update(np.zeros(8), np.int64(8), np.int64(4), key, np.int64(0),
-                                      0.0, 0.1, mean, out, np.empty(4, dtype=np.int64),
+    lam, n_used = kernel.elite_update(np.zeros(8), np.int64(8), np.int64(4), _normals(key, 8, 2),
+                                      np.int64(0), 0.0, 0.1, mean, out, np.empty(4, dtype=np.int64),
                                       np.empty(4), np.empty((2, 3)))
     assert lam == 0.0 and n_used == 4
     np.testing.assert_allclose(out, 0.1 * noise(key, 4, 2).mean(axis=0), rtol=1e-14)
