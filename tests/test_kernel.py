@@ -178,6 +178,13 @@ def test_kernel_wraps_angle_errors_and_weights_inputs() -> None:
     J_nowrap = _kernel_costs(0, x0, mean, np.zeros((1, 3)), ref, 0.0, W, R, 0.05, 0, 0.0, key, 5)
     d = x0 - ref[0]
     np.testing.assert_allclose(J_nowrap, d @ W @ d + np.einsum("pa,ab,pb->p", v, R, v), rtol=1e-13)
+    # W above couples angle 0 with rate 0 only (the kernel's short form); a W and an R
+    # with couplings across axes take the full quadratic forms
+    W[1, 5] = W[5, 1] = -0.7
+    W[0, 2] = W[2, 0] = 0.3
+    R[0, 2] = R[2, 0] = 0.4
+    J_full = _kernel_costs(0, x0, mean, np.zeros((1, 3)), ref, 0.0, W, R, 0.05, 0, 0.0, key, 5)
+    np.testing.assert_allclose(J_full, d @ W @ d + np.einsum("pa,ab,pb->p", v, R, v), rtol=1e-13)
 
 
 def test_elite_selection_lambda_weights_by_hand() -> None:
