@@ -310,12 +310,12 @@ def _log32(u):
 
 @njit(inline="always", cache=True)
 def normal_pair(c, ka, kb):
-    """Two independent N(0, 1) draws (float32 precision, returned as float64) of pair counter
-    c under the subkeys (ka, kb) of :func:`subkeys`, by Box-Muller.
+    """Two independent N(0, 1) draws (float32) of pair counter c under the subkeys
+    (ka, kb) of :func:`subkeys`, by Box-Muller: sqrt(-2 ln u1) (cos a, sin a).
 
     Single precision throughout and FMAs written out, so that the draws are the same
     bits in scalar and vectorised code: the radius uniform has 23 bits (tails to
-    5.8 sigma), the angle 24 (a quadrant from 2 bits, 22 within it).
+    5.77 sigma), the angle 24 (a quadrant from 2 bits, 22 within it).
     """
     u1, t, swap, neg = _pair_bits(c, ka, kb)
     u1 = (u1 - _F_ONE) + _F_2M24  # (m + 1/2) 2**-23, in (0, 1)

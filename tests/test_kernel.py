@@ -90,6 +90,34 @@ def test_normals_are_standard_normal() -> None:
         assert abs(np.corrcoef(a.ravel(), b.ravel())[0, 1]) < 5 / np.sqrt(a.size)
 
 
+def _lowbias32(x: np.ndarray) -> np.ndarray:
+    x = x ^ (x >> np.uint32(16))
+    x = x * np.uint32(0x7FEB352D)
+    x = x ^ (x >> np.uint32(15))
+    x = x * np.uint32(0x846CA68B)
+    return x ^ (x >> np.uint32(16))
+
+
+def test_normal_pairs_equal_float64_box_muller_of_the_documented_hash() -> None:
+    """The draws are sqrt(-2 ln u1) (cos a, sin a) of the uniforms that sampling.py
+    documents, to float32 accuracy: this recomputes them in numpy, in float64."""
+    key, H, P = derive_key(9, 2, 1, 1), 7, 24
+    npair = sampling.pair_count(0, H)
+    raw = np.empty((2 * npair, P), dtype=np.float32)
+    sampling.fill_normals(key, 0, P, H, npair, raw)
+    ka, kb = np.uint32(int(key) & 0xFFFFFFFF), np.uint32(int(key) >> 32)
+    c = (np.arange(P)[None, :] * 2 * H + np.arange(npair)[:, None]).astype(np.uint32)
+    with np.errstate(over="ignore"):
+        w = c * np.uint32(0x9E3779B9)
+        h1, h2 = _lowbias32(w + ka), _lowbias32(w + kb)
+    u1 = ((h1 >> np.uint32(9)).astype(np.float64) + 0.5) * 2.0**-23
+    r = (((h2 & np.uint32(0x3FFFFF)).astype(np.float64) + 0.5) * 2.0**-22 - 0.5) * np.pi / 2
+    a = r + np.pi / 2 * ((h2 >> np.uint32(30)) & np.uint32(1)) + np.pi * (h2 >> np.uint32(31))
+    rad = np.sqrt(-2.0 * np.log(u1))
+    np.testing.assert_allclose(raw[0::2], rad * np.cos(a), rtol=0, atol=2e-6)
+    np.testing.assert_allclose(raw[1::2], rad * np.sin(a), rtol=0, atol=2e-6)
+
+
 def test_normals_have_no_sign_or_angle_bias_under_any_of_several_keys() -> None:
     """A weak hash shows up for some keys only (h(c ^ key) had a 3.7-sigma sign bias for
     one): every key's draws must pass, with the kernel's counter pattern p 2H + j."""
