@@ -343,8 +343,17 @@ def _rk4_lagged(x0, x1, x2, x3, x4, x5, t0, t1, t2, u0, u1, u2, dt,
 
 
 @njit(inline="always", cache=True)
-def _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
-    """z^T W z + v^T R v with z = x - fr (angles wrapped when wrap == 1.0)."""
+def _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt, axis_w):
+    """z^T W z + v^T R v with z = x - fr (angles wrapped when wrap == 1.0); the short form
+    when axis_w (W couples each angle with its own rate only, R diagonal)."""
+    if axis_w:
+        return _stage_cost_axis(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt)
+    return _stage_cost_full(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt)
+
+
+@njit(inline="always", cache=True)
+def _stage_cost_full(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
+    """z^T W z + v^T R v with z = x - fr (angles wrapped when wrap == 1.0), W and R full."""
     d0 = x0 - fr[0]
     d1 = x1 - fr[1]
     d2 = x2 - fr[2]
@@ -370,8 +379,8 @@ def _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
 
 @njit(inline="always", cache=True)
 def _stage_cost_axis(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
-    """:func:`_stage_cost` for W coupling each angle with its own rate only and R diagonal
-    (Table 2's Q_n and S_n^T Q_s S_n): 9 + 3 weights instead of 21 + 6."""
+    """:func:`_stage_cost_full` for W coupling each angle with its own rate only and R
+    diagonal (Table 2's Q_n and S_n^T Q_s S_n): 9 + 3 weights instead of 21 + 6."""
     d0 = x0 - fr[0]
     d1 = x1 - fr[1]
     d2 = x2 - fr[2]
@@ -518,12 +527,8 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                     b[(_XB + 3) * L + ln] = x3_
                     b[(_XB + 4) * L + ln] = x4_
                     b[(_XB + 5) * L + ln] = x5_
-                    if axis_w:
-                        b[_JR * L + ln] += _stage_cost_axis(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1,
-                                                            v2, fr, wrap, wt, rt)
-                    else:
-                        b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
-                                                       fr, wrap, wt, rt)
+                    b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
+                                                   fr, wrap, wt, rt, axis_w)
                     y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, chk = _rk4_rigid_rot(
                         x0_, x1_, x2_, x3_, x4_, x5_, b[_T * L + ln], b[(_T + 1) * L + ln],
                         b[(_T + 2) * L + ln], b[(_T + 3) * L + ln], q0 + v0, q1 + v1, q2 + v2,
@@ -557,12 +562,8 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                     b[(_XB + 6) * L + ln] = t0_
                     b[(_XB + 7) * L + ln] = t1_
                     b[(_XB + 8) * L + ln] = t2_
-                    if axis_w:
-                        b[_JR * L + ln] += _stage_cost_axis(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1,
-                                                            v2, fr, wrap, wt, rt)
-                    else:
-                        b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
-                                                       fr, wrap, wt, rt)
+                    b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
+                                                   fr, wrap, wt, rt, axis_w)
                     y0, y1, y2, y3, y4, y5, y6, y7, y8, c0, c1, c2, c3, chk = _rk4_lagged_rot(
                         x0_, x1_, x2_, x3_, x4_, x5_, t0_, t1_, t2_, b[_T * L + ln],
                         b[(_T + 1) * L + ln], b[(_T + 2) * L + ln], b[(_T + 3) * L + ln],
