@@ -263,28 +263,25 @@ def _split32(typingctx, x):
     return ret(x), codegen
 
 
-def _f32(v: float) -> np.float32:
-    return np.float32(v)
-
-
 # single-precision constants (np.float32 globals keep numba's arithmetic in float32)
-_F_HALF = _f32(0.5)
-_F_ONE = _f32(1.0)
-_F_THREE_HALVES = _f32(1.5)
-_F_M2 = _f32(-2.0)
-_F_SQRT2 = _f32(math.sqrt(2.0))
-_F_PI_2 = _f32(math.pi / 2.0)
-_F_2M23 = _f32(2.0**-23)
-_F_2M24 = _f32(2.0**-24)
+_F_HALF = np.float32(0.5)
+_F_ONE = np.float32(1.0)
+_F_THREE_HALVES = np.float32(1.5)
+_F_M2 = np.float32(-2.0)
+_F_SQRT2 = np.float32(math.sqrt(2.0))
+_F_PI_2 = np.float32(math.pi / 2.0)
+_F_2M23 = np.float32(2.0**-23)
+_F_2M24 = np.float32(2.0**-24)
 # Cephes logf: ln(1 + x) = x - x^2/2 + x^3 P(x) on [sqrt(1/2) - 1, sqrt(2) - 1]
-_FL = tuple(_f32(v) for v in (7.0376836292e-2, -1.1514610310e-1, 1.1676998740e-1,
-                               -1.2420140846e-1, 1.4249322787e-1, -1.6668057665e-1,
-                               2.0000714765e-1, -2.4999993993e-1, 3.3333331174e-1))
-_FL_LN2_HI = _f32(0.693359375)
-_FL_LN2_LO = _f32(-2.12194440e-4)
+_FL = tuple(np.float32(v) for v in (7.0376836292e-2, -1.1514610310e-1, 1.1676998740e-1,
+                                    -1.2420140846e-1, 1.4249322787e-1, -1.6668057665e-1,
+                                    2.0000714765e-1, -2.4999993993e-1, 3.3333331174e-1))
+_FL_LN2_HI = np.float32(0.693359375)
+_FL_LN2_LO = np.float32(-2.12194440e-4)
 # Cephes sinf / cosf on [-pi/4, pi/4]
-_FS = tuple(_f32(v) for v in (-1.9515295891e-4, 8.3321608736e-3, -1.6666654611e-1))
-_FC = tuple(_f32(v) for v in (2.443315711809948e-5, -1.388731625493765e-3, 4.166664568298827e-2))
+_FS = tuple(np.float32(v) for v in (-1.9515295891e-4, 8.3321608736e-3, -1.6666654611e-1))
+_FC = tuple(np.float32(v)
+            for v in (2.443315711809948e-5, -1.388731625493765e-3, 4.166664568298827e-2))
 
 
 @njit(inline="always", cache=True)
@@ -340,6 +337,7 @@ def subkeys(key):
     return np.uint32(key & _LOW32), np.uint32(key >> _S32)
 
 
+@njit(cache=True)
 def pair_count(kind: int, horizon: int) -> int:
     """Normal pairs drawn per sample: ceil(3H / 2), or 2 for the held structure (kind 1)."""
     return 2 if int(kind) == 1 else (3 * int(horizon) + 1) // 2
@@ -366,7 +364,7 @@ def fill_normals(key, p0, n, H, npair, out):
 @njit(cache=True)
 def _fill_noise(key, samples, H, kind, ar_coeff, out):
     """out (n, H, 3): the structured noise of the listed samples (see the module docstring)."""
-    npair = 2 if kind == 1 else (3 * H + 1) // 2
+    npair = pair_count(kind, H)
     raw = np.empty((2 * npair, 1), dtype=np.float32)
     cz = math.sqrt(1.0 - ar_coeff * ar_coeff)
     for k in range(samples.size):
