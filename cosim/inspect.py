@@ -18,16 +18,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from cosim.plant import (
+from cosim.names import (
     ACTUATOR_OUTPUTS,
     COMMAND_INPUTS,
     DISTURBANCE_INPUTS,
     INITIAL_STATE,
     STATE_OUTPUTS,
     PlantLoadError,
-    read_description,
-    settable_problem,
 )
+from cosim.plant import read_description, settable_problem
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription, ModelVariable

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import difflib
 import math
 import shutil
 import tempfile
@@ -34,31 +33,25 @@ from xml.etree import ElementTree
 
 import numpy as np
 
+from cosim.names import (  # also re-exported: users import these names from cosim.plant
+    ACTUATOR_OUTPUTS,
+    COMMAND_INPUTS,
+    DISTURBANCE_INPUTS,
+    INITIAL_STATE,
+    STATE_OUTPUTS,
+    PlantLoadError,
+    did_you_mean,
+)
+from cosim.plant_map import PlantMap
+
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription, ModelVariable
-
-    from cosim.plant_map import PlantMap
-
-STATE_OUTPUTS = ("phi", "theta", "psi", "omega_x", "omega_y", "omega_z")
-"""Measured rigid-body state: Euler angles ZYX [rad], body rates [rad/s]."""
-ACTUATOR_OUTPUTS = ("tau_x", "tau_y", "tau_z")
-"""Actual (lagged) moments [N m], read by 9-state controllers."""
-COMMAND_INPUTS = ("tau_cmd_x", "tau_cmd_y", "tau_cmd_z")
-"""Commanded moments [N m]."""
-DISTURBANCE_INPUTS = ("d_x", "d_y", "d_z")
-"""Disturbance moments [N m]."""
-INITIAL_STATE = ("phi_0", "theta_0", "psi_0", "omega_x_0", "omega_y_0", "omega_z_0")
-"""Parameters that set the initial rigid-body state [rad, rad/s]."""
 
 MAX_LOG_LINES = 1000
 """The plant keeps at most this many of the FMU's latest log messages."""
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 _SETTABLE_CAUSALITIES = ("parameter", "input")
-
-
-class PlantLoadError(ValueError):
-    """A load-time problem: the message names the file, the variable and what is wrong."""
 
 
 class PlantRuntimeError(RuntimeError):
@@ -170,15 +163,6 @@ def read_description(path: str | Path) -> ModelDescription:
     return md
 
 
-def _closest(name: str, md: ModelDescription) -> str:
-    names = [v.name for v in md.modelVariables]
-    close = difflib.get_close_matches(name, names, n=3, cutoff=0.4)
-    if not close:
-        low = name.lower()
-        close = [n for n in names if low in n.lower() or n.lower() in low][:3]
-    return f"; closest names: {', '.join(close)}" if close else ""
-
-
 def settable_problem(var: ModelVariable) -> str | None:
     """Why ``var`` cannot be set before initialisation, or ``None`` when it can.
 
@@ -235,8 +219,6 @@ class FmuPlant:
         *,
         start_values: Mapping[str, float | int | bool] | None = None,
     ) -> None:
-        from cosim.plant_map import PlantMap
-
         self.path = Path(path)
         self.plant_map = PlantMap.identity() if plant_map is None else plant_map
         self._own = plant_map is None
@@ -272,7 +254,8 @@ class FmuPlant:
             var = self._vars.get(name)
             if var is None:
                 raise PlantLoadError(
-                    f"{self.path}: {origin} {name}: no such variable in the FMU{_closest(name, md)}"
+                    f"{self.path}: {origin} {name}: no such variable in the FMU"
+                    f"{did_you_mean(name, self._vars)}"
                 )
             if name in used:
                 raise PlantLoadError(
@@ -334,7 +317,7 @@ class FmuPlant:
             )
             raise PlantLoadError(
                 f"{where}: no variable {mapped.name!r} in the FMU"
-                f"{_closest(mapped.name, self.model_description)}{hint}"
+                f"{did_you_mean(mapped.name, self._vars)}{hint}"
             )
         name = var.name
         if var.type != "Real":

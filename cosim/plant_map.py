@@ -1,7 +1,7 @@
 """The plant map: how a third-party plant FMU's variables stand for ours.
 
 The controllers and conditions speak the names of our own plant FMU
-(:mod:`cosim.plant`): outputs ``phi, theta, psi`` [rad], ``omega_x/y/z``
+(:mod:`cosim.names`): outputs ``phi, theta, psi`` [rad], ``omega_x/y/z``
 [rad/s], ``tau_x/y/z`` [N m]; inputs ``tau_cmd_x/y/z`` and ``d_x/y/z``
 [N m]; initial state ``phi_0 ... omega_z_0``. A plant map, a TOML file, ties
 each of these to a variable of another FMU, optionally with a ``scale``: the
@@ -28,7 +28,6 @@ names exist in a given FMU, and whether their causality fits, is checked by
 
 from __future__ import annotations
 
-import difflib
 import math
 import tomllib
 from collections.abc import Mapping
@@ -37,13 +36,14 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from cosim.plant import (
+from cosim.names import (
     ACTUATOR_OUTPUTS,
     COMMAND_INPUTS,
     DISTURBANCE_INPUTS,
     INITIAL_STATE,
     STATE_OUTPUTS,
     PlantLoadError,
+    did_you_mean,
 )
 
 TABLES = ("outputs", "inputs", "initial", "start")
@@ -126,7 +126,8 @@ class PlantMap:
             for key, value in entries.items():
                 if key not in _ALLOWED[table]:
                     raise PlantMapError(
-                        f"{where}: [{table}] {key}: unknown name{_suggest(key, _ALLOWED[table])}"
+                        f"{where}: [{table}] {key}: unknown name"
+                        f"{did_you_mean(key, _ALLOWED[table], list_all=True)}"
                     )
                 if not isinstance(value, Mapped):
                     raise PlantMapError(
@@ -215,7 +216,9 @@ class PlantMap:
         """Build and validate a map from the parsed TOML tables (see :meth:`from_toml`)."""
         for table in data:
             if table not in TABLES:
-                raise PlantMapError(f"{source}: unknown table [{table}]{_suggest(table, TABLES)}")
+                raise PlantMapError(
+                    f"{source}: unknown table [{table}]{did_you_mean(table, TABLES, list_all=True)}"
+                )
         parsed: dict[str, dict[str, Mapped]] = {}
         for table in ("outputs", "inputs", "initial"):
             raw = data.get(table, {})
@@ -227,7 +230,8 @@ class PlantMap:
             for key, value in raw.items():
                 if key not in _ALLOWED[table]:
                     raise PlantMapError(
-                        f"{source}: [{table}] {key}: unknown name{_suggest(key, _ALLOWED[table])}"
+                        f"{source}: [{table}] {key}: unknown name"
+                        f"{did_you_mean(key, _ALLOWED[table], list_all=True)}"
                     )
                 entries[key] = _parse_entry(source, table, key, value)
             parsed[table] = entries
@@ -286,9 +290,3 @@ def _check_start_value(source: str, key: str, value: Any) -> None:
         f"{source}: [start] {key}: start value must be a number or a boolean, got {value!r}"
     )
 
-
-def _suggest(name: str, choices: tuple[str, ...] | list[str]) -> str:
-    close = difflib.get_close_matches(name, list(choices), n=3, cutoff=0.5)
-    if close:
-        return f" (did you mean {', '.join(close)}?)"
-    return f" (expected one of {', '.join(choices)})"

@@ -165,7 +165,7 @@ def test_unknown_name_suggests_the_closest(third_party_fmus: dict[str, Path]) ->
     pm = PlantMap.from_dict(deg_dict(outputs={"phi": "att.rol"}), source="m.toml")
     msg = load_error(third_party_fmus["deg"], pm)
     assert "plant map m.toml: [outputs] phi: no variable 'att.rol' in the FMU" in msg
-    assert "closest names: att.roll" in msg
+    assert "did you mean att.roll" in msg
 
 
 def test_output_mapped_as_input(third_party_fmus: dict[str, Path]) -> None:
