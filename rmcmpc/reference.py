@@ -1,5 +1,21 @@
 """Plain numpy reference of one MCMPC / RMCMPC control step (SPEC sections 3-4).
 
+Start here to follow the algorithms in code: this module is the readable
+version, in the paper's order and with its equation numbers, that
+``docs/method.md`` (sections 3 and 4) describes step by step; the compiled
+controllers (:mod:`rmcmpc.mcmpc`, :mod:`rmcmpc.rmcmpc`, :mod:`rmcmpc.kernel`)
+compute the same thing fast, and the tests hold them to it.
+
+* :func:`shift`: the warm start of the means (Eqs. 20-21; zero means at
+  k = 0, Eq. 22, in the classes' constructors);
+* :func:`rollout_costs`: RK4 rollouts (Eq. 23) and the costs (Eqs. 24, 27);
+* :func:`select`: elite, lambda and weighted mean (Eqs. 25-26, 32);
+* :func:`nominal_phase`: MCMPC's U_n* (section 3), :func:`sliding_phase`:
+  RMCMPC's U_s* (Eqs. 28-29, 32);
+* :class:`ReferenceMCMPC`, :class:`ReferenceRMCMPC`: one control step each,
+  with the nominal state (Eq. 31), its prediction (Eq. 30) and u = u_n* + u_s*
+  (Eq. 33).
+
 Written for reading, not speed, straight from the equations, with
 :mod:`rmcmpc.models` for the dynamics. It takes the noise as input (e.g. from
 ``controller.noise(step, iteration, phase)``), so the compiled controllers can
