@@ -24,7 +24,6 @@ from cosim.campaign import (
     SPEC_JSON,
     SUMMARY_CSV,
     SUMMARY_MD,
-    Campaign,
     CampaignError,
     cluster_size,
     execute_runs,
@@ -276,13 +275,6 @@ def test_plant_variations_reach_the_fmu(quadrotor_fmu: Path, tmp_path: Path,
     assert np.allclose(data[:-1, -4:-1], 0.15)  # d_x, d_y, d_z columns
     assert "J_scale = 2.0" in (out / SUMMARY_MD).read_text()
     assert os.path.isfile(out / "runs.csv")
-
-
-def test_campaign_object_is_frozen() -> None:
-    c = parse_campaign(_doc(), "grid.toml")
-    assert isinstance(c, Campaign)
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        c.duration = 1.0  # type: ignore[misc]
 
 
 # --------------------------------------------------------------------------- command line

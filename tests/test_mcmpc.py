@@ -2,6 +2,12 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numba
 import numpy as np
 import pytest
 
@@ -78,30 +84,53 @@ def test_warm_start_shift() -> None:
     np.testing.assert_array_equal(shift(np.arange(6.0).reshape(3, 2)), [[2, 3], [4, 5], [4, 5]])
 
 
+def closed_loop_commands(cls, seed: int) -> np.ndarray:
+    """Commands (6, 3) of a short closed loop of ``cls`` on the rigid-body model."""
+    cfg_cls = MCMPCConfig if cls is MCMPC else RMCMPCConfig
+    c = cls(cfg_cls(samples=40, horizon=8, elite=4, iterations=2, seed=seed))
+    x = np.array([0.5, -0.3, 0.2, 0.0, 0.1, 0.0])
+    c.reset(x)
+    out = []
+    for k in range(6):
+        u = c.step(k * 0.002, x)
+        out.append(u)
+        x = rk4_step("rigid6", x, u, 0.002, QuadrotorParams())
+    return np.array(out)
+
+
 @pytest.mark.parametrize("cls", [MCMPC, RMCMPC])
 def test_same_seed_same_commands_other_seed_differs(cls) -> None:
-    import numba
+    a = closed_loop_commands(cls, 5)
+    np.testing.assert_array_equal(a, closed_loop_commands(cls, 5))
+    assert np.max(np.abs(a - closed_loop_commands(cls, 6))) > 1e-4
 
-    def run(seed: int, threads: int) -> np.ndarray:
-        numba.set_num_threads(threads)
-        try:
-            cfg_cls = MCMPCConfig if cls is MCMPC else RMCMPCConfig
-            c = cls(cfg_cls(samples=40, horizon=8, elite=4, iterations=2, seed=seed))
-            x = np.array([0.5, -0.3, 0.2, 0.0, 0.1, 0.0])
-            c.reset(x)
-            out = []
-            for k in range(6):
-                u = c.step(k * 0.002, x)
-                out.append(u)
-                x = rk4_step("rigid6", x, u, 0.002, QuadrotorParams())
-            return np.array(out)
-        finally:
-            numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
 
-    a = run(5, numba.config.NUMBA_NUM_THREADS)
-    np.testing.assert_array_equal(a, run(5, 1))  # bit for bit, whatever the thread count
-    np.testing.assert_array_equal(a, run(5, numba.config.NUMBA_NUM_THREADS))
-    assert np.max(np.abs(a - run(6, 1))) > 1e-4
+_ON_TWO_THREADS = """
+import sys
+import numba
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from test_mcmpc import MCMPC, RMCMPC, closed_loop_commands
+assert numba.get_num_threads() == 2, numba.get_num_threads()
+np.save(sys.argv[2], np.stack([closed_loop_commands(cls, 5) for cls in (MCMPC, RMCMPC)]))
+"""
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: two kernel threads cannot run")
+def test_commands_are_bit_identical_on_one_and_two_threads(tmp_path: Path) -> None:
+    # two threads in a fresh process (NUMBA_NUM_THREADS is read once, at numba's import),
+    # one thread here: 40 samples are 5 blocks of 8, which the two threads share
+    out = tmp_path / "two_threads.npy"
+    env = {**os.environ, "NUMBA_NUM_THREADS": "2"}
+    done = subprocess.run([sys.executable, "-c", _ON_TWO_THREADS, str(Path(__file__).parent),
+                           str(out)], env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    numba.set_num_threads(1)
+    try:
+        one = np.stack([closed_loop_commands(cls, 5) for cls in (MCMPC, RMCMPC)])
+    finally:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    np.testing.assert_array_equal(np.load(out), one)
 
 
 @pytest.mark.parametrize("cls", [MCMPC, RMCMPC])
@@ -150,8 +179,6 @@ def _disturbed_plant_step(x: np.ndarray, u: np.ndarray, d: np.ndarray, dt: float
 
 
 def test_rmcmpc_removes_the_offset_of_mcmpc_under_constant_disturbance() -> None:
-    import numba
-
     # one thread: results do not depend on it (tested above), and a small P gains
     # nothing from a second thread on a shared machine
     numba.set_num_threads(1)

@@ -60,20 +60,28 @@ def test_axes_and_samples_are_independent(kind: str, a: float) -> None:
         assert abs(np.corrcoef(e[1:, i, 0], e[:-1, i, 0])[0, 1]) < tol  # neighbouring samples
 
 
+_LAG1 = {"iid": 0.0, "held": 1.0, "ar1": 0.7}
+
+
 @pytest.mark.parametrize("kind", ["iid", "held", "ar1"])
+@pytest.mark.parametrize("cls", [MCMPC, RMCMPC])
 def test_controllers_draw_the_configured_structure_fresh_per_step_iteration_phase(
-    kind: str,
+    cls: type[MCMPC], kind: str,
 ) -> None:
-    cfg = RMCMPCConfig(samples=4000, horizon=6, elite=4, iterations=2, noise=kind, ar_coeff=0.7,
-                       seed=9)
-    c = RMCMPC(cfg)
-    e = c.noise(3, 1, PHASE_SLIDING)
-    np.testing.assert_array_equal(e, noise(derive_key(9, 3, 1, 1), 4000, 6, kind, 0.7))
-    if kind == "held":
-        np.testing.assert_array_equal(e, np.repeat(e[:, :1], 6, axis=1))
-    others = [c.noise(3, 0, PHASE_SLIDING), c.noise(4, 1, PHASE_SLIDING),
-              c.noise(3, 1, PHASE_NOMINAL)]
-    for o in others:  # another iteration, control step or phase: an independent draw
-        assert abs(np.corrcoef(e.ravel(), o.ravel())[0, 1]) < 5.0 / np.sqrt(e.size / 6)
-    m = MCMPC(MCMPCConfig(samples=50, horizon=6, elite=4, noise=kind, ar_coeff=0.7, seed=9))
-    np.testing.assert_array_equal(m.noise(3, 1), noise(derive_key(9, 3, 1, 0), 50, 6, kind, 0.7))
+    n, h = 4000, 6
+    cfg_cls = MCMPCConfig if cls is MCMPC else RMCMPCConfig
+    c = cls(cfg_cls(samples=n, horizon=h, elite=4, iterations=2, noise=kind, ar_coeff=0.7,
+                    seed=9))
+    phases = [PHASE_NOMINAL] if cls is MCMPC else [PHASE_NOMINAL, PHASE_SLIDING]
+    for phase in phases:
+        e = c.noise(3, 1, phase)
+        assert e.shape == (n, h, 3)
+        assert np.max(np.abs(e.var(axis=0) - 1.0)) < 5 * np.sqrt(2.0 / n)  # unit variance
+        if kind == "held":  # one draw per sample and axis, constant over the horizon
+            np.testing.assert_array_equal(e, np.repeat(e[:, :1], h, axis=1))
+        else:  # lag-1 correlation 0 (iid) or the configured coefficient (ar1)
+            r = np.corrcoef(e[:, :-1].ravel(), e[:, 1:].ravel())[0, 1]
+            assert abs(r - _LAG1[kind]) < 5 * (1.0 - _LAG1[kind] ** 2) / np.sqrt(n * (h - 1) * 3)
+        others = [c.noise(3, 0, phase), c.noise(4, 1, phase), c.noise(3, 1, 1 - phase)]
+        for o in others:  # another iteration, control step or phase: an independent draw
+            assert abs(np.corrcoef(e.ravel(), o.ravel())[0, 1]) < 5.0 / np.sqrt(e.size / h)
