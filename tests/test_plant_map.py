@@ -139,54 +139,36 @@ def test_bad_scale(tmp_path: Path, scale: str) -> None:
     assert "[outputs] phi: scale must be a finite non-zero number" in msg
 
 
-def test_entry_with_unknown_key(tmp_path: Path) -> None:
-    msg = load_error(tmp_path, MINIMAL.replace('phi = "a"', 'phi = { name = "a", gain = 2 }'))
-    assert "[outputs] phi: unknown key 'gain'" in msg
+def _entry(entry: str) -> str:
+    return MINIMAL.replace('phi = "a"', entry)
 
 
-def test_entry_without_name(tmp_path: Path) -> None:
-    msg = load_error(tmp_path, MINIMAL.replace('phi = "a"', "phi = { scale = 2.0 }"))
-    assert "[outputs] phi: 'name' must be a non-empty string" in msg
-
-
-def test_entry_of_wrong_type(tmp_path: Path) -> None:
-    msg = load_error(tmp_path, MINIMAL.replace('phi = "a"', "phi = 3"))
-    assert "[outputs] phi: expected an FMU variable name" in msg
-
-
-def test_empty_name(tmp_path: Path) -> None:
-    msg = load_error(tmp_path, MINIMAL.replace('phi = "a"', 'phi = ""'))
-    assert "[outputs] phi: the FMU variable name is empty" in msg
-
-
-def test_partial_disturbance(tmp_path: Path) -> None:
-    msg = load_error(tmp_path, MINIMAL + 'd_x = "dx"\nd_z = "dz"\n')
-    assert "[inputs] maps d_x, d_z but not d_y" in msg
-
-
-def test_partial_actuator_outputs(tmp_path: Path) -> None:
-    msg = load_error(tmp_path, MINIMAL.replace('omega_z = "r"', 'omega_z = "r"\ntau_x = "tx"'))
-    assert "[outputs] maps tau_x but not tau_y, tau_z" in msg
-
-
-def test_unknown_initial_key(tmp_path: Path) -> None:
-    msg = load_error(tmp_path, MINIMAL + '[initial]\nphi0 = "roll0"\n')
-    assert "[initial] phi0: unknown name" in msg and "phi_0" in msg
-
-
-def test_start_value_must_be_number_or_bool(tmp_path: Path) -> None:
-    msg = load_error(tmp_path, MINIMAL + '[start]\nIxx = "heavy"\n')
-    assert "[start] Ixx: start value must be a number or a boolean" in msg
-
-
-def test_input_variable_used_twice(tmp_path: Path) -> None:
-    msg = load_error(tmp_path, MINIMAL.replace('tau_cmd_y = "M"', 'tau_cmd_y = "L"'))
-    assert "[inputs] tau_cmd_y: FMU variable 'L' is already used by [inputs] tau_cmd_x" in msg
-
-
-def test_start_conflicts_with_initial(tmp_path: Path) -> None:
-    msg = load_error(tmp_path, MINIMAL + '[initial]\nphi_0 = "roll0"\n[start]\nroll0 = 1.0\n')
-    assert "[start] roll0: this FMU variable is already set by [initial] phi_0" in msg
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        (_entry('phi = { name = "a", gain = 2 }'), ("[outputs] phi: unknown key 'gain'",)),
+        (_entry("phi = { scale = 2.0 }"), ("[outputs] phi: 'name' must be a non-empty string",)),
+        (_entry("phi = 3"), ("[outputs] phi: expected an FMU variable name",)),
+        (_entry('phi = ""'), ("[outputs] phi: the FMU variable name is empty",)),
+        (MINIMAL + 'd_x = "dx"\nd_z = "dz"\n', ("[inputs] maps d_x, d_z but not d_y",)),
+        (MINIMAL.replace('omega_z = "r"', 'omega_z = "r"\ntau_x = "tx"'),
+         ("[outputs] maps tau_x but not tau_y, tau_z",)),
+        (MINIMAL + '[initial]\nphi0 = "roll0"\n', ("[initial] phi0: unknown name", "phi_0")),
+        (MINIMAL + '[start]\nIxx = "heavy"\n',
+         ("[start] Ixx: start value must be a number or a boolean",)),
+        (MINIMAL.replace('tau_cmd_y = "M"', 'tau_cmd_y = "L"'),
+         ("[inputs] tau_cmd_y: FMU variable 'L' is already used by [inputs] tau_cmd_x",)),
+        (MINIMAL + '[initial]\nphi_0 = "roll0"\n[start]\nroll0 = 1.0\n',
+         ("[start] roll0: this FMU variable is already set by [initial] phi_0",)),
+    ],
+    ids=["unknown-key", "no-name", "wrong-type", "empty-name", "partial-disturbance",
+         "partial-moments", "unknown-initial", "bad-start-value", "input-twice",
+         "start-and-initial"],
+)
+def test_bad_map_is_refused(tmp_path: Path, text: str, expected: tuple[str, ...]) -> None:
+    msg = load_error(tmp_path, text)
+    for part in expected:
+        assert part in msg
 
 
 def test_mapped_rejects_bad_scale_directly() -> None:

@@ -168,44 +168,30 @@ def test_unknown_name_suggests_the_closest(third_party_fmus: dict[str, Path]) ->
     assert "did you mean att.roll" in msg
 
 
-def test_output_mapped_as_input(third_party_fmus: dict[str, Path]) -> None:
-    pm = PlantMap.from_dict(deg_dict(inputs={"tau_cmd_x": "rate.p"}), source="m.toml")
-    msg = load_error(third_party_fmus["deg"], pm)
-    assert "[inputs] tau_cmd_x: FMU variable 'rate.p' is an output" in msg
-    assert "cannot be mapped as an input" in msg
-
-
-def test_constant_as_input(third_party_fmus: dict[str, Path]) -> None:
-    pm = PlantMap.from_dict(deg_dict(inputs={"tau_cmd_y": "arm_length"}), source="m.toml")
-    msg = load_error(third_party_fmus["deg"], pm)
-    assert "[inputs] tau_cmd_y: FMU variable 'arm_length' is a constant" in msg
-
-
-def test_parameter_as_input(third_party_fmus: dict[str, Path]) -> None:
-    data = deg_dict(inputs={"tau_cmd_z": "Izz"})
-    data["start"] = {}
-    pm = PlantMap.from_dict(data, source="m.toml")
-    msg = load_error(third_party_fmus["deg"], pm)
-    assert "[inputs] tau_cmd_z: FMU variable 'Izz' has causality 'parameter', not 'input'" in msg
-
-
-def test_input_mapped_as_output(third_party_fmus: dict[str, Path]) -> None:
-    pm = PlantMap.from_dict(deg_dict(outputs={"omega_z": "moment_cmd.N"}), source="m.toml")
-    msg = load_error(third_party_fmus["deg"], pm)
-    assert "[outputs] omega_z: FMU variable 'moment_cmd.N' has causality 'input'" in msg
-
-
-def test_calculated_parameter_as_initial_state(third_party_fmus: dict[str, Path]) -> None:
-    pm = PlantMap.from_dict(deg_dict(initial={"omega_x_0": "I_sum"}), source="m.toml")
-    msg = load_error(third_party_fmus["deg"], pm)
-    assert "[initial] omega_x_0: FMU variable 'I_sum' is a calculatedParameter" in msg
-    assert "cannot be set" in msg
-
-
-def test_output_as_initial_state(third_party_fmus: dict[str, Path]) -> None:
-    pm = PlantMap.from_dict(deg_dict(initial={"phi_0": "att.roll"}), source="m.toml")
-    msg = load_error(third_party_fmus["deg"], pm)
-    assert "[initial] phi_0: FMU variable 'att.roll' is an output and cannot be set" in msg
+@pytest.mark.parametrize(
+    ("table", "ours", "fmu_name", "expected"),
+    [
+        ("inputs", "tau_cmd_x", "rate.p", ("[inputs] tau_cmd_x: FMU variable 'rate.p' is an output",
+                                           "cannot be mapped as an input")),
+        ("inputs", "tau_cmd_y", "arm_length",
+         ("[inputs] tau_cmd_y: FMU variable 'arm_length' is a constant",)),
+        ("inputs", "tau_cmd_z", "Izz",
+         ("[inputs] tau_cmd_z: FMU variable 'Izz' has causality 'parameter', not 'input'",)),
+        ("outputs", "omega_z", "moment_cmd.N",
+         ("[outputs] omega_z: FMU variable 'moment_cmd.N' has causality 'input'",)),
+        ("initial", "omega_x_0", "I_sum",
+         ("[initial] omega_x_0: FMU variable 'I_sum' is a calculatedParameter", "cannot be set")),
+        ("initial", "phi_0", "att.roll",
+         ("[initial] phi_0: FMU variable 'att.roll' is an output and cannot be set",)),
+    ],
+)
+def test_variable_of_the_wrong_kind(third_party_fmus: dict[str, Path], table: str, ours: str,
+                                    fmu_name: str, expected: tuple[str, ...]) -> None:
+    data = deg_dict(**{table: {ours: fmu_name}})
+    data.get("start", {}).pop(fmu_name, None)  # mapped here, so not also given a start value
+    msg = load_error(third_party_fmus["deg"], PlantMap.from_dict(data, source="m.toml"))
+    for part in expected:
+        assert part in msg
 
 
 def test_constant_start_value(third_party_fmus: dict[str, Path], deg_map: PlantMap) -> None:
@@ -300,14 +286,19 @@ def test_step_size_the_fmu_will_not_take(
 
 
 # ---------------------------------------------------------- run-time checks
+def step_until_error(p: FmuPlant) -> PlantRuntimeError:
+    """Start ``p`` at rest and step it at 2 ms until it raises (100 steps at most)."""
+    p.start(np.zeros(6), 0.0, 0.002)
+    with pytest.raises(PlantRuntimeError) as info:
+        for k in range(100):
+            p.write(np.zeros(3), np.zeros(3))
+            p.do_step(k * 0.002, 0.002)
+    return info.value
+
+
 def test_error_status_ends_with_time_and_log(third_party_fmus: dict[str, Path]) -> None:
     with FmuPlant(third_party_fmus["faulty"], faulty_map(), start_values={"fail_at": 0.01}) as p:
-        p.start(np.zeros(6), 0.0, 0.002)
-        with pytest.raises(PlantRuntimeError) as info:
-            for k in range(100):
-                p.write(np.zeros(3), np.zeros(3))
-                p.do_step(k * 0.002, 0.002)
-    exc = info.value
+        exc = step_until_error(p)
     assert exc.time == pytest.approx(0.008)
     assert exc.variable is None
     assert any("solver failure at t = 0.008 s" in line for line in exc.log)
@@ -317,14 +308,9 @@ def test_error_status_ends_with_time_and_log(third_party_fmus: dict[str, Path]) 
 
 def test_non_finite_output_ends_with_time_and_variable(third_party_fmus: dict[str, Path]) -> None:
     with FmuPlant(third_party_fmus["faulty"], faulty_map(), start_values={"nan_at": 0.01}) as p:
-        p.start(np.zeros(6), 0.0, 0.002)
-        with pytest.raises(PlantRuntimeError) as info:
-            for k in range(100):
-                p.write(np.zeros(3), np.zeros(3))
-                p.do_step(k * 0.002, 0.002)
+        exc = step_until_error(p)
         with pytest.raises(RuntimeError, match="call start"):
             p.read()
-    exc = info.value
     assert exc.time == pytest.approx(0.01)
     assert exc.variable == "theta"
     assert "output theta (FMU variable 'theta') is nan" in str(exc)
