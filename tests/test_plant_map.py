@@ -8,14 +8,8 @@ from pathlib import Path
 import pytest
 from third_party.fmus import MAPS
 
-from cosim.plant import (
-    ACTUATOR_OUTPUTS,
-    COMMAND_INPUTS,
-    DISTURBANCE_INPUTS,
-    INITIAL_STATE,
-    STATE_OUTPUTS,
-    PlantLoadError,
-)
+from cosim import names
+from cosim.plant import PlantLoadError
 from cosim.plant_map import Mapped, PlantMap, PlantMapError
 
 RAD = math.pi / 180.0
@@ -70,11 +64,11 @@ def test_mismatch_map_has_disturbance_and_actuators() -> None:
 
 def test_identity_maps_every_name_to_itself() -> None:
     pm = PlantMap.identity()
-    for name in STATE_OUTPUTS + ACTUATOR_OUTPUTS:
+    for name in names.STATE_OUTPUTS + names.ACTUATOR_OUTPUTS:
         assert pm.outputs[name] == Mapped(name)
-    for name in COMMAND_INPUTS + DISTURBANCE_INPUTS:
+    for name in names.COMMAND_INPUTS + names.DISTURBANCE_INPUTS:
         assert pm.inputs[name] == Mapped(name)
-    assert set(pm.initial) == set(INITIAL_STATE)
+    assert set(pm.initial) == set(names.INITIAL_STATE)
     assert pm.has_disturbance and pm.has_actuator_outputs
 
 
