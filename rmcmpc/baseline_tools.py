@@ -1,30 +1,18 @@
 """Shared pieces of the classic baselines (LQR, SMC, ISMC; SPEC section 7).
 
-Validation of gains (one clear ``ValueError`` naming the field, the expected
-shape and the value), the wrapped tracking error, the target sampler and the
+Validation of gains (with :mod:`rmcmpc.validate`, the helper the sampling
+configurations use too: one clear ``ConfigError`` naming the field, the
+expected shape and the value), the wrapped tracking error, the target sampler and the
 control-affine split ``x' = f(x) + g(x) u`` of the rigid-body model.
 """
 
 from __future__ import annotations
 
-import math
-import numbers
-from collections.abc import Sequence
-
 import numpy as np
 
 from rmcmpc.interface import Controller, ControllerError, Target, check_measurement, zero_target
 from rmcmpc.models import QuadrotorParams, rigid_body_rhs, wrap_angle
-
-Matrix = tuple[tuple[float, ...], ...]
-Vector3 = tuple[float, float, float]
-
-
-def check_dt(owner: str, dt: object) -> float:
-    """A positive finite control period [s]."""
-    if isinstance(dt, bool) or not isinstance(dt, numbers.Real) or not math.isfinite(dt) or dt <= 0:
-        raise ValueError(f"{owner}.dt must be a positive finite number of seconds, got {dt!r}")
-    return float(dt)
+from rmcmpc.validate import Matrix, Vector3, matrix, positive_vector3
 
 
 def check_params(owner: str, params: object) -> QuadrotorParams:
@@ -34,81 +22,19 @@ def check_params(owner: str, params: object) -> QuadrotorParams:
     return params
 
 
-def as_matrix(owner: str, field: str, value: object, shape: tuple[int, int]) -> Matrix:
-    """Convert ``value`` to a finite float matrix of ``shape`` (as nested tuples).
-
-    Raises ``ValueError`` naming ``owner.field`` on a wrong shape, a non-numeric
-    or a non-finite entry.
-    """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{owner}.{field} must be a {shape[0]}x{shape[1]} matrix of numbers, got {value!r}"
-        ) from None
-    if arr.shape != shape:
-        raise ValueError(
-            f"{owner}.{field} must have shape {shape}, got shape {arr.shape}: {arr.tolist()}"
-        )
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{owner}.{field} has non-finite entries: {arr.tolist()}")
-    return tuple(tuple(float(v) for v in row) for row in arr)
+def check_lqr_weights(owner: str, Q: object, R: object) -> tuple[Matrix, Matrix]:
+    """LQR weights: Q (6, 6) symmetric PSD, R (3, 3) symmetric PD, as nested tuples."""
+    return (matrix(f"{owner}.Q", Q, (6, 6), definite="psd"),
+            matrix(f"{owner}.R", R, (3, 3), definite="pd"))
 
 
-def check_symmetric_definite(owner: str, field: str, m: Matrix, *, strict: bool) -> None:
-    """Require a symmetric positive (semi-)definite weight matrix."""
-    arr = np.asarray(m)
-    if not np.allclose(arr, arr.T, rtol=1e-9, atol=1e-12):
-        raise ValueError(f"{owner}.{field} must be symmetric, got {arr.tolist()}")
-    eig = np.linalg.eigvalsh(arr)
-    scale = max(1.0, float(np.max(np.abs(eig))))
-    if strict and np.min(eig) <= 1e-12 * scale:
-        raise ValueError(
-            f"{owner}.{field} must be positive definite; its smallest eigenvalue is "
-            f"{np.min(eig):.6g}: {arr.tolist()}"
-        )
-    if not strict and np.min(eig) < -1e-12 * scale:
-        raise ValueError(
-            f"{owner}.{field} must be positive semi-definite (no negative weights); its "
-            f"smallest eigenvalue is {np.min(eig):.6g}: {arr.tolist()}"
-        )
-
-
-def as_positive_vector3(owner: str, field: str, value: object, unit: str) -> Vector3:
-    """A scalar or 3 positive finite numbers, one per axis (x, y, z)."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{owner}.{field} must be a positive number or 3 positive numbers [{unit}], "
-            f"got {value!r}"
-        ) from None
-    if arr.ndim == 0:
-        arr = np.full(3, float(arr))
-    if arr.shape != (3,):
-        raise ValueError(
-            f"{owner}.{field} must be a positive number or 3 positive numbers [{unit}], "
-            f"got shape {arr.shape}: {arr.tolist()}"
-        )
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise ValueError(
-            f"{owner}.{field} must be positive and finite on every axis [{unit}], "
-            f"got {arr.tolist()}"
-        )
-    return (float(arr[0]), float(arr[1]), float(arr[2]))
-
-
-def diag_matrix(values: Sequence[float]) -> Matrix:
-    """A diagonal matrix as nested tuples (for dataclass defaults)."""
-    n = len(values)
-    return tuple(tuple(float(values[i]) if i == j else 0.0 for j in range(n)) for i in range(n))
-
-
-def sliding_matrix_default() -> Matrix:
-    """S_n = [10 I3, 8 I3] of Table 2, shape (3, 6)."""
-    return tuple(
-        tuple(10.0 if j == i else 8.0 if j == i + 3 else 0.0 for j in range(6)) for i in range(3)
-    )
+def check_switching(owner: str, S_n: object, K: object, phi_b: object,
+                    params: QuadrotorParams) -> tuple[Matrix, Vector3, Vector3]:
+    """S_n (3, 6) with S_n g invertible, K (3,) [rad/s] > 0, phi_b (3,) [rad] > 0."""
+    S = matrix(f"{owner}.S_n", S_n, (3, 6))
+    check_sliding_matrix(owner, S, params)
+    return (S, positive_vector3(f"{owner}.K", K, "rad/s"),
+            positive_vector3(f"{owner}.phi_b", phi_b, "rad"))
 
 
 def check_sliding_matrix(owner: str, S: Matrix, params: QuadrotorParams) -> None:

@@ -8,32 +8,29 @@ Every bad value raises :class:`ConfigError` naming the field.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from rmcmpc import validate as v
 from rmcmpc.models import MODELS, QuadrotorParams
 from rmcmpc.sampling import NOISE_KINDS
+from rmcmpc.validate import ConfigError, Matrix
 
-Matrix = tuple[tuple[float, ...], ...]
-
-
-class ConfigError(ValueError):
-    """A configuration value is invalid; the message names the field and the value."""
-
-
-def _mat(a: object) -> Matrix:
-    return tuple(tuple(float(v) for v in row) for row in np.asarray(a, dtype=float))
+__all__ = ["DTYPES", "PRESETS", "ConfigError", "MCMPCConfig", "Matrix", "RMCMPCConfig",
+           "apply_preset", "sliding_matrix_default"]
 
 
 def _diag(*values: float) -> Matrix:
-    return _mat(np.diag(values))
+    return v.diag_matrix(values)
 
 
-def _default_switching_matrix() -> Matrix:
-    return _mat(np.hstack([10.0 * np.eye(3), 8.0 * np.eye(3)]))
+def sliding_matrix_default() -> Matrix:
+    """S_n = [10 I3, 8 I3] of Table 2, shape (3, 6)."""
+    return tuple(
+        tuple(10.0 if j == i else 8.0 if j == i + 3 else 0.0 for j in range(6)) for i in range(3)
+    )
 
 
 PRESETS: Mapping[str, Mapping[str, float | int]] = {
@@ -78,32 +75,17 @@ class MCMPCConfig:
     dtype: str = "float64"
     preset: str | None = None
 
-    _matrices = {"Q_n": ((6, 6), True), "R_n": ((3, 3), True)}
+    _matrices = {"Q_n": ((6, 6), "psd"), "R_n": ((3, 3), "psd")}
 
     def __post_init__(self) -> None:
         cls = type(self).__name__
 
-        def fail(name: str, what: str) -> None:
-            raise ConfigError(f"{cls}.{name} {what}, got {getattr(self, name)!r}")
+        def put(name: str, value: object) -> None:
+            object.__setattr__(self, name, value)
 
-        def positive_int(name: str, minimum: int = 1) -> None:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum:
-                fail(name, f"must be an integer >= {minimum}")
-            object.__setattr__(self, name, int(v))
-
-        def positive_float(name: str) -> None:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-                fail(name, "must be a number")
-            if not math.isfinite(float(v)) or float(v) <= 0.0:
-                fail(name, "must be a positive finite number")
-            object.__setattr__(self, name, float(v))
-
-        positive_float("dt")
-        positive_int("horizon")
-        positive_int("samples")
-        positive_int("elite")
+        put("dt", v.positive_float(f"{cls}.dt", self.dt, "s"))
+        for name in ("horizon", "samples", "elite", "iterations"):
+            put(name, v.integer(f"{cls}.{name}", getattr(self, name)))
         if self.elite > self.samples:
             raise ConfigError(
                 f"{cls}.elite (P* = {self.elite}) must not exceed samples (P = {self.samples})"
@@ -113,53 +95,22 @@ class MCMPCConfig:
                 f"{cls}.samples x horizon (P H = {self.samples * self.horizon}) must not exceed "
                 f"2**31, the range of the noise counters"
             )
-        positive_float("sigma")
-        positive_int("iterations")
-        positive_int("seed", 0)
+        put("sigma", v.positive_float(f"{cls}.sigma", self.sigma, "N m"))
+        put("seed", v.integer(f"{cls}.seed", self.seed, 0))
         if self.seed >= 2**63:
-            fail("seed", "must be below 2**63")
-        if self.model not in MODELS:
-            fail("model", f"must be one of {MODELS}")
+            v.fail(f"{cls}.seed", "must be below 2**63", self.seed)
+        v.choice(f"{cls}.model", self.model, MODELS)
         if not isinstance(self.params, QuadrotorParams):
-            fail("params", "must be a rmcmpc.models.QuadrotorParams")
-        if self.noise not in NOISE_KINDS:
-            fail("noise", f"must be one of {NOISE_KINDS}")
-        a = self.ar_coeff
-        if isinstance(a, bool) or not isinstance(a, (int, float, np.floating, np.integer)):
-            fail("ar_coeff", "must be a number in (-1, 1)")
-        if not (math.isfinite(float(a)) and -1.0 < float(a) < 1.0):
-            fail("ar_coeff", "must be a finite number in (-1, 1)")
-        object.__setattr__(self, "ar_coeff", float(a))
+            v.fail(f"{cls}.params", "must be a rmcmpc.models.QuadrotorParams", self.params)
+        v.choice(f"{cls}.noise", self.noise, NOISE_KINDS)
+        put("ar_coeff", v.open_interval(f"{cls}.ar_coeff", self.ar_coeff, -1.0, 1.0))
         if self.dtype not in DTYPES:
-            fail("dtype", f"must be one of {DTYPES} (the kernel is compiled for these only)")
+            v.fail(f"{cls}.dtype", f"must be one of {DTYPES} (the kernel is compiled for these "
+                   "only)", self.dtype)
         if self.preset is not None and self.preset not in PRESETS:
-            fail("preset", f"must be None or one of {tuple(PRESETS)}")
-        for name, (shape, psd) in self._matrices.items():
-            object.__setattr__(self, name, self._check_matrix(name, shape, psd))
-
-    def _check_matrix(self, name: str, shape: tuple[int, int], psd: bool) -> Matrix:
-        cls = type(self).__name__
-        value = getattr(self, name)
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise ConfigError(
-                f"{cls}.{name} must be a numeric {shape} matrix, got {value!r}"
-            ) from None
-        if arr.shape != shape:
-            raise ConfigError(f"{cls}.{name} must have shape {shape}, got shape {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ConfigError(f"{cls}.{name} has non-finite entries: {arr.tolist()}")
-        if psd:
-            scale = max(1.0, float(np.max(np.abs(arr))))
-            if not np.allclose(arr, arr.T, rtol=0.0, atol=1e-12 * scale):
-                raise ConfigError(f"{cls}.{name} must be symmetric, got {arr.tolist()}")
-            lo = float(np.min(np.linalg.eigvalsh(0.5 * (arr + arr.T))))
-            if lo < -1e-12 * scale:
-                raise ConfigError(
-                    f"{cls}.{name} must be positive semi-definite (smallest eigenvalue {lo:.3g})"
-                )
-        return _mat(arr)
+            v.fail(f"{cls}.preset", f"must be None or one of {tuple(PRESETS)}", self.preset)
+        for name, (shape, definite) in self._matrices.items():
+            put(name, v.matrix(f"{cls}.{name}", getattr(self, name), shape, definite=definite))
 
     def array(self, name: str) -> np.ndarray:
         """A matrix field (e.g. ``"Q_n"``) as a float64 numpy array (a copy)."""
@@ -191,14 +142,14 @@ class RMCMPCConfig(MCMPCConfig):
 
     Q_s: Matrix = field(default_factory=lambda: _diag(1.0, 1.0, 1.0))
     R_s: Matrix = field(default_factory=lambda: _diag(10.0, 10.0, 10.0))
-    S_n: Matrix = field(default_factory=_default_switching_matrix)
+    S_n: Matrix = field(default_factory=sliding_matrix_default)
 
     _matrices = {
-        "Q_n": ((6, 6), True),
-        "R_n": ((3, 3), True),
-        "Q_s": ((3, 3), True),
-        "R_s": ((3, 3), True),
-        "S_n": ((3, 6), False),
+        "Q_n": ((6, 6), "psd"),
+        "R_n": ((3, 3), "psd"),
+        "Q_s": ((3, 3), "psd"),
+        "R_s": ((3, 3), "psd"),
+        "S_n": ((3, 6), None),
     }
 
 

@@ -50,17 +50,15 @@ from rmcmpc.baseline_tools import (
     Matrix,
     RigidBodyBaseline,
     Vector3,
-    as_matrix,
-    as_positive_vector3,
-    check_dt,
+    check_lqr_weights,
     check_params,
-    check_sliding_matrix,
-    sliding_matrix_default,
+    check_switching,
     to_jsonable,
     tracking_error,
 )
+from rmcmpc.config import sliding_matrix_default
 from rmcmpc.interface import ControllerError, Target, zero_target
-from rmcmpc.lqr import _check_weights, design_lqr, lqr_q_default, lqr_r_default
+from rmcmpc.lqr import design_lqr, lqr_q_default, lqr_r_default
 from rmcmpc.models import QuadrotorParams, rk4_step
 from rmcmpc.smc import (
     BOUNDARY_LAYER_DEFAULT,
@@ -68,6 +66,7 @@ from rmcmpc.smc import (
     SwitchingLaw,
     dominated_disturbance,
 )
+from rmcmpc.validate import positive_float
 
 
 @dataclass(frozen=True)
@@ -90,16 +89,15 @@ class ISMCConfig:
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
-        object.__setattr__(self, "dt", check_dt(owner, self.dt))
+        object.__setattr__(self, "dt", positive_float(f"{owner}.dt", self.dt, "s"))
         check_params(owner, self.params)
-        q, r = _check_weights(owner, self.Q, self.R)
+        q, r = check_lqr_weights(owner, self.Q, self.R)
         object.__setattr__(self, "Q", q)
         object.__setattr__(self, "R", r)
-        S = as_matrix(owner, "S_n", self.S_n, (3, 6))
-        check_sliding_matrix(owner, S, self.params)
+        S, K, phi_b = check_switching(owner, self.S_n, self.K, self.phi_b, self.params)
         object.__setattr__(self, "S_n", S)
-        object.__setattr__(self, "K", as_positive_vector3(owner, "K", self.K, "rad/s"))
-        object.__setattr__(self, "phi_b", as_positive_vector3(owner, "phi_b", self.phi_b, "rad"))
+        object.__setattr__(self, "K", K)
+        object.__setattr__(self, "phi_b", phi_b)
 
     def dominated_disturbance(self) -> np.ndarray:
         """Largest constant matched disturbance [N m] per axis that K dominates."""

@@ -38,17 +38,15 @@ import numpy as np
 from rmcmpc.baseline_tools import (
     Matrix,
     RigidBodyBaseline,
-    as_matrix,
-    check_dt,
+    check_lqr_weights,
     check_params,
-    check_symmetric_definite,
-    diag_matrix,
     to_jsonable,
     tracking_error,
 )
 from rmcmpc.interface import Target, check_measurement, zero_target
 from rmcmpc.linearize import linearize
 from rmcmpc.models import QuadrotorParams
+from rmcmpc.validate import diag_matrix, positive_float
 
 
 def lqr_q_default() -> Matrix:
@@ -59,14 +57,6 @@ def lqr_q_default() -> Matrix:
 def lqr_r_default() -> Matrix:
     """R = 1.6e4 I3 [1/(N m)^2]: angle gain 0.25 N m/rad, 0.175 N m for 40 deg (module doc)."""
     return diag_matrix([1.6e4, 1.6e4, 1.6e4])
-
-
-def _check_weights(owner: str, Q: object, R: object) -> tuple[Matrix, Matrix]:
-    q = as_matrix(owner, "Q", Q, (6, 6))
-    r = as_matrix(owner, "R", R, (3, 3))
-    check_symmetric_definite(owner, "Q", q, strict=False)
-    check_symmetric_definite(owner, "R", r, strict=True)
-    return q, r
 
 
 @dataclass(frozen=True)
@@ -85,9 +75,9 @@ class LQRConfig:
     R: Matrix = field(default_factory=lqr_r_default)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "dt", check_dt("LQRConfig", self.dt))
+        object.__setattr__(self, "dt", positive_float("LQRConfig.dt", self.dt, "s"))
         check_params("LQRConfig", self.params)
-        q, r = _check_weights("LQRConfig", self.Q, self.R)
+        q, r = check_lqr_weights("LQRConfig", self.Q, self.R)
         object.__setattr__(self, "Q", q)
         object.__setattr__(self, "R", r)
 
@@ -102,7 +92,7 @@ def design_lqr(
     [rad/s], as the library returns them. Raises ``ValueError`` for bad
     weights or when the Riccati equation has no stabilising solution.
     """
-    q, r = _check_weights(owner, Q, R)
+    q, r = check_lqr_weights(owner, Q, R)
     sys = linearize(params)
     try:
         K, _S, E = ct.lqr(sys.A, sys.B, np.asarray(q), np.asarray(r))

@@ -50,20 +50,18 @@ from rmcmpc.baseline_tools import (
     Matrix,
     RigidBodyBaseline,
     Vector3,
-    as_matrix,
-    as_positive_vector3,
-    check_dt,
     check_params,
-    check_sliding_matrix,
+    check_switching,
     drift,
     input_matrix,
     sat,
-    sliding_matrix_default,
     to_jsonable,
     tracking_error,
 )
+from rmcmpc.config import sliding_matrix_default
 from rmcmpc.interface import Target, zero_target
 from rmcmpc.models import QuadrotorParams
+from rmcmpc.validate import positive_float
 
 SWITCHING_GAIN_DEFAULT: Vector3 = (60.0, 60.0, 60.0)
 """Default switching gain K [rad/s] of SMC and ISMC (dominates 0.05 N m, see module doc)."""
@@ -101,13 +99,12 @@ class SMCConfig:
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
-        object.__setattr__(self, "dt", check_dt(owner, self.dt))
+        object.__setattr__(self, "dt", positive_float(f"{owner}.dt", self.dt, "s"))
         check_params(owner, self.params)
-        S = as_matrix(owner, "S_n", self.S_n, (3, 6))
-        check_sliding_matrix(owner, S, self.params)
+        S, K, phi_b = check_switching(owner, self.S_n, self.K, self.phi_b, self.params)
         object.__setattr__(self, "S_n", S)
-        object.__setattr__(self, "K", as_positive_vector3(owner, "K", self.K, "rad/s"))
-        object.__setattr__(self, "phi_b", as_positive_vector3(owner, "phi_b", self.phi_b, "rad"))
+        object.__setattr__(self, "K", K)
+        object.__setattr__(self, "phi_b", phi_b)
 
     def dominated_disturbance(self) -> np.ndarray:
         """Largest constant matched disturbance [N m] per axis that K dominates."""

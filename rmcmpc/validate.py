@@ -1,0 +1,137 @@
+"""Validation of configuration values, shared by every controller configuration.
+
+The sampling controllers (:mod:`rmcmpc.config`), the baselines
+(:mod:`rmcmpc.lqr`, :mod:`rmcmpc.smc`, :mod:`rmcmpc.ismc`) and the controller
+file (:mod:`cosim.controller_config`) all check their values here, with one
+tolerance rule. Each function takes ``label``, the name shown in the message
+(``"MCMPCConfig.sigma"``, ``"[sampling] sigma"``), and raises
+:class:`ConfigError`, one line naming the label, what is expected and the
+value, or returns the value in its canonical form (float, int, nested tuples).
+
+Matrix tolerance: with ``scale = max(1, max |m_ij|)``, a matrix is symmetric
+when ``|m - m^T| <= 1e-12 scale`` entry-wise, positive semi-definite when its
+smallest eigenvalue is ``>= -1e-12 scale`` and positive definite when it is
+``> 1e-12 scale``.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Sequence
+
+import numpy as np
+
+Matrix = tuple[tuple[float, ...], ...]
+Vector3 = tuple[float, float, float]
+
+#: Relative tolerance of the symmetry and definiteness tests (see the module docstring).
+MATRIX_RTOL = 1e-12
+
+
+class ConfigError(ValueError):
+    """A configuration value is invalid; the message names the field and the value."""
+
+
+def fail(label: str, what: str, value: object) -> None:
+    """Raise ``ConfigError("<label> <what>, got <value>")``."""
+    raise ConfigError(f"{label} {what}, got {value!r}")
+
+
+def _is_real(v: object) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)
+
+
+def positive_float(label: str, v: object, unit: str = "") -> float:
+    """A positive finite number (bools refused); ``unit`` is shown in the message."""
+    if not _is_real(v) or not math.isfinite(float(v)) or float(v) <= 0.0:  # type: ignore[arg-type]
+        fail(label, "must be a positive finite number" + (f" [{unit}]" if unit else ""), v)
+    return float(v)  # type: ignore[arg-type]
+
+
+def nonnegative_float(label: str, v: object, unit: str = "") -> float:
+    """A finite number >= 0 (bools refused)."""
+    if not _is_real(v) or not math.isfinite(float(v)) or float(v) < 0.0:  # type: ignore[arg-type]
+        fail(label, "must be a finite number >= 0" + (f" [{unit}]" if unit else ""), v)
+    return float(v)  # type: ignore[arg-type]
+
+
+def integer(label: str, v: object, minimum: int = 1) -> int:
+    """An integer >= ``minimum`` (bools and floats refused)."""
+    if isinstance(v, bool) or not isinstance(v, numbers.Integral) or int(v) < minimum:
+        fail(label, f"must be an integer >= {minimum}", v)
+    return int(v)  # type: ignore[arg-type]
+
+
+def open_interval(label: str, v: object, lo: float, hi: float) -> float:
+    """A finite number strictly between ``lo`` and ``hi``."""
+    if not (_is_real(v) and math.isfinite(float(v)) and lo < float(v) < hi):  # type: ignore[arg-type]
+        fail(label, f"must be a finite number in ({lo:g}, {hi:g})", v)
+    return float(v)  # type: ignore[arg-type]
+
+
+def choice(label: str, v: object, choices: Sequence[str]) -> str:
+    """One of ``choices``."""
+    if not isinstance(v, str) or v not in choices:
+        fail(label, f"must be one of {', '.join(choices)}", v)
+    return v  # type: ignore[return-value]
+
+
+def matrix(label: str, v: object, shape: tuple[int, int], *, definite: str | None = None,
+           diagonal: bool = False) -> Matrix:
+    """A finite float matrix of ``shape`` as nested tuples.
+
+    ``definite``: None, ``"psd"`` (symmetric positive semi-definite) or
+    ``"pd"`` (symmetric positive definite). ``diagonal``: a flat list of
+    ``shape[0]`` numbers is accepted as the diagonal of a square matrix.
+    """
+    try:
+        arr = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        what = f"must be a {shape[0]}x{shape[1]} matrix of numbers"
+        fail(label, what + (f" or a list of {shape[0]} (its diagonal)" if diagonal else ""), v)
+    if diagonal and shape[0] == shape[1] and arr.shape == (shape[0],):
+        arr = np.diag(arr)
+    if arr.shape != shape:
+        extra = f" (or a list of {shape[0]}, its diagonal)" if diagonal else ""
+        raise ConfigError(f"{label} must have shape {shape}{extra}, got shape {arr.shape}: "
+                          f"{arr.tolist()}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{label} has non-finite entries: {arr.tolist()}")
+    if definite is not None:
+        scale = max(1.0, float(np.max(np.abs(arr))))
+        if not np.all(np.abs(arr - arr.T) <= MATRIX_RTOL * scale):
+            raise ConfigError(f"{label} must be symmetric, got {arr.tolist()}")
+        lo = float(np.min(np.linalg.eigvalsh(0.5 * (arr + arr.T))))
+        if definite == "pd" and lo <= MATRIX_RTOL * scale:
+            raise ConfigError(f"{label} must be positive definite; its smallest eigenvalue is "
+                              f"{lo:.6g}: {arr.tolist()}")
+        if definite == "psd" and lo < -MATRIX_RTOL * scale:
+            raise ConfigError(f"{label} must be positive semi-definite (no negative weights); "
+                              f"its smallest eigenvalue is {lo:.6g}: {arr.tolist()}")
+    return tuple(tuple(float(x) for x in row) for row in arr)
+
+
+def positive_vector3(label: str, v: object, unit: str) -> Vector3:
+    """A positive number (for every axis) or 3 positive finite numbers (x, y, z)."""
+    try:
+        arr = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        fail(label, f"must be a positive number or 3 positive numbers [{unit}]", v)
+    if isinstance(v, bool):
+        fail(label, f"must be a positive number or 3 positive numbers [{unit}]", v)
+    if arr.ndim == 0:
+        arr = np.full(3, float(arr))
+    if arr.shape != (3,):
+        raise ConfigError(f"{label} must be a positive number or 3 positive numbers [{unit}], "
+                          f"got shape {arr.shape}: {arr.tolist()}")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ConfigError(f"{label} must be positive and finite on every axis [{unit}], "
+                          f"got {arr.tolist()}")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+def diag_matrix(values: Sequence[float]) -> Matrix:
+    """A diagonal matrix as nested tuples (for dataclass defaults)."""
+    n = len(values)
+    return tuple(tuple(float(values[i]) if i == j else 0.0 for j in range(n)) for i in range(n))
