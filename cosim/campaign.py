@@ -10,30 +10,34 @@ A single seeded run says little about a Monte Carlo controller (SPEC section
     seeds = 10                     # a count (seeds seed..seed+N-1) or a list [0, 3, 7]
     seed = 0                       # base seed when seeds is a count (default 0)
     duration = 30.0                # simulated time per run [s]
-    dt = 0.002                     # control and communication step [s] (default 0.002)
+    dt = 0.002                     # communication step [s] (default 0.002)
     plant = "Quadrotor.fmu"        # optional; relative to this file (default: project FMU)
     plant_map = "map.toml"         # optional plant map of a third-party FMU
     outlier_factor = 10.0          # divergence flag, see cosim.results (default 10)
     figures = false                # attitude.png per run (default false)
 
-    [controller]                   # settings of the sampling controllers (rmcmpc, mcmpc)
-    preset = "paper-fit"           # paper-fit | paper-literal
-    samples = 500                  # P
-    horizon = 100                  # H [steps]
-    sigma = 0.01                   # sampling standard deviation [N m]
-    iterations = 3                 # sampling iterations per control step (I)
-    model = "rigid6"               # prediction model: rigid6 | lagged9
-    noise = ["iid", "held"]        # iid | held | ar1 -- a list makes a grid axis
-    ar_coeff = 0.9                 # AR(1) coefficient in (-1, 1) of the ar1 noise
+    [controller]                   # controller options (cosim.controller_config)
+    controller_config = "vehicle.toml"  # optional controller file, relative to this file
+    preset = "paper-fit"           # any option by its flat name (the command-line flag
+    samples = 500                  #   without --, e.g. samples, sigma, J_xx, dt, Q_n)
+    noise = ["iid", "held"]        # a list makes a grid axis (not for matrices and gains)
+
+    [controller.model]             # or by table and key, as in the controller file
+    J_xx = 0.013
 
     [variations]                   # plant mismatch; every key is a list (a grid axis)
     J_scale = [1.0, 1.3]           # the plant's J_xx, J_yy, J_zz = scale x Table 2
     T_a = [0.02, 0.03]             # the plant's actuator lag [s]
     disturbance_scale = [1.0, 2.0] # x the condition's disturbance amplitude (0.05 N m)
 
-Every ``[controller]`` value may be a scalar (used by every run) or a list
-(a grid axis); settings apply to the controllers that take them (the
-baselines lqr, smc, ismc take none, so axes do not multiply their runs).
+Every run's controller configuration is the controller file (if any), then
+the ``[controller]`` options over it, then Table 2 for the rest
+(:func:`cosim.controller_config.build_config`). Every ``[controller]`` value
+may be a scalar (used by every run) or a list (a grid axis; matrices and
+gains are values, never axes); options apply to the controllers that use
+them (lqr takes none of the sampling options, so their axes do not multiply
+its runs). The control period ``dt`` must be a multiple of the
+communication step ``[campaign] dt``.
 Plant variations set FMU start values (J_xx, J_yy, J_zz, T_a) or scale the
 disturbance input; the controllers' prediction model keeps the nominal
 Table 2 parameters: a variation is a plant mismatch the controller does not
@@ -85,6 +89,7 @@ import uuid
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -100,6 +105,9 @@ from cosim.results import (
     write_json,
 )
 
+if TYPE_CHECKING:
+    from cosim.controller_config import ControllerConfig
+
 SPEC_JSON = "spec.json"
 FAILED_JSON = "failed.json"
 TMP_PREFIX = ".tmp-"
@@ -110,8 +118,6 @@ CAMPAIGN_JSON = "campaign.json"
 
 CAMPAIGN_KEYS = ("name", "conditions", "controllers", "seeds", "seed", "duration", "dt",
                  "plant", "plant_map", "outlier_factor", "figures")
-CONTROLLER_KEYS = ("preset", "samples", "horizon", "sigma", "iterations", "model", "noise",
-                   "ar_coeff")
 VARIATION_KEYS = ("J_scale", "T_a", "disturbance_scale")
 TABLES = ("campaign", "controller", "variations")
 
@@ -138,7 +144,14 @@ class Setting:
 
 @dataclass(frozen=True)
 class Campaign:
-    """A validated campaign file (see the module docstring for the keys and units)."""
+    """A validated campaign file (see the module docstring for the keys and units).
+
+    ``dt``: the communication step [s]; ``settings``: the ``[controller]``
+    options by flat name (:data:`cosim.controller_config.FLAGS`);
+    ``controller_file`` / ``controller_doc`` / ``controller_sha256``: the
+    controller file named by ``[controller] controller_config``, its parsed
+    TOML (the base layer of every run's configuration) and its SHA-256.
+    """
 
     name: str
     conditions: tuple[int, ...]
@@ -148,6 +161,9 @@ class Campaign:
     dt: float = 0.002
     settings: tuple[Setting, ...] = ()
     variations: tuple[Setting, ...] = ()
+    controller_file: str | None = None
+    controller_doc: Mapping[str, Any] = field(default_factory=dict, compare=False)
+    controller_sha256: str | None = None
     plant: str | None = None
     plant_map: str | None = None
     outlier_factor: float = 10.0
@@ -248,46 +264,52 @@ def _parse_seeds(value: object, base: object, src: str) -> tuple[int, ...]:
     return tuple(value)
 
 
-def _check_setting_value(name: str, v: object) -> str | None:
-    """Why ``v`` is not a valid value of controller setting ``name`` (None when it is)."""
-    from rmcmpc.config import PRESETS
-    from rmcmpc.models import MODELS
-    from rmcmpc.sampling import NOISE_KINDS
+def _flat_settings(table: Mapping[str, object], src: str) -> dict[str, object]:
+    """``[controller]`` as flat option names: its keys and those of its sub-tables."""
+    from cosim.controller_config import FLAGS, TABLES, _suggest
 
-    if name == "preset":
-        return None if v in PRESETS else f"must be one of {', '.join(PRESETS)}"
-    if name == "model":
-        return None if v in MODELS else f"must be one of {', '.join(MODELS)}"
-    if name == "noise":
-        return None if v in NOISE_KINDS else f"must be one of {', '.join(NOISE_KINDS)}"
-    if name in ("samples", "horizon", "iterations"):
-        ok = isinstance(v, int) and not isinstance(v, bool) and v >= 1
-        return None if ok else "must be an integer >= 1"
-    if name == "sigma":
-        return None if _is_number(v) and float(v) > 0 else "must be a positive number [N m]"  # type: ignore[arg-type]
-    if name == "ar_coeff":
-        ok = _is_number(v) and -1.0 < float(v) < 1.0  # type: ignore[arg-type]
-        return None if ok else "must be a number in (-1, 1)"
-    raise AssertionError(name)
+    flat: dict[str, object] = {}
+    by_path = {(o.table, o.key): o.flag for o in FLAGS.values()}
+    for key, raw in table.items():
+        if key == "controller_config":
+            continue
+        if isinstance(raw, dict) and key in TABLES and key != "identification":
+            items = [(by_path.get((key, k)), k, val) for k, val in raw.items()]
+            for name, k, val in items:
+                if name is None:
+                    known = [o.key for o in FLAGS.values() if o.table == key]
+                    _fail(src, f"[controller.{key}] {k}", f"unknown key; {_suggest(k, known)}",
+                          show=False)
+                if name in flat:
+                    _fail(src, f"[controller.{key}] {k}", f"is given twice (also as {name})",
+                          show=False)
+                flat[name] = val  # type: ignore[index]
+        elif key in FLAGS:
+            if key in flat:
+                _fail(src, f"[controller] {key}", "is given twice", show=False)
+            flat[key] = raw
+        else:
+            known = ["controller_config", *FLAGS, *(t for t in TABLES if t != "identification")]
+            _fail(src, f"[controller] {key}", f"unknown key; {_suggest(key, known)}", show=False)
+    return flat
 
 
 def _parse_settings(table: Mapping[str, object], src: str) -> tuple[Setting, ...]:
+    """The ``[controller]`` options: a list is a grid axis, except for matrices and gains."""
+    from cosim.controller_config import FLAGS, ConfigError
+
     out = []
-    for name in CONTROLLER_KEYS:
-        if name not in table:
-            continue
-        raw = table[name]
-        axis = isinstance(raw, list)
+    for name, raw in _flat_settings(table, src).items():
+        opt = FLAGS[name]
+        axis = isinstance(raw, list) and opt.kind not in ("matrix", "gain")
         values = list(raw) if axis else [raw]  # type: ignore[call-overload]
         where = f"[controller] {name}"
         if not values:
             _fail(src, where, "is an empty list: give at least one value", raw)
-        for v in values:
-            why = _check_setting_value(name, v)
-            if why:
-                _fail(src, where, why, v)
-        if name in ("sigma", "ar_coeff"):
-            values = [float(v) for v in values]
+        try:
+            values = [opt.check(v, f"{where}:") for v in values]
+        except ConfigError as exc:
+            raise CampaignError(f"{src}: {exc}") from None
         if len(set(values)) != len(values):
             _fail(src, where, "lists a value twice", raw)
         out.append(Setting(name, tuple(values), axis))
@@ -351,7 +373,6 @@ def parse_campaign(data: Mapping[str, object], source: str = "<campaign>",
     ctrl_table = data.get("controller", {})
     var_table = data.get("variations", {})
     for table, keys, label in ((camp, CAMPAIGN_KEYS, "campaign"),
-                               (ctrl_table, CONTROLLER_KEYS, "controller"),
                                (var_table, VARIATION_KEYS, "variations")):
         for key in table:  # type: ignore[union-attr]
             if key not in keys:
@@ -391,6 +412,8 @@ def parse_campaign(data: Mapping[str, object], source: str = "<campaign>",
         paths[key] = str(p)
     settings = _parse_settings(ctrl_table, src)
     variations = _parse_variations(var_table, src)
+    ctrl_file, ctrl_doc, ctrl_sha = _controller_file(ctrl_table.get("controller_config"), base,
+                                                     src)
     if paths["plant_map"] is not None:
         for v in variations:
             if v.name in ("J_scale", "T_a"):
@@ -398,11 +421,35 @@ def parse_campaign(data: Mapping[str, object], source: str = "<campaign>",
                       "(J_xx, J_yy, J_zz, T_a) and cannot be used with a plant_map", show=False)
     campaign = Campaign(name=name.strip(), conditions=conditions, controllers=controllers,
                         seeds=seeds, duration=duration, dt=dt, settings=settings,
-                        variations=variations, plant=paths["plant"],
+                        variations=variations, controller_file=ctrl_file,
+                        controller_doc=ctrl_doc, controller_sha256=ctrl_sha, plant=paths["plant"],
                         plant_map=paths["plant_map"], outlier_factor=outlier, figures=figures,
                         source=source)
     _check_controllers(campaign)
     return campaign
+
+
+def _controller_file(value: object, base: Path,
+                     src: str) -> tuple[str | None, dict[str, Any], str | None]:
+    """(path, parsed TOML, SHA-256) of ``[controller] controller_config`` (relative to ``base``)."""
+    from cosim.controller_config import ConfigError, build_config, read_controller_file
+
+    if value is None:
+        return None, {}, None
+    where = "[controller] controller_config"
+    if not isinstance(value, str) or not value:
+        _fail(src, where, "must be the path of a controller file (TOML)", value)
+    p = Path(value) if Path(value).is_absolute() else base / value  # type: ignore[arg-type]
+    if not p.is_file():
+        _fail(src, where, f"file {p} does not exist", show=False)
+    try:
+        doc, digest = read_controller_file(p)
+        build_config(doc)
+    except ConfigError as exc:
+        msg = str(exc)
+        raise CampaignError(f"{src}: {where}: {msg if msg.startswith(str(p)) else f'{p}: {msg}'}"
+                            ) from None
+    return str(p), doc, digest
 
 
 def load_campaign(path: str | Path) -> Campaign:
@@ -419,27 +466,34 @@ def load_campaign(path: str | Path) -> Campaign:
     return parse_campaign(data, str(p), p.parent)
 
 
-def _accepted(controller: str) -> frozenset[str]:
-    from cosim.controllers import CONTROLLERS
-
-    return CONTROLLERS[controller].accepts
-
-
 def _setting_combos(campaign: Campaign, controller: str) -> list[dict[str, object]]:
     """Every combination of the settings ``controller`` takes (one empty dict if none)."""
-    take = [s for s in campaign.settings if s.name in _accepted(controller)]
-    return [dict(zip([s.name for s in take], combo, strict=True))
-            for combo in itertools.product(*(s.values for s in take))]
+    from cosim.controller_config import accepted
+
+    take = [st for st in campaign.settings if st.name in accepted(controller)]
+    return [dict(zip([st.name for st in take], combo, strict=True))
+            for combo in itertools.product(*(st.values for st in take))]
+
+
+def _options(campaign: Campaign, combo: Mapping[str, object]) -> ControllerConfig:
+    """The configuration of one run: the controller file, then the ``[controller]`` settings."""
+    from cosim.controller_config import build_config, nest
+
+    return build_config(campaign.controller_doc, nest(combo), file=campaign.controller_file,
+                        file_sha256=campaign.controller_sha256)
 
 
 def _check_controllers(campaign: Campaign) -> None:
     """Build every controller x settings combination once, to catch invalid combinations."""
+    from cosim.controller_config import check_period
     from cosim.controllers import make_controller
 
     for ctrl in campaign.controllers:
         for combo in _setting_combos(campaign, ctrl):
             try:
-                make_controller(ctrl, dt=campaign.dt, **combo)  # type: ignore[arg-type]
+                options = _options(campaign, combo)
+                make_controller(ctrl, options)
+                check_period(options.dt, campaign.dt)
             except ValueError as exc:
                 shown = ", ".join(f"{k} = {v!r}" for k, v in combo.items()) or "defaults"
                 raise CampaignError(f"{campaign.source}: [controller] ({shown}) for {ctrl}: "
@@ -487,6 +541,7 @@ def expand(campaign: Campaign, plant: str | Path | None = None) -> list[Campaign
         for c in campaign.conditions:
             for ctrl in campaign.controllers:
                 for combo in _setting_combos(campaign, ctrl):
+                    options = _options(campaign, combo)
                     variant = tuple((k, v) for k, v in combo.items() if k in axis_settings)
                     variant += tuple(variation.items())
                     tags = "".join(f"-{k}_{_id_value(v)}" for k, v in variant)
@@ -497,15 +552,8 @@ def expand(campaign: Campaign, plant: str | Path | None = None) -> list[Campaign
                         seen.add(run_id)
                         spec = RunSpec(
                             controller=ctrl, condition=c, plant=plant_path,
-                            duration=campaign.duration, dt=campaign.dt, seed=seed,
-                            preset=combo.get("preset"), sigma=combo.get("sigma"),  # type: ignore[arg-type]
-                            iterations=combo.get("iterations"),  # type: ignore[arg-type]
-                            samples=combo.get("samples"),  # type: ignore[arg-type]
-                            horizon=combo.get("horizon"),  # type: ignore[arg-type]
-                            model=str(combo.get("model", "rigid6")),
-                            noise=combo.get("noise"),  # type: ignore[arg-type]
-                            ar_coeff=combo.get("ar_coeff"),  # type: ignore[arg-type]
-                            out_dir=None, figure=campaign.figures,
+                            duration=campaign.duration, seed=seed, options=options,
+                            step=campaign.dt, out_dir=None, figure=campaign.figures,
                             plant_map=campaign.plant_map, start_values=start,
                             disturbance_scale=dscale,
                         )
@@ -696,15 +744,28 @@ def _check_existing(run: CampaignRun, run_dir: Path) -> None:
     stored = json.loads((run_dir / SPEC_JSON).read_text())
     old = dict(stored.get("spec") or {})
     new = dict(spec_document(run)["spec"])  # type: ignore[call-overload]
-    for loose in ("figure",):  # does not change the result
-        old.pop(loose, None)
-        new.pop(loose, None)
+    for doc in (old, new):  # what does not change the result
+        doc.pop("figure", None)
+        for key in ("file", "file_sha256"):  # same options from an edited file: same run
+            doc.get("options", {}).pop(key, None)
+    old, new = _leaves(old), _leaves(new)
     if old != new:
         diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
         k = diff[0] if diff else "?"
         raise CampaignError(
             f"{run_dir}: this run was made with other settings ({k}: {old.get(k)!r} there, "
             f"{new.get(k)!r} now); use another --out folder or delete the old one")
+
+
+def _leaves(doc: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested dict flattened to dotted keys (``options.sampling.samples``)."""
+    out: dict[str, Any] = {}
+    for k, val in doc.items():
+        if isinstance(val, Mapping):
+            out.update(_leaves(val, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = val
+    return out
 
 
 def execute_runs(

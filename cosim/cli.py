@@ -1,4 +1,5 @@
-"""The ``cosim`` command line: ``run``, ``table``, ``build-plant`` and ``inspect``.
+"""The ``cosim`` command line: ``run``, ``table``, ``campaign``, ``config``, ``build-plant``
+and ``inspect``.
 
 Exit status: 0 success; 1 a run ended incomplete (plant or controller error,
 files still written) or the plant could not be built; 2 bad arguments (one
@@ -11,14 +12,16 @@ import argparse
 import math
 import sys
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from cosim.controller_config import AUTO, ConfigError, Option, options
 from cosim.controllers import controller_names
 from cosim.scenario import CONDITION_NUMBERS, parse_condition_list
 
 if TYPE_CHECKING:
+    from cosim.controller_config import ControllerConfig
     from cosim.results import RunRecord
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -116,26 +119,54 @@ def _fmu_file(text: str) -> Path:
 # --------------------------------------------------------------------------- parser
 
 
+def _option_type(opt: Option) -> Callable[[str], object]:
+    """The argparse type of a controller option: parse the text, then the option's own check."""
+
+    def parse(text: str) -> object:
+        value: object = text
+        try:
+            if opt.kind == "int":
+                value = int(text)
+            elif opt.kind in ("float", "nonneg", "interval"):
+                value = float(text)
+            elif opt.kind == "gain" and text != AUTO:
+                parts = [float(x) for x in text.split(",")]
+                value = parts[0] if len(parts) == 1 else parts
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        try:
+            return opt.check(value, "value")
+        except ConfigError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    return parse
+
+
 def _add_controller_options(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("controller options (sampling controllers)")
-    g.add_argument("--samples", type=_positive_int, default=None, metavar="P",
-                   help="samples per sampling pass (default: Table 2, 500)")
-    g.add_argument("--horizon", type=_positive_int, default=None, metavar="H",
-                   help="prediction horizon in steps (default: Table 2, 100)")
-    g.add_argument("--preset", default=None,
-                   help="paper-fit (default: sigma 0.01, 3 iterations) or paper-literal "
-                        "(sigma 0.1, 1 iteration)")
-    g.add_argument("--sigma", type=_positive_float, default=None,
-                   help="sampling standard deviation [N m] (overrides the preset)")
-    g.add_argument("--iterations", type=_positive_int, default=None, metavar="I",
-                   help="sampling iterations per control step (overrides the preset)")
-    g.add_argument("--model", choices=("rigid6", "lagged9"), default="rigid6",
-                   help="prediction model (default rigid6)")
-    g.add_argument("--noise", choices=("iid", "held", "ar1"), default=None,
-                   help="sampling noise structure: iid per sample, step and axis (default), "
-                        "held over the horizon, or ar1 (first-order autoregressive)")
-    g.add_argument("--ar-coeff", type=float, default=None, metavar="A",
-                   help="AR(1) coefficient in (-1, 1) of --noise ar1 (default 0.9)")
+    """The controller flags, derived from :mod:`cosim.controller_config` (matrices: file only)."""
+    p.add_argument("--controller-config", type=Path, default=None, metavar="FILE.toml",
+                   help="controller file (see README, examples/controller.toml); the flags "
+                        "below override its values, which override Table 2")
+    p.add_argument("--step", type=_positive_float, default=None, metavar="S",
+                   help="communication step of the FMU [s] (default: the control period dt, "
+                        "which must be a multiple of it)")
+    groups: dict[str, argparse._ArgumentGroup] = {}
+    for opt in options():
+        if opt.cli_flag is None:
+            continue
+        title = f"controller options [{opt.table}]" if opt.table else "controller options"
+        g = groups.setdefault(title, p.add_argument_group(title))
+        unit = f" [{opt.unit}]" if opt.unit else ""
+        shown = opt.default if not isinstance(opt.default, tuple) else list(opt.default)
+        kwargs: dict[str, object] = {"default": None, "dest": opt.flag,
+                                     "help": f"{opt.help}{unit} (default {shown}; "
+                                             f"{', '.join(sorted(opt.used_by))})"}
+        if opt.kind == "choice":
+            kwargs["choices"] = opt.choices
+        else:
+            kwargs["type"] = _option_type(opt)
+            kwargs["metavar"] = opt.flag.upper() if opt.kind != "gain" else "auto|K|Kx,Ky,Kz"
+        g.add_argument(opt.cli_flag, **kwargs)  # type: ignore[arg-type]
 
 
 def _add_cluster_options(p: argparse.ArgumentParser) -> None:
@@ -211,6 +242,13 @@ def build_parser() -> argparse.ArgumentParser:
                              "plant map")
     inspect.add_argument("fmu", type=Path, metavar="FILE.fmu")
 
+    config = sub.add_parser("config", help="check a controller file; with --print, the "
+                            "effective configuration (defaults filled in) as TOML")
+    config.add_argument("file", type=Path, nargs="?", default=None, metavar="FILE.toml",
+                        help="controller file (default: none, i.e. Table 2)")
+    config.add_argument("--print", action="store_true", dest="print_toml",
+                        help="print the effective configuration as a controller file")
+
     build = sub.add_parser("build-plant", help="build the quadrotor plant FMU")
     build.add_argument("--out", type=Path, default=None, metavar="DIR",
                        help="output folder (default plant_fmu/build)")
@@ -228,24 +266,51 @@ def _resolve_plant(args: argparse.Namespace) -> Path:
     return ensure_fmu()
 
 
-def _controller_kwargs(args: argparse.Namespace) -> dict[str, object]:
-    return {"preset": args.preset, "sigma": args.sigma, "iterations": args.iterations,
-            "samples": args.samples, "horizon": args.horizon, "model": args.model,
-            "noise": args.noise, "ar_coeff": args.ar_coeff}
+def _flag_values(args: argparse.Namespace) -> dict[str, object]:
+    """The controller options given as flags, by flat name."""
+    return {o.flag: getattr(args, o.flag) for o in options()
+            if o.cli_flag is not None and getattr(args, o.flag, None) is not None}
 
 
-def _check_controller(name: str, args: argparse.Namespace, seed: int) -> None:
+def _controller_config(args: argparse.Namespace, names: Sequence[str]) -> ControllerConfig:
+    """The effective configuration of the flags over the controller file over Table 2.
+
+    A flag that none of ``names`` uses is refused.
+    """
+    from cosim.controller_config import build_config, load_controller_config, nest
+    from cosim.controllers import unused_options
+
+    flat = _flag_values(args)
+    unused = set.intersection(*(set(unused_options(n, flat)) for n in names))
+    if unused:
+        shown = ", ".join("--" + k.replace("_", "-") for k in flat if k in unused)
+        if len(names) == 1:
+            raise UsageError(f"controller {names[0]!r} does not take option(s) {shown}")
+        raise UsageError(f"no controller of {', '.join(names)} takes option(s) {shown}")
+    try:
+        if args.controller_config is not None:
+            return load_controller_config(args.controller_config, flat)
+        return build_config(nest(flat))
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _check_controller(name: str, config: ControllerConfig, seed: int,
+                      step: float | None) -> None:
+    from cosim.controller_config import check_period
     from cosim.controllers import make_controller
 
     try:
-        make_controller(name, seed=seed, **_controller_kwargs(args))  # type: ignore[arg-type]
+        make_controller(name, config, seed)
+        if step is not None:
+            check_period(config.dt, step)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 
 
 def _check_plant(plant: Path, plant_map: Path | None = None,
                  conditions: Sequence[int] = (), controllers: Sequence[str] = (),
-                 args: argparse.Namespace | None = None) -> None:
+                 config: ControllerConfig | None = None, step: float | None = None) -> None:
     """Load the plant (and its map) and check it serves every controller x condition."""
     from cosim.controllers import make_controller
     from cosim.plant import FmuPlant, PlantLoadError
@@ -256,12 +321,12 @@ def _check_plant(plant: Path, plant_map: Path | None = None,
         pm = None if plant_map is None else PlantMap.from_toml(plant_map)
         fmu = FmuPlant(plant, pm)
         for name in controllers:
-            kwargs = {} if args is None else _controller_kwargs(args)
-            ctrl = make_controller(name, **kwargs)  # type: ignore[arg-type]
+            ctrl = make_controller(name, config)
             for c in conditions:
                 cond = condition(c)
                 fmu.require(n_measured=ctrl.n_measured, disturbance=not cond.disturbance.is_zero,
-                            initial_state=not cond.initial_state.is_zero, dt=ctrl.dt)
+                            initial_state=not cond.initial_state.is_zero,
+                            dt=ctrl.dt if step is None else step)
         fmu.close()
     except PlantLoadError as exc:
         raise UsageError(str(exc).splitlines()[0]) from None
@@ -274,14 +339,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     from cosim.indices import format_indices
     from cosim.master import RunSpec, run_spec
 
-    _check_controller(args.controller, args, args.seed)
+    config = _controller_config(args, [args.controller])
+    _check_controller(args.controller, config, args.seed, args.step)
     plant = _resolve_plant(args)
-    _check_plant(plant, args.plant_map, [args.condition], [args.controller], args)
+    _check_plant(plant, args.plant_map, [args.condition], [args.controller], config, args.step)
     out = args.out or Path("results") / f"{args.controller}-condition{args.condition}"
     spec = RunSpec(controller=args.controller, condition=args.condition, plant=str(plant),
                    duration=args.duration, seed=args.seed, out_dir=str(out),
                    plant_map=None if args.plant_map is None else str(args.plant_map),
-                   **_controller_kwargs(args))  # type: ignore[arg-type]
+                   options=config, step=args.step)
     n = int(round(args.duration / spec.dt))
     with tqdm(total=n, unit="step", desc=f"{args.controller} c{args.condition}",
               mininterval=1.0, file=sys.stderr) as bar:
@@ -322,17 +388,18 @@ def cmd_table(args: argparse.Namespace) -> int:
     from cosim.master import RunSpec
     from cosim.results import build_table, format_table_md, load_result, write_table
 
+    config = _controller_config(args, args.controllers)
     for name in args.controllers:
-        _check_controller(name, args, args.seed)
+        _check_controller(name, config, args.seed, args.step)
     plant = _resolve_plant(args)
-    _check_plant(plant, args.plant_map, args.conditions, args.controllers, args)
+    _check_plant(plant, args.plant_map, args.conditions, args.controllers, config, args.step)
     out: Path = args.out
     seeds = [args.seed + i for i in range(args.seeds)]
     specs = [
         RunSpec(controller=ctrl, condition=c, plant=str(plant), duration=args.duration,
                 seed=s, out_dir=str(out / "runs" / f"c{c}-{ctrl}-s{s}"),
                 plant_map=None if args.plant_map is None else str(args.plant_map),
-                **_controller_kwargs(args))  # type: ignore[arg-type]
+                options=config, step=args.step)
         for c in args.conditions for ctrl in args.controllers for s in seeds
     ]
     from cosim.campaign import CampaignError, CampaignRun, RunOutcome, execute_runs
@@ -395,6 +462,23 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_config(args: argparse.Namespace) -> int:
+    """``cosim config [--print] [FILE.toml]``: validate; with --print, write the effective TOML."""
+    from cosim.controller_config import ControllerConfig, load_controller_config
+
+    try:
+        config = (ControllerConfig() if args.file is None
+                  else load_controller_config(args.file))
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+    if args.print_toml:
+        print(config.to_toml(), end="")
+    else:
+        print(f"{args.file or 'Table 2 defaults'}: valid controller configuration "
+              f"(cosim config --print shows it with every default filled in)")
+    return EXIT_OK
+
+
 def cmd_campaign(args: argparse.Namespace) -> int:
     """``cosim campaign SPEC.toml``: see :func:`cosim.campaign.campaign_command`."""
     from cosim.campaign import CampaignError, campaign_command
@@ -407,7 +491,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"run": cmd_run, "table": cmd_table, "build-plant": cmd_build_plant,
-            "inspect": cmd_inspect, "campaign": cmd_campaign}
+            "inspect": cmd_inspect, "campaign": cmd_campaign, "config": cmd_config}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,16 +1,24 @@
-"""The one registry of controller names the command line uses.
+"""The one registry of controller names, and :func:`make_controller`.
 
-``make_controller("rmcmpc", seed=3, samples=200)`` builds a controller that
-implements :class:`rmcmpc.interface.Controller`. Sampling controllers
-(``rmcmpc``, ``mcmpc``) start from the paper's Table 2 configuration and use
-the ``paper-fit`` preset (sigma = 0.01, 3 sampling iterations; SPEC section 9)
-unless a preset, sigma or iterations is given: then that preset (or Table 2's
-own values) with the given overrides. Options a controller does not use are
-refused with a clear message rather than ignored.
+``make_controller("rmcmpc", config, seed=3)`` builds the controller
+registered as ``rmcmpc`` (an :class:`rmcmpc.interface.Controller`) from a
+:class:`cosim.controller_config.ControllerConfig` (default: Table 2 with the
+``paper-fit`` preset). Keyword overrides by flat option name
+(``samples=200``, ``dt=0.004``, ``J_xx=0.013``) change only the options they
+name; an option the controller does not use is refused with a clear message
+rather than ignored.
+
+Every controller is designed for the configured vehicle (``[model]``):
+MCMPC and RMCMPC predict with its inertias and actuator lag; LQR, SMC and
+ISMC linearise its rigid-body model with python-control
+(:func:`rmcmpc.linearize.linearize`) and design their gains from it, the
+switching gain and boundary layer by the rules of :mod:`rmcmpc.smc` when
+``[baselines]`` leaves them ``"auto"``.
 
 To register another controller, add an entry to :data:`CONTROLLERS`: a
-:class:`ControllerEntry` with a factory taking :class:`ControllerOptions` and
-the names of the options it accepts.
+:class:`ControllerEntry` with a factory ``(config, seed) -> Controller``; the
+options it accepts come from the ``used_by`` metadata of the options
+(:mod:`cosim.controller_config`).
 """
 
 from __future__ import annotations
@@ -19,119 +27,110 @@ import dataclasses
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
+from typing import Any
 
+from cosim.controller_config import AUTO, ControllerConfig, accepted, build_config, nest
 from rmcmpc.interface import Controller
-
-DEFAULT_PRESET = "paper-fit"
-OPTION_NAMES = ("preset", "sigma", "iterations", "samples", "horizon", "model", "noise",
-                "ar_coeff")
-
-
-@dataclass(frozen=True)
-class ControllerOptions:
-    """Options of :func:`make_controller`; None means the controller's default.
-
-    dt [s]; seed (int); preset (name); sigma (sampling standard deviation,
-    N m); iterations (sampling iterations per control step); samples (P);
-    horizon (H, steps); model ("rigid6" | "lagged9"); noise: sampling noise
-    structure ("iid" | "held" | "ar1", see :mod:`rmcmpc.sampling`); ar_coeff:
-    the AR(1) coefficient in (-1, 1) of the ``ar1`` structure.
-    """
-
-    dt: float = 0.002
-    seed: int = 0
-    preset: str | None = None
-    sigma: float | None = None
-    iterations: int | None = None
-    samples: int | None = None
-    horizon: int | None = None
-    model: str | None = None
-    noise: str | None = None
-    ar_coeff: float | None = None
+from rmcmpc.validate import ConfigError
 
 
 @dataclass(frozen=True)
 class ControllerEntry:
-    """A registered controller: its factory and the options (of OPTION_NAMES) it accepts."""
+    """A registered controller: its factory ``(config, seed) -> Controller`` and a description."""
 
-    factory: Callable[[ControllerOptions], Controller]
-    accepts: frozenset[str]
+    factory: Callable[[ControllerConfig, int], Controller]
     description: str
 
 
-def _sampling_config(config_cls: type, opts: ControllerOptions) -> object:
-    from rmcmpc.config import PRESETS, apply_preset
+def sampling_config(config: ControllerConfig, cls: type, seed: int = 0) -> Any:
+    """The :class:`rmcmpc.config.MCMPCConfig` (or ``RMCMPCConfig``) of ``config`` and ``seed``.
 
-    base = {"dt": opts.dt, "seed": opts.seed}
-    if opts.model is not None:
-        base["model"] = opts.model
-    if opts.noise is not None:
-        base["noise"] = opts.noise
-    if opts.ar_coeff is not None:
-        base["ar_coeff"] = opts.ar_coeff
-    config = config_cls(**base)
-    preset = opts.preset
-    if preset is None and opts.sigma is None and opts.iterations is None:
-        preset = DEFAULT_PRESET
-    if preset is not None:
-        config = apply_preset(config, preset)
-    overrides = {k: getattr(opts, k) for k in ("sigma", "iterations", "samples", "horizon")
-                 if getattr(opts, k) is not None}
-    if overrides:
-        config = dataclasses.replace(config, **overrides)
-        named = PRESETS.get(config.preset or "", {})
-        if any(getattr(config, k) != v for k, v in named.items()):
-            config = dataclasses.replace(config, preset=None)  # no longer that preset
-    return config
+    ``preset`` is kept only while sigma and iterations are the preset's.
+    """
+    from rmcmpc.config import PRESETS
+
+    s, w = config.sampling, config.weights
+    same = all(getattr(s, k) == val for k, val in PRESETS[s.preset].items())
+    kwargs: dict[str, Any] = {
+        "dt": config.dt, "horizon": s.horizon, "samples": s.samples, "elite": s.elite,
+        "sigma": s.sigma, "iterations": s.iterations, "Q_n": w.Q_n, "R_n": w.R_n,
+        "model": config.model.name, "params": config.params(), "seed": seed,
+        "noise": s.noise, "ar_coeff": s.ar_coeff, "dtype": s.dtype,
+        "preset": s.preset if same else None}
+    if any(f.name == "S_n" for f in dataclasses.fields(cls)):
+        kwargs.update(S_n=w.S_n, Q_s=w.Q_s, R_s=w.R_s)
+    return cls(**kwargs)
 
 
-def _make_mcmpc(opts: ControllerOptions) -> Controller:
+def switching_design(config: ControllerConfig) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(K [rad/s], phi_b [rad]) of SMC/ISMC: the ``[baselines]`` values or the design rules.
+
+    ``"auto"``: K from the disturbance bound through S_n B, with B of the
+    python-control linearisation of the configured rigid-body model at hover
+    (:func:`rmcmpc.smc.auto_switching_gain`); phi_b = 2 K T_a
+    (:func:`rmcmpc.smc.auto_boundary_layer`).
+    """
+    from rmcmpc.linearize import linearize
+    from rmcmpc.smc import auto_boundary_layer, auto_switching_gain
+
+    b = config.baselines
+    K = b.switching_gain
+    if K == AUTO:
+        B = linearize(config.params()).B
+        K = auto_switching_gain(config.weights.S_n, B, b.disturbance_bound, b.margin)
+    phi_b = b.boundary_layer
+    if phi_b == AUTO:
+        phi_b = auto_boundary_layer(K, config.model.T_a)
+    return tuple(K), tuple(phi_b)
+
+
+def _make_mcmpc(config: ControllerConfig, seed: int) -> Controller:
     from rmcmpc.config import MCMPCConfig
     from rmcmpc.mcmpc import MCMPC
 
-    return MCMPC(_sampling_config(MCMPCConfig, opts))
+    return MCMPC(sampling_config(config, MCMPCConfig, seed))
 
 
-def _make_rmcmpc(opts: ControllerOptions) -> Controller:
+def _make_rmcmpc(config: ControllerConfig, seed: int) -> Controller:
     from rmcmpc.config import RMCMPCConfig
     from rmcmpc.rmcmpc import RMCMPC
 
-    return RMCMPC(_sampling_config(RMCMPCConfig, opts))
+    return RMCMPC(sampling_config(config, RMCMPCConfig, seed))
 
 
-def _make_lqr(opts: ControllerOptions) -> Controller:
+def _make_lqr(config: ControllerConfig, seed: int) -> Controller:
     from rmcmpc.lqr import LQR, LQRConfig
 
-    return LQR(LQRConfig(dt=opts.dt))
+    b = config.baselines
+    return LQR(LQRConfig(dt=config.dt, params=config.params(), Q=b.Q_lqr, R=b.R_lqr))
 
 
-def _make_smc(opts: ControllerOptions) -> Controller:
+def _make_smc(config: ControllerConfig, seed: int) -> Controller:
     from rmcmpc.smc import SMC, SMCConfig
 
-    return SMC(SMCConfig(dt=opts.dt))
+    K, phi_b = switching_design(config)
+    return SMC(SMCConfig(dt=config.dt, params=config.params(), S_n=config.weights.S_n, K=K,
+                         phi_b=phi_b))
 
 
-def _make_ismc(opts: ControllerOptions) -> Controller:
+def _make_ismc(config: ControllerConfig, seed: int) -> Controller:
     from rmcmpc.ismc import ISMC, ISMCConfig
 
-    return ISMC(ISMCConfig(dt=opts.dt))
+    K, phi_b = switching_design(config)
+    b = config.baselines
+    return ISMC(ISMCConfig(dt=config.dt, params=config.params(), Q=b.Q_lqr, R=b.R_lqr,
+                           S_n=config.weights.S_n, K=K, phi_b=phi_b))
 
-
-_SAMPLING = frozenset(OPTION_NAMES)
-#: The classic baselines take none of the sampling options (deterministic, model rigid6).
-_BASELINE: frozenset[str] = frozenset()
 
 #: Controller name -> entry. The CLI's ``--controller`` choices.
 CONTROLLERS: Mapping[str, ControllerEntry] = MappingProxyType({
-    "rmcmpc": ControllerEntry(_make_rmcmpc, _SAMPLING,
+    "rmcmpc": ControllerEntry(_make_rmcmpc,
                               "Robust Monte Carlo MPC (the paper's proposal, SPEC section 4)"),
-    "mcmpc": ControllerEntry(_make_mcmpc, _SAMPLING,
-                             "conventional Monte Carlo MPC (SPEC section 3)"),
-    "lqr": ControllerEntry(_make_lqr, _BASELINE,
+    "mcmpc": ControllerEntry(_make_mcmpc, "conventional Monte Carlo MPC (SPEC section 3)"),
+    "lqr": ControllerEntry(_make_lqr,
                            "LQR on the hover linearisation (python-control; SPEC section 7)"),
-    "smc": ControllerEntry(_make_smc, _BASELINE,
-                           "sliding-mode control with boundary layer (SPEC section 7)"),
-    "ismc": ControllerEntry(_make_ismc, _BASELINE,
+    "smc": ControllerEntry(_make_smc, "sliding-mode control with boundary layer (SPEC section 7)"),
+    "ismc": ControllerEntry(_make_ismc,
                             "integral sliding-mode control around the LQR (SPEC section 7)"),
 })
 
@@ -141,37 +140,39 @@ def controller_names() -> tuple[str, ...]:
     return tuple(CONTROLLERS)
 
 
-def make_controller(
-    name: str,
-    *,
-    dt: float = 0.002,
-    seed: int = 0,
-    preset: str | None = None,
-    sigma: float | None = None,
-    iterations: int | None = None,
-    samples: int | None = None,
-    horizon: int | None = None,
-    model: str | None = "rigid6",
-    noise: str | None = None,
-    ar_coeff: float | None = None,
-) -> Controller:
-    """Build the controller registered as ``name`` with control period ``dt`` [s].
+def unused_options(name: str, flat: Mapping[str, object]) -> list[str]:
+    """The flat option names in ``flat`` that controller ``name`` does not use."""
+    take = accepted(name)
+    return [k for k in flat if k not in take]
 
-    Raises ValueError naming the problem for an unknown name, an option the
-    controller does not use, or an invalid value (from the controller's own
-    validated configuration).
+
+def make_controller(name: str, config: ControllerConfig | None = None, seed: int = 0,
+                    **overrides: object) -> Controller:
+    """Build the controller registered as ``name`` from ``config`` with random seed ``seed``.
+
+    ``config``: the effective configuration (default: Table 2, preset
+    ``paper-fit``; see :func:`cosim.controller_config.load_controller_config`
+    to read a controller file). ``overrides``: options by flat name, e.g.
+    ``dt=0.004`` [s] or ``samples=64``; without ``config`` they are layered
+    over the defaults (a ``preset`` then supplies sigma and iterations),
+    with it they replace the named keys. Raises ValueError (a
+    :class:`~rmcmpc.validate.ConfigError` for bad values) naming the
+    problem: an unknown name, an option the controller does not use, or an
+    invalid value.
     """
     entry = CONTROLLERS.get(name)
     if entry is None:
         raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
-    opts = ControllerOptions(dt=dt, seed=seed, preset=preset, sigma=sigma, iterations=iterations,
-                             samples=samples, horizon=horizon, model=model, noise=noise,
-                             ar_coeff=ar_coeff)
-    unused = [k for k in OPTION_NAMES if getattr(opts, k) is not None and k not in entry.accepts
-              and not (k == "model" and opts.model == "rigid6")]
+    unused = unused_options(name, overrides)
     if unused:
         raise ValueError(f"controller {name!r} does not take option(s) {', '.join(unused)}")
+    if config is None:
+        config = build_config(nest(overrides))
+    elif overrides:
+        config = config.with_overrides(**overrides)
     try:
-        return entry.factory(opts)
-    except (TypeError, KeyError) as exc:
+        return entry.factory(config, seed)
+    except ConfigError:
+        raise
+    except (TypeError, KeyError, ValueError) as exc:
         raise ValueError(f"cannot configure controller {name!r}: {exc}") from exc

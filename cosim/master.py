@@ -31,11 +31,12 @@ import datetime as _dt
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from cosim.controller_config import ControllerConfig, check_period
 from cosim.plant import FmuPlant, PlantRuntimeError
 from cosim.results import RunRecord, RunResult, save_result
 from cosim.scenario import Condition, condition
@@ -208,12 +209,15 @@ def run_closed_loop(
 class RunSpec:
     """Everything one experiment run needs, as plain picklable values.
 
-    ``condition``: 1-8; ``duration``, ``dt`` [s]; controller options as in
-    :func:`cosim.controllers.make_controller`; ``plant``: path of the FMU;
-    ``out_dir``: where to save ``result.csv``, ``run.json`` and (with
-    ``figure``) ``attitude.png``, or None to save nothing.
+    ``condition``: 1-8; ``duration`` [s]; ``options``: the effective
+    controller configuration (:class:`cosim.controller_config.ControllerConfig`,
+    its ``dt`` the control period); ``step``: the FMU's communication step
+    [s], None for the control period (the control period must be a multiple
+    of it; the command is held over the control period); ``plant``: path of
+    the FMU; ``out_dir``: where to save ``result.csv``, ``run.json`` and
+    (with ``figure``) ``attitude.png``, or None to save nothing.
 
-    Plant variations (plant mismatch: the controllers keep their nominal
+    Plant variations (plant mismatch: the controllers keep their configured
     prediction model): ``start_values``, raw FMU start values as
     ``(("J_xx", 0.013), ...)`` set before initialisation (recorded in
     run.json under ``plant``); ``disturbance_scale`` multiplies the
@@ -224,45 +228,73 @@ class RunSpec:
     condition: int
     plant: str
     duration: float = 30.0
-    dt: float = 0.002
     seed: int = 0
-    preset: str | None = None
-    sigma: float | None = None
-    iterations: int | None = None
-    samples: int | None = None
-    horizon: int | None = None
-    model: str = "rigid6"
+    options: ControllerConfig = field(default_factory=ControllerConfig)
+    step: float | None = None
     out_dir: str | None = None
     figure: bool = True
     plant_map: str | None = None  # plant map (TOML) of a third-party FMU; None: our FMU
-    noise: str | None = None  # sampling noise structure (iid | held | ar1); None: iid
-    ar_coeff: float | None = None  # AR(1) coefficient of the ar1 noise; None: config default
     start_values: tuple[tuple[str, float], ...] = ()
     disturbance_scale: float = 1.0
 
+    @property
+    def dt(self) -> float:
+        """The control period [s] (``options.dt``)."""
+        return self.options.dt
+
+
+class _HeldCommand:
+    """A plant stepped ``n`` communication steps of ``step`` [s] per control period.
+
+    The master's command and disturbance are held over the control period.
+    Everything but ``require``, ``start`` and ``do_step`` goes to the plant.
+    """
+
+    def __init__(self, plant: FmuPlant, step: float, n: int) -> None:
+        self._plant, self._step, self._n = plant, step, n
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._plant, name)
+
+    def require(self, **kwargs: object) -> None:
+        self._plant.require(**{**kwargs, "dt": self._step})
+
+    def start(self, x0: np.ndarray, t0: float = 0.0, dt: float = 0.002) -> None:
+        self._plant.start(x0, t0, self._step)
+
+    def do_step(self, t: float, dt: float) -> None:
+        for i in range(self._n):
+            self._plant.do_step(t + i * self._step, self._step)
+
 
 def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> RunResult:
-    """Build the controller and plant of ``spec``, run, and save into ``spec.out_dir``."""
+    """Build the controller and plant of ``spec``, run, and save into ``spec.out_dir``.
+
+    ``run.json`` records the effective controller configuration and the
+    controller file (path and SHA-256) under ``controller_config.options``.
+    """
     from cosim.controllers import make_controller
 
+    step = spec.dt if spec.step is None else spec.step
+    n_sub = check_period(spec.dt, step)
     cond = condition(spec.condition)
     if spec.disturbance_scale != 1.0:
         cond = _scale_disturbance(cond, spec.disturbance_scale)
-    ctrl = make_controller(spec.controller, dt=spec.dt, seed=spec.seed, preset=spec.preset,
-                           sigma=spec.sigma, iterations=spec.iterations, samples=spec.samples,
-                           horizon=spec.horizon, model=spec.model, noise=spec.noise,
-                           ar_coeff=spec.ar_coeff)
+    ctrl = make_controller(spec.controller, spec.options, spec.seed)
     plant_map = None
     if spec.plant_map is not None:
         from cosim.plant_map import PlantMap
 
         plant_map = PlantMap.from_toml(spec.plant_map)
     plant = FmuPlant(spec.plant, plant_map, start_values=dict(spec.start_values))
-    result = run_closed_loop(plant, ctrl, cond, duration=spec.duration, dt=spec.dt,
-                             seed=spec.seed, progress=progress)
+    stepped = plant if n_sub == 1 else _HeldCommand(plant, step, n_sub)
+    result = run_closed_loop(stepped, ctrl, cond, duration=spec.duration,  # type: ignore[arg-type]
+                             dt=spec.dt, seed=spec.seed, progress=progress)
     result.plant["plant_map"] = spec.plant_map
+    result.plant["communication_step"] = step
     if spec.start_values:
         result.plant["start_values"] = dict(spec.start_values)
+    result.controller_config["options"] = spec.options.to_dict()
     if spec.out_dir is not None:
         save_result(result, spec.out_dir)
         if spec.figure:

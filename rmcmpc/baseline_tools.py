@@ -12,7 +12,7 @@ import numpy as np
 
 from rmcmpc.interface import Controller, ControllerError, Target, check_measurement, zero_target
 from rmcmpc.models import QuadrotorParams, rigid_body_rhs, wrap_angle
-from rmcmpc.validate import Matrix, Vector3, matrix, positive_vector3
+from rmcmpc.validate import Matrix, Vector3, diag_matrix, matrix, positive_vector3
 
 
 def check_params(owner: str, params: object) -> QuadrotorParams:
@@ -20,6 +20,16 @@ def check_params(owner: str, params: object) -> QuadrotorParams:
     if not isinstance(params, QuadrotorParams):
         raise ValueError(f"{owner}.params must be a QuadrotorParams, got {type(params).__name__}")
     return params
+
+
+def lqr_q_default() -> Matrix:
+    """Q = Table 2's Q_n = diag(1e3, 1e3, 1e3, 1, 1, 1) [1/rad^2, s^2/rad^2]."""
+    return diag_matrix([1e3, 1e3, 1e3, 1.0, 1.0, 1.0])
+
+
+def lqr_r_default() -> Matrix:
+    """R = 1.6e4 I3 [1/(N m)^2]: angle gain 0.25 N m/rad, 0.175 N m for 40 deg (module doc)."""
+    return diag_matrix([1.6e4, 1.6e4, 1.6e4])
 
 
 def check_lqr_weights(owner: str, Q: object, R: object) -> tuple[Matrix, Matrix]:

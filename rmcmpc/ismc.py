@@ -157,5 +157,7 @@ class ISMC(RigidBodyBaseline):
             "S_n": to_jsonable(c.S_n),
             "K": list(c.K),
             "phi_b": list(c.phi_b),
+            "surface_poles_re": to_jsonable(self.law.surface_poles().real),
+            "surface_poles_im": to_jsonable(self.law.surface_poles().imag),
             "dominated_disturbance": to_jsonable(c.dominated_disturbance()),
         }

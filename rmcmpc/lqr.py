@@ -40,23 +40,15 @@ from rmcmpc.baseline_tools import (
     RigidBodyBaseline,
     check_lqr_weights,
     check_params,
+    lqr_q_default,
+    lqr_r_default,
     to_jsonable,
     tracking_error,
 )
 from rmcmpc.interface import Target, check_measurement, zero_target
 from rmcmpc.linearize import linearize
 from rmcmpc.models import QuadrotorParams
-from rmcmpc.validate import diag_matrix, positive_float
-
-
-def lqr_q_default() -> Matrix:
-    """Q = Table 2's Q_n = diag(1e3, 1e3, 1e3, 1, 1, 1) [1/rad^2, s^2/rad^2]."""
-    return diag_matrix([1e3, 1e3, 1e3, 1.0, 1.0, 1.0])
-
-
-def lqr_r_default() -> Matrix:
-    """R = 1.6e4 I3 [1/(N m)^2]: angle gain 0.25 N m/rad, 0.175 N m for 40 deg (module doc)."""
-    return diag_matrix([1.6e4, 1.6e4, 1.6e4])
+from rmcmpc.validate import positive_float
 
 
 @dataclass(frozen=True)

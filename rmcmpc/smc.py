@@ -70,6 +70,39 @@ BOUNDARY_LAYER_DEFAULT: Vector3 = (2.4, 2.4, 2.4)
 """Default boundary-layer width phi_b [rad, units of s] of SMC and ISMC (a = K/phi_b = 25 rad/s)."""
 
 
+SWITCHING_MARGIN = 1.5
+"""Margin of the design rule: K = 1.5 x the largest axis requirement |S_n g| d (Table 2: 60)."""
+
+
+def auto_switching_gain(S_n: Matrix, B: np.ndarray, bound: float,
+                        margin: float = SWITCHING_MARGIN) -> Vector3:
+    """The design rule's switching gain K [rad/s], the same on every axis.
+
+    ``B`` (6, 3): the input matrix of the linearised rigid-body model
+    [1/(kg m^2)]; ``bound`` [N m]: the matched disturbance per axis to
+    dominate. A disturbance d with |d_j| <= bound enters s' as S_n B d, at
+    most ``r_i = bound * sum_j |(S_n B)_ij|`` on axis i; K = ``margin`` x
+    max_i r_i, rounded to 6 significant digits (Table 2's vehicle, 0.05 N m
+    and margin 1.5 give exactly 60 rad/s: r = 40, 36.4, 26.7).
+    """
+    need = bound * np.abs(np.asarray(S_n, dtype=float) @ np.asarray(B, dtype=float)).sum(axis=1)
+    k = float(f"{margin * float(np.max(need)):.6g}")
+    if not k > 0:
+        raise ValueError(f"the switching-gain rule gives K = {k} rad/s (disturbance bound "
+                         f"{bound} N m); give switching_gain explicitly")
+    return (k, k, k)
+
+
+def auto_boundary_layer(K: Vector3, T_a: float) -> Vector3:
+    """The design rule's boundary layer phi_b = 2 K T_a per axis [rad, units of s].
+
+    Inside the layer s' = -(K / phi_b) s; with the actuator lag T_a [s] that
+    loop is T_a s^2 + s + a, a = K / phi_b, damped at 1 / sqrt(2) for
+    a = 1 / (2 T_a). Rounded to 6 significant digits (Table 2: 2.4).
+    """
+    return tuple(float(f"{2.0 * k * T_a:.6g}") for k in K)  # type: ignore[return-value]
+
+
 def dominated_disturbance(S_n: Matrix, K: Vector3, params: QuadrotorParams) -> np.ndarray:
     """The constant matched disturbance moment [N m] per axis a switching gain K dominates.
 
@@ -122,6 +155,13 @@ class SwitchingLaw:
         self.g = input_matrix(params)
         self.Sg_inv = np.linalg.inv(self.S @ self.g)
 
+    def surface_poles(self) -> np.ndarray:
+        """Poles [rad/s] of the angle error on s = 0 (linearised at hover): eig(-S_rate^-1 S_angle).
+
+        Table 2's S_n = [10 I3, 8 I3] gives -1.25 on every axis (time constant 0.8 s).
+        """
+        return np.linalg.eigvals(-np.linalg.solve(self.S[:, 3:], self.S[:, :3]))
+
     def switching(self, s: np.ndarray) -> np.ndarray:
         """u_sw = -(S_n g)^-1 K sat(s / phi_b) [N m], shape (3,)."""
         return -self.Sg_inv @ (self.K * sat(s / self.phi_b))
@@ -164,5 +204,7 @@ class SMC(RigidBodyBaseline):
             "S_n": to_jsonable(c.S_n),
             "K": list(c.K),
             "phi_b": list(c.phi_b),
+            "surface_poles_re": to_jsonable(self.law.surface_poles().real),
+            "surface_poles_im": to_jsonable(self.law.surface_poles().imag),
             "dominated_disturbance": to_jsonable(c.dominated_disturbance()),
         }

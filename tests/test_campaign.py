@@ -33,6 +33,7 @@ from cosim.campaign import (
     parse_campaign,
     run_campaign,
 )
+from cosim.controller_config import ControllerConfig
 from cosim.master import run_spec
 from cosim.results import RESULT_CSV, RUN_JSON
 
@@ -96,7 +97,8 @@ def _without_compute_time(run_dir: Path) -> np.ndarray:
         (_doc(plant="missing.fmu"), "[campaign] plant: file"),
         ({**_doc(), "controller": {"noise": "pink"}}, "[controller] noise: must be one of"),
         ({**_doc(), "controller": {"noise": []}}, "[controller] noise: is an empty list"),
-        ({**_doc(), "controller": {"ar_coeff": 1.5}}, "[controller] ar_coeff: must be a number"),
+        ({**_doc(), "controller": {"ar_coeff": 1.5}},
+         "[controller] ar_coeff: must be a finite number in (-1, 1)"),
         ({**_doc(), "controller": {"samples": 0}}, "[controller] samples: must be an integer"),
         ({**_doc(), "controller": {"iterations": [1, 1]}}, "lists a value twice"),
         ({**_doc(controllers=["mcmpc"]), "controller": {"samples": 5}},
@@ -147,12 +149,14 @@ def test_expansion_ids_settings_and_variations(quadrotor_fmu: Path) -> None:
     assert sum(r.spec.controller == "lqr" for r in runs) == 8
     by_id = {r.run_id: r for r in runs}
     r = by_id["c2-rmcmpc-noise_ar1-J_scale_1.3-disturbance_scale_2.0-s4"]
-    assert (r.spec.noise, r.spec.ar_coeff, r.spec.samples, r.spec.horizon) == ("ar1", 0.5, 32, 8)
+    sampling = r.spec.options.sampling
+    assert (sampling.noise, sampling.ar_coeff, sampling.samples, sampling.horizon) == (
+        "ar1", 0.5, 32, 8)
     assert dict(r.spec.start_values) == pytest.approx({"J_xx": 0.013, "J_yy": 0.0143,
                                                        "J_zz": 0.0195})
     assert r.spec.disturbance_scale == 2.0 and r.spec.seed == 4
     lqr = by_id["c5-lqr-J_scale_1.0-disturbance_scale_2.0-s3"]
-    assert lqr.spec.noise is None and lqr.spec.samples is None
+    assert lqr.spec.options == ControllerConfig()  # the sampling settings are not lqr's
     assert expand(c, quadrotor_fmu) == runs  # stable
 
 

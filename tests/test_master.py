@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cosim.controller_config import build_config, nest
 from cosim.master import RunSpec, run_closed_loop, run_one
 from cosim.plant import FmuPlant
 from cosim.results import RunRecord, load_result, save_result
@@ -164,7 +165,8 @@ def test_bad_arguments(quadrotor_fmu: Path) -> None:
 
 def test_run_one_is_picklable_and_saves(quadrotor_fmu: Path, tmp_path: Path) -> None:
     spec = RunSpec(controller="mcmpc", condition=2, plant=str(quadrotor_fmu), duration=0.02,
-                   seed=3, samples=32, horizon=8, out_dir=str(tmp_path / "c2"), figure=False)
+                   seed=3, options=build_config(nest({"samples": 32, "horizon": 8})),
+                   out_dir=str(tmp_path / "c2"), figure=False)
     assert pickle.loads(pickle.dumps(spec)) == spec
     rec = run_one(spec)
     assert isinstance(rec, RunRecord) and pickle.loads(pickle.dumps(rec)).seed == 3
