@@ -103,6 +103,20 @@ def _without_compute_time(run_dir: Path) -> np.ndarray:
         ({**_doc(), "controller": {"iterations": [1, 1]}}, "lists a value twice"),
         ({**_doc(controllers=["mcmpc"]), "controller": {"samples": 5}},
          "must not exceed samples"),
+        ({**_doc(), "controller": {"sampling": {"sample": 3}}},
+         "[controller.sampling] sample: unknown key; did you mean 'samples'?"),
+        ({**_doc(), "controller": {"sampling": {"samples": 64}, "samples": 32}},
+         "[controller] samples: is given twice"),
+        ({**_doc(), "controller": {"samples": 32, "sampling": {"samples": 64}}},
+         "[controller.sampling] samples: is given twice (also as samples)"),
+        ({**_doc(), "controller": {"weights": {"Q_n": [1.0]}}},
+         "[controller] Q_n: must have shape (6, 6)"),
+        ({**_doc(), "controller": {"controller_config": 3}},
+         "[controller] controller_config: must be the path of a controller file"),
+        ({**_doc(), "controller": {"controller_config": "missing.toml"}},
+         "[controller] controller_config: file missing.toml does not exist"),
+        (_doc(dt=0.004), "[controller] (defaults) for lqr: dt: the control period 0.002 s is "
+                         "not a multiple of the communication step 0.004 s"),
         ({**_doc(), "variations": {"J_scale": 1.3}}, "[variations] J_scale: must be a list"),
         ({**_doc(), "variations": {"J_scale": []}}, "[variations] J_scale: is an empty list"),
         ({**_doc(), "variations": {"T_a": [0.02, -0.01]}}, "[variations] T_a: must be > 0"),
@@ -114,6 +128,46 @@ def test_campaign_file_errors_are_one_clear_line(doc: dict, needle: str) -> None
         parse_campaign(doc, "grid.toml")
     msg = str(info.value)
     assert msg.startswith("grid.toml: ") and needle in msg and "\n" not in msg, msg
+
+
+def test_controller_file_inline_tables_and_matrices(tmp_path: Path, quadrotor_fmu: Path) -> None:
+    from cosim.campaign import _check_existing, spec_document
+
+    vehicle = tmp_path / "vehicle.toml"
+    vehicle.write_text("[model]\nJ_xx = 0.013\n[sampling]\nsamples = 64\n")
+    doc = {**_doc(controllers=["mcmpc", "lqr"], seeds=[0]),
+           "controller": {"controller_config": "vehicle.toml", "horizon": 8,
+                          "Q_n": [1.0, 1.0, 1.0, 1.0, 1.0, 1.0],  # a matrix, not an axis
+                          "model": {"J_yy": [0.011, 0.02]}}}  # a grid axis in a sub-table
+    c = parse_campaign(doc, "grid.toml", tmp_path)
+    runs = {r.run_id: r for r in expand(c, quadrotor_fmu)}
+    assert sorted(runs) == ["c1-lqr-J_yy_0.011-s0", "c1-lqr-J_yy_0.02-s0",
+                            "c1-mcmpc-J_yy_0.011-s0", "c1-mcmpc-J_yy_0.02-s0"]
+    o = runs["c1-mcmpc-J_yy_0.02-s0"].spec.options
+    assert (o.model.J_xx, o.model.J_yy, o.sampling.samples, o.sampling.horizon) == (
+        0.013, 0.02, 64, 8)
+    assert o.weights.Q_n == tuple(tuple(float(i == j) for j in range(6)) for i in range(6))
+    assert o.file == str(vehicle) and o.file_sha256 is not None
+    lqr = runs["c1-lqr-J_yy_0.02-s0"].spec.options
+    assert lqr.sampling.horizon == 100 and lqr.model.J_yy == 0.02  # horizon is not lqr's
+    # resume: the same options from an edited file are the same run; other options are not
+    run = runs["c1-mcmpc-J_yy_0.02-s0"]
+    folder = tmp_path / "runs" / run.run_id
+    folder.mkdir(parents=True)
+    stored = spec_document(run)
+    stored["spec"]["options"]["file_sha256"] = "0" * 64
+    (folder / SPEC_JSON).write_text(json.dumps(stored))
+    _check_existing(run, folder)
+    stored["spec"]["options"]["sampling"]["samples"] = 500
+    (folder / SPEC_JSON).write_text(json.dumps(stored))
+    with pytest.raises(CampaignError, match=r"other settings \(options.sampling.samples: 500 "
+                                            r"there, 64 now\)"):
+        _check_existing(run, folder)
+    # a bad controller file is named by the campaign, the key and the file
+    vehicle.write_text("[sampling]\nelite = 600\n")
+    with pytest.raises(CampaignError, match=r"grid.toml: \[controller\] controller_config: .*"
+                                            r"vehicle.toml: \[sampling\] elite: P\* = 600"):
+        parse_campaign(doc, "grid.toml", tmp_path)
 
 
 def test_plant_variations_need_our_fmu(tmp_path: Path, quadrotor_fmu: Path) -> None:
