@@ -83,7 +83,6 @@ import signal
 import sys
 import threading
 import time
-import tomllib
 import traceback
 import uuid
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -454,15 +453,13 @@ def _controller_file(value: object, base: Path,
 
 def load_campaign(path: str | Path) -> Campaign:
     """Read and validate a campaign TOML file (see the module docstring)."""
+    from cosim.controller_config import ConfigError, read_toml
+
     p = Path(path)
     try:
-        text = p.read_text()
-    except OSError as exc:
-        raise CampaignError(f"{p}: cannot read the campaign file: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignError(f"{p}: not valid TOML: {exc}") from None
+        data, _ = read_toml(p, "campaign file")
+    except ConfigError as exc:
+        raise CampaignError(str(exc)) from None
     return parse_campaign(data, str(p), p.parent)
 
 

@@ -475,21 +475,27 @@ def build_config(*layers: Mapping[str, Any], file: str | None = None,
     return dataclasses.replace(_from_raw(raw), file=file, file_sha256=file_sha256)
 
 
-def read_controller_file(path: str | Path) -> tuple[dict[str, Any], str]:
-    """The parsed TOML of a controller file and the SHA-256 of its bytes (hex).
+def read_toml(path: str | Path, what: str = "controller file") -> tuple[dict[str, Any], str]:
+    """The parsed TOML of ``path`` and the SHA-256 of its bytes (hex).
 
-    Raises :class:`ConfigError` naming the file when it cannot be read or is not TOML.
+    Raises :class:`ConfigError` naming the file (``what``: how to call it)
+    when it cannot be read or is not TOML.
     """
     p = Path(path)
     try:
         data = p.read_bytes()
     except OSError as exc:
-        raise ConfigError(f"{p}: cannot read the controller file: {exc.strerror}") from None
+        raise ConfigError(f"{p}: cannot read the {what}: {exc.strerror}") from None
     try:
         doc = tomllib.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
     return doc, hashlib.sha256(data).hexdigest()
+
+
+def read_controller_file(path: str | Path) -> tuple[dict[str, Any], str]:
+    """The parsed TOML of a controller file (not yet validated) and its SHA-256 (hex)."""
+    return read_toml(path, "controller file")
 
 
 def load_controller_config(path: str | Path,
@@ -500,7 +506,7 @@ def load_controller_config(path: str | Path,
     ``file_sha256`` set. Raises :class:`ConfigError`, one line starting with
     the file's path.
     """
-    doc, digest = read_controller_file(path)
+    doc, digest = read_toml(path)
     try:
         return build_config(doc, nest(overrides or {}), file=str(path), file_sha256=digest)
     except ConfigError as exc:

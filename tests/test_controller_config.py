@@ -205,6 +205,11 @@ BAD = [
      "[baselines] boundary_layer: must be positive and finite on every axis [rad]"),
     ({"baselines": {"boundary_layer": [[1.0]]}},
      "[baselines] boundary_layer: must be a positive number or 3 positive numbers"),
+    ({"baselines": {"switching_gain": True}},
+     "[baselines] switching_gain: must be a positive number or 3 positive numbers [rad/s], "
+     "got True"),
+    ({"baselines": {"boundary_layer": ["a", "b", "c"]}},
+     "[baselines] boundary_layer: must be a positive number or 3 positive numbers [rad], got"),
     ({"baselines": {"margin": 0}}, "[baselines] margin: must be a positive finite number"),
     ({"identification": {"fit": {"a": 1}}},
      "[identification] fit: must be a string, number or boolean (provenance only)"),
