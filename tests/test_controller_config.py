@@ -361,3 +361,20 @@ def test_cosim_table_refuses_a_flag_no_controller_takes(quadrotor_fmu: Path) -> 
                str(quadrotor_fmu))
     assert p.returncode == 2
     assert p.stderr.strip().endswith("no controller of lqr, smc takes option(s) --noise")
+
+
+def test_control_period_of_several_communication_steps(quadrotor_fmu: Path) -> None:
+    """dt = 4 ms over a 2 ms FMU step: two FMU steps per command, 100 rows for 0.4 s."""
+    from cosim.master import RunSpec, run_spec
+
+    options = build_config({"dt": 0.004})
+    sub = run_spec(RunSpec("lqr", 1, str(quadrotor_fmu), duration=0.4, options=options,
+                           step=0.002, figure=False))
+    one = run_spec(RunSpec("lqr", 1, str(quadrotor_fmu), duration=0.4, options=options,
+                           figure=False))
+    assert sub.complete and sub.n_steps == one.n_steps == 100
+    np.testing.assert_allclose(np.diff(sub.t), 0.004)
+    assert sub.plant["communication_step"] == 0.002 and one.plant["communication_step"] == 0.004
+    # the same loop; the FMU's RK4 over 2 ms steps differs from one 4 ms step by ~1e-6
+    diff = np.abs(sub.outputs - one.outputs).max()
+    assert 0 < diff < 1e-4, diff
