@@ -743,7 +743,7 @@ def _check_existing(run: CampaignRun, run_dir: Path) -> None:
     new = dict(spec_document(run)["spec"])  # type: ignore[call-overload]
     for doc in (old, new):  # what does not change the result
         doc.pop("figure", None)
-        for key in ("file", "file_sha256"):  # same options from an edited file: same run
+        for key in ("file", "file_sha256", "identification"):  # provenance, not options
             doc.get("options", {}).pop(key, None)
     old, new = _leaves(old), _leaves(new)
     if old != new:

@@ -260,7 +260,7 @@ class ControllerConfig:
     ``baselines``: the tables (see their classes; defaults Table 2);
     ``identification``: free-form scalar provenance as ``((key, value), ...)``
     (recorded, never used by a controller); ``file`` and ``file_sha256``:
-    where it was read from (not options; ignored by ``==``).
+    where it was read from. The last three are not options: ``==`` ignores them.
     """
 
     dt: float = _opt(_PAPER.dt, "control period (a multiple of the communication step)", "s",
@@ -269,7 +269,7 @@ class ControllerConfig:
     sampling: SamplingTable = field(default_factory=SamplingTable)
     weights: WeightTable = field(default_factory=WeightTable)
     baselines: BaselineTable = field(default_factory=BaselineTable)
-    identification: tuple[tuple[str, Scalar], ...] = ()
+    identification: tuple[tuple[str, Scalar], ...] = field(default=(), compare=False)
     file: str | None = field(default=None, compare=False)
     file_sha256: str | None = field(default=None, compare=False)
 

@@ -150,7 +150,8 @@ def test_cosim_config_print(tmp_path: Path) -> None:
     f.write_text("[model]\nJ_xx = 0.013\n[identification]\nresidual = 2e-6\n")
     p = _cosim("config", "--print", str(f))
     assert p.returncode == 0, p.stderr
-    assert build_config(tomllib.loads(p.stdout)) == load_controller_config(f)
+    back = build_config(tomllib.loads(p.stdout))
+    assert back == load_controller_config(f) and back.identification == (("residual", 2e-6),)
     assert "J_xx = 0.013" in p.stdout and "samples = 500" in p.stdout
     p = _cosim("config", "--print")
     assert p.returncode == 0 and build_config(tomllib.loads(p.stdout)) == ControllerConfig()
