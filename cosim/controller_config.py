@@ -327,17 +327,32 @@ class ControllerConfig:
         raw = _merge(self.to_raw(), nest(flat))
         return dataclasses.replace(_from_raw(raw), file=self.file, file_sha256=self.file_sha256)
 
-    def to_toml(self) -> str:
-        """The configuration as a controller file that reads back to an equal configuration."""
-        lines = [f"# Effective controller configuration{' of ' + self.file if self.file else ''}"
-                 " (Table 2 for every key the file left out)."]
-        lines.append(_toml_line("dt", self.dt, _field_option("", "dt")))
+    def to_toml(self, tables: Sequence[str] | None = None,
+                header: str | None = None) -> str:
+        """The configuration as a controller file that reads back to an equal configuration.
+
+        ``tables``: write only these (of ``""`` for the top-level ``dt`` and
+        :data:`TABLES`; default all, the identification table when it has
+        keys), e.g. ``("model", "identification")`` for an identified
+        vehicle; ``header``: the comment line on top (default: says what
+        this is).
+        """
+        chosen = ("", *TABLES) if tables is None else tuple(tables)
+        for t in chosen:
+            if t not in ("", *TABLES):
+                raise ValueError(f"unknown table {t!r}; choose from {TABLES}")
+        if header is None:
+            header = (f"Effective controller configuration{' of ' + self.file if self.file else ''}"
+                      " (Table 2 for every key the file left out).")
+        lines = [f"# {header}"]
+        if "" in chosen:
+            lines.append(_toml_line("dt", self.dt, _field_option("", "dt")))
         for table in _TABLE_TYPES:
-            lines += ["", f"[{table}]"]
-            for opt in options():
-                if opt.table == table:
-                    lines.append(_toml_line(opt.key, self.value(opt), opt))
-        if self.identification:
+            if table in chosen:
+                lines += ["", f"[{table}]"]
+                lines += [_toml_line(o.key, self.value(o), o) for o in options()
+                          if o.table == table]
+        if self.identification and "identification" in chosen:
             lines += ["", "[identification]"]
             lines += [f"{_toml_key(k)} = {_toml_value(val)}" for k, val in self.identification]
         return "\n".join(lines) + "\n"

@@ -142,6 +142,15 @@ def test_printed_toml_reads_back_to_the_same_configuration() -> None:
         assert back == c, text
         assert back.identification == c.identification
     assert odd.baselines.boundary_layer == (1.5, 1.5, 1.5)
+    # only some tables, as `cosim identify` writes a vehicle: the rest stays Table 2
+    part = odd.to_toml(("model", "identification"), header="identified")
+    doc = tomllib.loads(part)
+    assert part.startswith("# identified\n") and set(doc) == {"model", "identification"}
+    back = build_config(doc)
+    assert back.model == odd.model and back.sampling == ControllerConfig().sampling
+    assert back.identification == odd.identification
+    with pytest.raises(ValueError, match="unknown table 'modle'"):
+        odd.to_toml(("modle",))
     assert json.loads(json.dumps(odd.to_dict()))["identification"]["plant"] == 'a "b" \\ c'
 
 
