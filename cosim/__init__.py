@@ -8,6 +8,9 @@
 * :mod:`cosim.indices`: ISE, ITAE, IAE and peak inputs.
 * :mod:`cosim.results`: run results on disk, the paper's Table 4.
 * :mod:`cosim.figures`: attitude and moment plots.
-* :mod:`cosim.controllers`: the registry of controller names.
+* :mod:`cosim.controller_config`: every controller option, the controller
+  file (TOML) and its validation.
+* :mod:`cosim.controllers`: the registry of controller names and
+  ``make_controller(name, config, seed)``.
 * :mod:`cosim.cli`: the ``cosim`` command line.
 """
