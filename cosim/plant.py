@@ -1,20 +1,26 @@
-"""The plant: an FMI 2.0 Co-Simulation FMU loaded and stepped through fmpy.
+"""The plant: an FMI 2.0 or 3.0 Co-Simulation FMU loaded and stepped through fmpy.
 
 :class:`FmuPlant` speaks the names of our own plant FMU (SPEC section 1)
 whatever FMU it drives: a :class:`~cosim.plant_map.PlantMap` ties them to a
 third-party FMU's variables and units (``None`` means our FMU, identity).
 
 Load time (constructor, :meth:`FmuPlant.require`): the file is a zip with a
-``modelDescription.xml``, FMI 2.0, a Co-Simulation interface and a binary
-for this platform; every mapped name exists and its causality, variability
+``modelDescription.xml``, FMI 2.0 or 3.0, a Co-Simulation interface and a
+binary for this platform; every mapped name exists and its causality, variability
 and type fit its use; the plant can serve the controller and condition
 (actuator outputs, disturbance inputs, initial state, step size). Every
 problem is a :class:`PlantLoadError` naming the file, the variable and what
 is wrong.
 
-Run time (:meth:`FmuPlant.do_step`): an fmi2Discard/Error/Fatal status or a
-non-finite output is a :class:`PlantRuntimeError` with the time, the
-variable and the FMU's own log messages.
+Run time (:meth:`FmuPlant.do_step`): an fmi2/fmi3 Discard/Error/Fatal status
+(FMI 3.0: also a step that asks to terminate, returns early or needs event
+handling) or a non-finite output is a :class:`PlantRuntimeError` with the
+time, the variable and the FMU's own log messages.
+
+The two FMI versions differ only in how the FMU is instantiated,
+initialised and called (:class:`_Api`); the plant map, the checks and the
+stepping loop are the same. FMI 3.0 real variables are ``Float64`` where
+FMI 2.0 has ``Real``.
 """
 
 from __future__ import annotations
@@ -55,6 +61,126 @@ MAX_LOG_LINES = 1000
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 _SETTABLE_CAUSALITIES = ("parameter", "input")
+
+FMI_VERSIONS = ("2.0", "3.0")
+"""The FMI versions the plant accepts (Co-Simulation)."""
+
+_FLOAT_TYPES = ("Real", "Float32", "Float64")
+# The integer types (FMI 2.0 Integer is 32-bit, an Enumeration at most 64-bit)
+# and their ranges, for start values.
+_INT_RANGES = {
+    f"{sign}Int{bits}": ((0, 2**bits - 1) if sign else (-(2 ** (bits - 1)), 2 ** (bits - 1) - 1))
+    for sign in ("", "U")
+    for bits in (8, 16, 32, 64)
+}
+_INT_RANGES["Integer"] = _INT_RANGES["Int32"]
+_INT_RANGES["Enumeration"] = _INT_RANGES["Int64"]
+
+
+class _Api:
+    """What differs between FMI 2.0 and 3.0 for the plant: names and the stepping calls.
+
+    ``prefix`` ``fmi2``/``fmi3``; ``real`` the type of the mapped variables
+    (``Real``/``Float64``); ``platform`` the binaries folder of this machine.
+    """
+
+    def __init__(self, version: str) -> None:
+        import fmpy
+
+        self.version = version
+        self.fmi3 = version == "3.0"
+        self.prefix = "fmi3" if self.fmi3 else "fmi2"
+        self.real = "Float64" if self.fmi3 else "Real"
+        self.platform = fmpy.platform_tuple if self.fmi3 else fmpy.platform
+
+    def slave(self, md: ModelDescription, unzipdir: str) -> Any:
+        """The fmpy Co-Simulation FMU object (loads the binary; no instance yet)."""
+        from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
+
+        return (FMU3Slave if self.fmi3 else FMU2Slave)(
+            guid=md.guid,
+            unzipDirectory=unzipdir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName="plant",
+        )
+
+    def instantiate(self, fmu: Any, log_message: Any) -> Any:
+        """Instantiate ``fmu`` with logging on, its messages going to
+        ``log_message(env, instance, status, category, message)``; returns the
+        callback objects that must stay alive as long as the instance."""
+        if self.fmi3:
+            fmu.instantiate(
+                loggingOn=True,
+                logMessage=lambda env, status, category, msg: log_message(
+                    env, b"plant", status, category, msg
+                ),
+            )
+            return fmu.logMessage
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+
+        callbacks = fmi2CallbackFunctions()
+        logger = fmi2CallbackLoggerTYPE(log_message)
+        callbacks.logger = logger
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        with contextlib.suppress(Exception):  # the proxy formats printf-style messages
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(callbacks))
+        fmu.instantiate(callbacks=callbacks, loggingOn=True)
+        return callbacks, logger
+
+    def setters(self, fmu: Any) -> dict[str, Any]:
+        """The fmpy setter of each variable type, for start values."""
+        if not self.fmi3:
+            return {
+                "Real": fmu.setReal,
+                "Integer": fmu.setInteger,
+                "Enumeration": fmu.setInteger,
+                "Boolean": fmu.setBoolean,
+            }
+        setters = {t: getattr(fmu, f"set{t}") for t in (*_FLOAT_TYPES[1:], *_INT_RANGES)
+                   if t not in ("Integer", "Enumeration")}  # fmt: skip
+        setters.update(Boolean=fmu.setBoolean, Enumeration=fmu.setInt64)
+        return setters
+
+    def initialize(self, call: Any, fmu: Any, t0: float) -> None:
+        """Set up the experiment at ``t0`` [s] and run initialisation;
+        ``call(what, time, fn, *args)`` checks each status."""
+        c = fmu.component
+        if self.fmi3:
+            call("fmi3EnterInitializationMode", t0, fmu.fmi3EnterInitializationMode,
+                 c, False, 0.0, t0, False, 0.0)  # fmt: skip
+        else:
+            call("fmi2SetupExperiment", t0, fmu.fmi2SetupExperiment, c, 0, 0.0, t0, 0, 0.0)
+            call("fmi2EnterInitializationMode", t0, fmu.fmi2EnterInitializationMode, c)
+        exit_init = f"{self.prefix}ExitInitializationMode"
+        call(exit_init, t0, getattr(fmu, exit_init), c)
+
+    def fast_calls(self, fmu: Any) -> tuple[Any, Any, Any, tuple[Any, ...], tuple[Any, ...]]:
+        """The C functions of the stepping loop, called directly: set and get of
+        the real variables, doStep, the arguments of doStep after the step
+        size, and the FMI 3.0 doStep flags (eventHandlingNeeded,
+        terminateSimulation, earlyReturn, lastSuccessfulTime; empty for FMI 2.0)."""
+        dll = fmu.dll
+        if not self.fmi3:
+            return dll.fmi2SetReal, dll.fmi2GetReal, dll.fmi2DoStep, (1,), ()
+        from fmpy.fmi3 import fmi3Boolean, fmi3Float64
+
+        flags = (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64())
+        tail = (True, *(ctypes.byref(f) for f in flags))
+        return dll.fmi3SetFloat64, dll.fmi3GetFloat64, dll.fmi3DoStep, tail, flags
+
+    def array_args(self, component: Any, vr: Any, n: int, buf: Any) -> tuple[Any, ...]:
+        """The arguments of a set/get call of ``n`` values (FMI 3.0 repeats the count)."""
+        return (component, vr, n, buf, n) if self.fmi3 else (component, vr, n, buf)
 
 
 class PlantLoadError(ValueError):
@@ -111,8 +237,9 @@ def read_description(path: str | Path) -> ModelDescription:
     """Read and check an FMU's model description (no extraction, no instance).
 
     Raises :class:`PlantLoadError` when the file is missing, not a zip, has
-    no ``modelDescription.xml``, is not FMI 2.0, has no Co-Simulation
-    interface or no binary for this platform.
+    no ``modelDescription.xml``, is neither FMI 2.0 nor 3.0, has no
+    Co-Simulation interface (Model Exchange or Scheduled Execution only) or
+    no binary for this platform.
     """
     import fmpy
     from fmpy.model_description import ValidationError, read_model_description
@@ -137,9 +264,10 @@ def read_description(path: str | Path) -> ModelDescription:
     except ElementTree.ParseError as exc:
         raise PlantLoadError(f"{p}: modelDescription.xml is not valid XML: {exc}") from None
     version = root.get("fmiVersion")
-    if version != "2.0":
+    if version not in FMI_VERSIONS:
         raise PlantLoadError(
-            f"{p}: fmiVersion is {version!r} in modelDescription.xml; only FMI 2.0 is supported"
+            f"{p}: fmiVersion is {version!r} in modelDescription.xml; only FMI 2.0 and 3.0 "
+            "are supported"
         )
     try:
         md = read_model_description(str(p), validate=True)
@@ -149,20 +277,29 @@ def read_description(path: str | Path) -> ModelDescription:
     except Exception as exc:  # fmpy raises bare Exception on unsupported content
         raise PlantLoadError(f"{p}: cannot read modelDescription.xml: {exc}") from None
     if md.coSimulation is None:
-        kinds = "Model Exchange only" if md.modelExchange is not None else "no interface at all"
+        others = [
+            kind
+            for kind, present in (
+                ("Model Exchange", md.modelExchange is not None),
+                ("Scheduled Execution", getattr(md, "scheduledExecution", None) is not None),
+            )
+            if present
+        ]
+        kinds = " and ".join(others) + " only" if others else "no interface at all"
         raise PlantLoadError(
-            f"{p}: FMU {md.modelName!r} has no Co-Simulation interface ({kinds}); "
-            "the master needs an FMI 2.0 Co-Simulation FMU"
+            f"{p}: FMU {md.modelName!r} (FMI {version}) has no Co-Simulation interface "
+            f"({kinds}); the master needs a Co-Simulation FMU (FMI 2.0 or 3.0)"
         )
     ident = md.coSimulation.modelIdentifier
-    binary = f"binaries/{fmpy.platform}/{ident}{fmpy.sharedLibraryExtension}"
+    platform = _Api(version).platform
+    binary = f"binaries/{platform}/{ident}{fmpy.sharedLibraryExtension}"
     if binary not in names:
         present = sorted(
             {n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2}
         )
         sources = any(n.startswith("sources/") and n.endswith(".c") for n in names)
         raise PlantLoadError(
-            f"{p}: no binary for this platform ({fmpy.platform}): {binary} is missing "
+            f"{p}: no binary for this platform ({platform}): {binary} is missing "
             f"(binaries present for: {', '.join(present) or 'none'}"
             + ("; the FMU has C sources, which fmpy can compile for this platform)" if sources
                else ")")
@@ -190,6 +327,8 @@ def settable_problem(var: ModelVariable) -> str | None:
         return "is a constant and cannot be set"
     if var.causality == "calculatedParameter":
         return "is a calculatedParameter (computed by the FMU) and cannot be set"
+    if var.causality == "structuralParameter":
+        return "is a structuralParameter (FMI 3.0 configuration mode is not used) and cannot be set"
     if var.causality == "output":
         return "is an output and cannot be set"
     if var.causality not in _SETTABLE_CAUSALITIES:
@@ -200,19 +339,22 @@ def settable_problem(var: ModelVariable) -> str | None:
 
 
 def coerce_start(var: ModelVariable, value: Any) -> float | int | bool | None:
-    """``value`` converted to the type of ``var``, or ``None`` when it does not fit."""
-    if var.type == "Real":
+    """``value`` converted to the type of ``var``, or ``None`` when it does not fit
+    (FMI 2.0 Real, Integer, Enumeration, Boolean; FMI 3.0 Float32/64, the
+    Int and UInt types within their range, Enumeration, Boolean)."""
+    if var.type in _FLOAT_TYPES:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             return None
         return float(value) if math.isfinite(value) else None
-    if var.type in ("Integer", "Enumeration"):
+    if var.type in _INT_RANGES:
         if isinstance(value, bool):
             return None
-        if isinstance(value, int):
-            return value
         if isinstance(value, float) and value.is_integer():
-            return int(value)
-        return None
+            value = int(value)
+        if not isinstance(value, int):
+            return None
+        low, high = _INT_RANGES[var.type]
+        return value if low <= value <= high else None
     if var.type == "Boolean":
         return value if isinstance(value, bool) else None
     return None
@@ -242,6 +384,7 @@ class FmuPlant:
         self._own = plant_map is None
         md = read_description(self.path)
         self.model_description = md
+        self._api = _Api(md.fmiVersion)
         self.guid: str = md.guid
         self.model_name: str = md.modelName
         self.log: list[str] = []
@@ -309,13 +452,16 @@ class FmuPlant:
         self._set_real: Any = None
         self._get_real: Any = None
         self._do_step: Any = None
+        self._set_args: tuple[Any, ...] = ()
+        self._get_args: tuple[Any, ...] = ()
+        self._step_tail: tuple[Any, ...] = ()
+        self._step_flags: tuple[Any, ...] = ()
         self._y = np.full(9, np.nan)
         self._fmu: Any = None
         self._unzipdir: str | None = None
         self._state = "loaded"  # loaded | instantiated | running | failed | closed
         self._time = 0.0
         self._callbacks: Any = None
-        self._logger: Any = None
 
     # ------------------------------------------------------------------ load
     def _where(self, table: str, ours: str) -> str:
@@ -337,8 +483,10 @@ class FmuPlant:
                 f"{_closest(mapped.name, self.model_description)}{hint}"
             )
         name = var.name
-        if var.type != "Real":
-            raise PlantLoadError(f"{where}: FMU variable {name!r} is {var.type}, expected Real")
+        if var.type != self._api.real:
+            raise PlantLoadError(
+                f"{where}: FMU variable {name!r} is {var.type}, expected {self._api.real}"
+            )
         if table == "outputs":
             if var.causality != "output":
                 raise PlantLoadError(
@@ -450,7 +598,7 @@ class FmuPlant:
         except FMICallException as exc:
             self._state = "failed"
             raise self._fail(
-                f"{what} returned fmi2{_STATUS[exc.status].capitalize()}"
+                f"{what} returned {self._api.prefix}{_STATUS[exc.status].capitalize()}"
                 if 0 <= exc.status < len(_STATUS)
                 else f"{what} returned status {exc.status}",
                 time,
@@ -465,14 +613,7 @@ class FmuPlant:
         Calling it again starts a fresh instance. ``dt`` [s] is the
         communication step the master will use (checked by :meth:`require`).
         """
-        from fmpy import calloc, extract, free
-        from fmpy.fmi2 import (
-            FMU2Slave,
-            fmi2CallbackAllocateMemoryTYPE,
-            fmi2CallbackFreeMemoryTYPE,
-            fmi2CallbackFunctions,
-            fmi2CallbackLoggerTYPE,
-        )
+        from fmpy import extract
 
         x0 = np.asarray(x0, dtype=float)
         if x0.shape != (6,) or not np.all(np.isfinite(x0)):
@@ -492,38 +633,26 @@ class FmuPlant:
             self._cleanup = weakref.finalize(self, shutil.rmtree, self._unzipdir, True)
             extract(str(self.path), self._unzipdir)
         md = self.model_description
+        api = self._api
         try:
-            fmu = FMU2Slave(
-                guid=md.guid,
-                unzipDirectory=self._unzipdir,
-                modelIdentifier=md.coSimulation.modelIdentifier,
-                instanceName="plant",
-            )
+            fmu = api.slave(md, self._unzipdir)
         except Exception as exc:  # fmpy raises bare Exception when the library will not load
             raise PlantLoadError(f"{self.path}: cannot load the FMU's binary: {exc}") from None
         self._fmu = fmu
-        callbacks = fmi2CallbackFunctions()
-        self._logger = fmi2CallbackLoggerTYPE(self._log_message)
-        callbacks.logger = self._logger
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        with contextlib.suppress(Exception):  # the proxy formats printf-style messages
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(ctypes.byref(callbacks))
-        self._callbacks = callbacks
         try:
-            fmu.instantiate(callbacks=callbacks, loggingOn=True)
+            self._callbacks = api.instantiate(fmu, self._log_message)
         except Exception:
             self._state = "failed"
             fmu.component = None
-            raise self._fail("fmi2Instantiate failed", t0) from None
+            what = "fmi3InstantiateCoSimulation" if api.fmi3 else "fmi2Instantiate"
+            raise self._fail(f"{what} failed", t0) from None
         self._state = "instantiated"
         c = fmu.component
         self._component = c
-        self._set_real = fmu.dll.fmi2SetReal
-        self._get_real = fmu.dll.fmi2GetReal
-        self._do_step = fmu.dll.fmi2DoStep
+        (self._set_real, self._get_real, self._do_step, self._step_tail,
+         self._step_flags) = api.fast_calls(fmu)  # fmt: skip
+        self._set_args = api.array_args(c, self._in_vr, self._n_in, self._in_buf)
+        self._get_args = api.array_args(c, self._out_vr, self._n_out, self._out_buf)
         # Keep the FMU's problems, not its call traces: when it declares
         # status categories (logStatusError ...), enable only those.
         wanted = [
@@ -532,7 +661,7 @@ class FmuPlant:
             if any(w in cat.name.lower() for w in ("error", "warning", "discard", "fatal"))
         ]
         if wanted:
-            self._call("fmi2SetDebugLogging", t0, fmu.setDebugLogging, True, wanted)
+            self._call(f"{api.prefix}SetDebugLogging", t0, fmu.setDebugLogging, True, wanted)
         self._time = float(t0)
 
         by_type: dict[str, tuple[list[int], list[Any]]] = {}
@@ -541,41 +670,36 @@ class FmuPlant:
             vrs.append(var.valueReference)
             vals.append(value)
         for ch in self._initial.values():
-            vrs, vals = by_type.setdefault("Real", ([], []))
+            vrs, vals = by_type.setdefault(api.real, ([], []))
             vrs.append(ch.vr)
             vals.append(float(x0[INITIAL_STATE.index(ch.ours)]) / ch.scale)
-        setters = {
-            "Real": fmu.setReal,
-            "Integer": fmu.setInteger,
-            "Enumeration": fmu.setInteger,
-            "Boolean": fmu.setBoolean,
-        }
+        setters = api.setters(fmu)
         for typ, (vrs, vals) in by_type.items():
-            self._call(f"fmi2Set{typ} of start values", t0, setters[typ], vrs, vals)
+            self._call(f"{api.prefix}Set{typ} of start values", t0, setters[typ], vrs, vals)
         self._write_raw(np.zeros(len(self._in_channels)), t0)
-        self._call("fmi2SetupExperiment", t0, fmu.fmi2SetupExperiment, c, 0, 0.0, t0, 0, 0.0)
-        self._call("fmi2EnterInitializationMode", t0, fmu.fmi2EnterInitializationMode, c)
-        self._call("fmi2ExitInitializationMode", t0, fmu.fmi2ExitInitializationMode, c)
+        api.initialize(self._call, fmu, t0)
         self._state = "running"
         self._read_outputs(t0)
 
     def _status(self, what: str, time: float, status: int) -> None:
-        """Fail on a status worse than fmi2Warning (warnings reach the log only)."""
+        """Fail on a status worse than Warning (warnings reach the log only)."""
         if status > 1:
             self._state = "failed"
             label = _STATUS[status].capitalize() if 0 <= status < len(_STATUS) else str(status)
-            raise self._fail(f"{what} returned fmi2{label}", time)
+            raise self._fail(f"{what} returned {self._api.prefix}{label}", time)
 
     def _write_raw(self, values: np.ndarray, time: float) -> None:
         self._in_view[:] = values
-        status = self._set_real(self._component, self._in_vr, self._n_in, self._in_buf)
+        status = self._set_real(*self._set_args)
         if status:
-            self._status("fmi2SetReal of the inputs", time, status)
+            api = self._api
+            self._status(f"{api.prefix}Set{api.real} of the inputs", time, status)
 
     def _read_outputs(self, time: float) -> None:
-        status = self._get_real(self._component, self._out_vr, self._n_out, self._out_buf)
+        status = self._get_real(*self._get_args)
         if status:
-            self._status("fmi2GetReal of the outputs", time, status)
+            api = self._api
+            self._status(f"{api.prefix}Get{api.real} of the outputs", time, status)
         y = self._out_view * self._out_scale
         if not np.isfinite(y).all():
             i = int(np.argmin(np.isfinite(y)))
@@ -625,16 +749,35 @@ class FmuPlant:
     def do_step(self, t: float, dt: float) -> None:
         """Advance the FMU from ``t`` by ``dt`` [s] with the inputs held.
 
-        Raises :class:`PlantRuntimeError` on an fmi2Discard/Error/Fatal
-        status (at time ``t``) or a non-finite output (at ``t + dt``); the
-        plant is then failed and only :meth:`close` remains.
+        Raises :class:`PlantRuntimeError` on a Discard/Error/Fatal status
+        (at time ``t``), an FMI 3.0 step that asks to terminate, returns
+        early or needs event handling, or a non-finite output (at ``t + dt``);
+        the plant is then failed and only :meth:`close` remains.
         """
         self._check_running()
-        status = self._do_step(self._component, t, dt, 1)
+        status = self._do_step(self._component, t, dt, *self._step_tail)
         if status:
-            self._status(f"fmi2DoStep from t = {t:.6g} s by {dt:g} s", t, status)
+            self._status(f"{self._api.prefix}DoStep from t = {t:.6g} s by {dt:g} s", t, status)
+        if self._step_flags:
+            self._check_step_flags(t, dt)
         self._time = float(t) + float(dt)
         self._read_outputs(self._time)
+
+    def _check_step_flags(self, t: float, dt: float) -> None:
+        """Fail when an FMI 3.0 doStep did not complete the step (the plant is
+        instantiated without event mode and without early return)."""
+        event, terminate, early, last = (f.value for f in self._step_flags)
+        what = f"fmi3DoStep from t = {t:.6g} s by {dt:g} s"
+        problem = (
+            "asked to terminate the simulation (terminateSimulation)" if terminate
+            else f"returned early at t = {last:.6g} s (earlyReturn)" if early
+            else "needs event handling (eventHandlingNeeded), which the master does not do"
+            if event
+            else None
+        )  # fmt: skip
+        if problem:
+            self._state = "failed"
+            raise self._fail(f"{what} {problem}", t)
 
     def _release(self) -> None:
         fmu = self._fmu
@@ -646,11 +789,11 @@ class FmuPlant:
                 try:
                     fmu.terminate()
                 except Exception as exc:  # keep closing; the failure goes to the log
-                    self.log.append(f"[close] fmi2Terminate failed: {exc}")
+                    self.log.append(f"[close] {self._api.prefix}Terminate failed: {exc}")
             try:
                 fmu.freeInstance()
             except Exception as exc:
-                self.log.append(f"[close] fmi2FreeInstance failed: {exc}")
+                self.log.append(f"[close] {self._api.prefix}FreeInstance failed: {exc}")
         else:
             with contextlib.suppress(Exception):
                 fmu.freeLibrary()

@@ -1,15 +1,17 @@
-"""Build the plant FMU (FMI 2.0 Co-Simulation) from the C sources in ``plant_fmu/``.
+"""Build the plant FMU (FMI 2.0 or 3.0 Co-Simulation) from the C sources in ``plant_fmu/``.
 
 Usage::
 
-    python plant_fmu/build.py [--out DIR]      # writes DIR/Quadrotor.fmu
+    python plant_fmu/build.py [--out DIR]           # writes DIR/Quadrotor.fmu (FMI 2.0)
+    python plant_fmu/build.py --fmi 3 [--out DIR]   # writes DIR/Quadrotor-fmi3.fmu (FMI 3.0)
 
-or from Python ``build_fmu(out_dir)`` / ``ensure_fmu()``.
+or from Python ``build_fmu(out_dir, fmi_version=2)`` / ``ensure_fmu()``.
 
 The binary is compiled with the system C compiler (``$CC``, else ``cc`` or
-``gcc``) against the FMI 2.0 headers shipped by the installed fmpy package.
+``gcc``) against the FMI 2.0 or 3.0 headers shipped by the installed fmpy
+package: the model file with ``fmi2_glue.c`` or ``fmi3_glue.c``.
 ``modelDescription.xml`` is generated from the variable table compiled into
-the binary itself (``fmuModelInfo()`` exported by ``fmi2_glue.c``), so the C
+the binary itself (``fmuModelInfo()`` exported by the glue), so the C
 model file is the single source of truth for names, causalities, units,
 descriptions and start values. The FMU also carries ``sources/`` so that
 ``fmpy compile`` can rebuild the binary on another machine.
@@ -44,6 +46,12 @@ DEFAULT_OUT_DIR = SOURCE_DIR / "build"
 GLUE_SOURCES = ("fmi2_glue.c", "model.h")
 """The generic FMI 2.0 glue, shared by every model."""
 
+FMI3_GLUE_SOURCES = ("fmi3_glue.c", "model.h")
+"""The generic FMI 3.0 glue, shared by every model."""
+
+FMI_VERSIONS = (2, 3)
+"""The FMI versions the build writes (``fmi_version`` arguments)."""
+
 # Mirrors of the constants in model.h.
 _REAL, _INTEGER = 0, 1
 _PARAMETER, _INPUT, _OUTPUT = 0, 1, 2
@@ -65,10 +73,17 @@ LOG_CATEGORIES = (
 """Log categories; the same list is in fmi2_glue.c."""
 
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+_DEFAULT_EXPERIMENT = '  <DefaultExperiment startTime="0.0" stopTime="1.0" stepSize="0.002"/>'
 
 
 class BuildError(RuntimeError):
     """The FMU could not be built (no compiler, failed compile, missing fmpy, bad table)."""
+
+
+def _check_version(fmi_version: int) -> int:
+    if isinstance(fmi_version, bool) or fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+    return int(fmi_version)
 
 
 @dataclass(frozen=True)
@@ -80,13 +95,28 @@ class FmuModel:
 
     @property
     def sources(self) -> tuple[str, ...]:
-        """All source files of the FMU (glue first), as names inside ``plant_fmu/``."""
-        return (*GLUE_SOURCES, self.model_file)
+        """All source files of the FMI 2.0 FMU (glue first), as names inside ``plant_fmu/``."""
+        return self.sources_for(2)
 
     @property
     def c_files(self) -> tuple[str, ...]:
-        """The C translation units."""
-        return tuple(name for name in self.sources if name.endswith(".c"))
+        """The C translation units of the FMI 2.0 FMU."""
+        return self.c_files_for(2)
+
+    def sources_for(self, fmi_version: int) -> tuple[str, ...]:
+        """All source files of the FMU of ``fmi_version`` (2 or 3), glue first."""
+        glue = GLUE_SOURCES if _check_version(fmi_version) == 2 else FMI3_GLUE_SOURCES
+        return (*glue, self.model_file)
+
+    def c_files_for(self, fmi_version: int) -> tuple[str, ...]:
+        """The C translation units of the FMU of ``fmi_version`` (2 or 3)."""
+        return tuple(name for name in self.sources_for(fmi_version) if name.endswith(".c"))
+
+    def fmu_name(self, fmi_version: int) -> str:
+        """The file name of the built FMU: ``<identifier>.fmu`` for FMI 2.0,
+        ``<identifier>-fmi3.fmu`` for FMI 3.0 (both fit in one folder)."""
+        suffix = "" if _check_version(fmi_version) == 2 else f"-fmi{fmi_version}"
+        return f"{self.identifier}{suffix}.fmu"
 
 
 QUADROTOR = FmuModel(identifier="Quadrotor", model_file="quadrotor.c")
@@ -143,21 +173,22 @@ class _CModelInfo(ctypes.Structure):
     ]
 
 
-def fmi_headers_dir() -> Path:
-    """Folder of the FMI 2.0 headers shipped by the installed fmpy package.
+def fmi_headers_dir(fmi_version: int = 2) -> Path:
+    """Folder of the FMI 2.0 (or 3.0) headers shipped by the installed fmpy package.
 
-    Raises ``BuildError`` when fmpy is missing or ships no FMI 2.0 headers.
+    Raises ``BuildError`` when fmpy is missing or ships no headers of that version.
     """
+    v = _check_version(fmi_version)
     try:
         import fmpy
     except ImportError as exc:
         raise BuildError(
-            "fmpy is not installed: the FMI 2.0 headers come from the fmpy package "
+            f"fmpy is not installed: the FMI {v}.0 headers come from the fmpy package "
             "(pip install fmpy)"
         ) from exc
     headers = Path(fmpy.__file__).resolve().parent / "c-code"
-    if not (headers / "fmi2Functions.h").is_file():
-        raise BuildError(f"the installed fmpy has no FMI 2.0 headers in {headers}")
+    if not (headers / f"fmi{v}Functions.h").is_file():
+        raise BuildError(f"the installed fmpy has no FMI {v}.0 headers in {headers}")
     return headers
 
 
@@ -171,37 +202,42 @@ def find_compiler() -> str:
     raise BuildError(f"no C compiler found (looked for {', '.join(candidates)} on PATH)")
 
 
-def _platform_binary() -> tuple[str, str]:
-    """FMI 2.0 platform folder and shared-library suffix of this machine."""
+def _platform_binary(fmi_version: int = 2) -> tuple[str, str]:
+    """Platform folder (FMI 2.0 ``linux64``, FMI 3.0 ``x86_64-linux``) and shared-library
+    suffix of this machine."""
     machine = platform.machine().lower()
     bits = "64" if machine in ("x86_64", "amd64", "aarch64", "arm64") else "32"
-    if sys.platform.startswith("linux"):
-        return f"linux{bits}", ".so"
-    if sys.platform == "darwin":
-        return f"darwin{bits}", ".dylib"
+    arch = {"amd64": "x86_64", "arm64": "aarch64"}.get(machine, machine)
+    if arch not in ("x86_64", "aarch64"):
+        arch = "x86"
+    for system, suffix in (("linux", ".so"), ("darwin", ".dylib")):
+        if sys.platform.startswith(system):
+            folder = f"{system}{bits}" if _check_version(fmi_version) == 2 else f"{arch}-{system}"
+            return folder, suffix
     raise BuildError(
         f"building the binary is supported on Linux and macOS only, not {sys.platform}; "
         "use 'fmpy compile' on an FMU built elsewhere"
     )
 
 
-def model_guid(model: FmuModel) -> str:
-    """Deterministic GUID of the FMU: a hash of its sources and of this build script."""
+def model_guid(model: FmuModel, fmi_version: int = 2) -> str:
+    """Deterministic GUID (FMI 3.0: instantiation token) of the FMU: a hash of its
+    sources and of this build script."""
     digest = hashlib.sha256()
-    for name in (*model.sources, "build.py"):
+    for name in (*model.sources_for(fmi_version), "build.py"):
         digest.update(name.encode())
         digest.update((SOURCE_DIR / name).read_bytes())
     return "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=5)) + "}"
 
 
-def _compile(model: FmuModel, sources: Path, binary: Path) -> str:
+def _compile(model: FmuModel, sources: Path, binary: Path, fmi_version: int = 2) -> str:
     """Compile the shared library; return the compiler's messages (warnings)."""
     compiler = find_compiler()
-    headers = fmi_headers_dir()
+    headers = fmi_headers_dir(fmi_version)
     command = [
         compiler, "-std=c99", "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Wpedantic",
         "-fvisibility=hidden", f"-I{sources}", f"-I{headers}", "-o", str(binary),
-        *(str(sources / name) for name in model.c_files), "-lm",
+        *(str(sources / name) for name in model.c_files_for(fmi_version)), "-lm",
     ]  # fmt: skip
     try:
         proc = subprocess.run(command, capture_output=True, text=True, check=False)
@@ -280,6 +316,23 @@ def _format_start(v: _Variable) -> str:
     return str(int(v.start)) if v.type == _INTEGER else repr(float(v.start))
 
 
+def _units_and_categories(table: _ModelTable) -> list[str]:
+    """The ``UnitDefinitions`` and ``LogCategories`` elements (the same in FMI 2.0 and 3.0)."""
+    lines = []
+    used_units = sorted({v.unit for v in table.variables if v.unit})
+    if used_units:
+        lines.append("  <UnitDefinitions>")
+        for unit in used_units:
+            exps = " ".join(f'{k}="{e}"' for k, e in UNITS[unit].items())
+            lines.append(f"    <Unit name={quoteattr(unit)}><BaseUnit {exps}/></Unit>")
+        lines.append("  </UnitDefinitions>")
+    lines.append("  <LogCategories>")
+    for name, description in LOG_CATEGORIES:
+        lines.append(f"    <Category name={quoteattr(name)} description={quoteattr(description)}/>")
+    lines.append("  </LogCategories>")
+    return lines
+
+
 def model_description_xml(model: FmuModel, table: _ModelTable, guid: str) -> str:
     """The modelDescription.xml text of ``model`` from its variable table."""
     lines = [
@@ -301,20 +354,10 @@ def model_description_xml(model: FmuModel, table: _ModelTable, guid: str) -> str
         *(f"      <File name={quoteattr(name)}/>" for name in model.c_files),
         "    </SourceFiles>",
         "  </CoSimulation>",
+        *_units_and_categories(table),
     ]
-    used_units = sorted({v.unit for v in table.variables if v.unit})
-    if used_units:
-        lines.append("  <UnitDefinitions>")
-        for unit in used_units:
-            exps = " ".join(f'{k}="{e}"' for k, e in UNITS[unit].items())
-            lines.append(f"    <Unit name={quoteattr(unit)}><BaseUnit {exps}/></Unit>")
-        lines.append("  </UnitDefinitions>")
-    lines.append("  <LogCategories>")
-    for name, description in LOG_CATEGORIES:
-        lines.append(f"    <Category name={quoteattr(name)} description={quoteattr(description)}/>")
     lines += [
-        "  </LogCategories>",
-        '  <DefaultExperiment startTime="0.0" stopTime="1.0" stepSize="0.002"/>',
+        _DEFAULT_EXPERIMENT,
         "  <ModelVariables>",
     ]
     outputs: list[int] = []
@@ -353,6 +396,81 @@ def model_description_xml(model: FmuModel, table: _ModelTable, guid: str) -> str
     return "\n".join(lines)
 
 
+def model_description_xml3(model: FmuModel, table: _ModelTable, token: str) -> str:
+    """The FMI 3.0 modelDescription.xml text of ``model`` from its variable table.
+
+    The same variables, value references, units, start values and model
+    structure as :func:`model_description_xml`, in FMI 3.0 form: typed
+    elements (``Float64``, ``Int32``), ``instantiationToken``, ``Output`` and
+    ``InitialUnknown`` by value reference, and the independent variable
+    ``time`` (value reference: the table's length).
+    """
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        "<fmiModelDescription",
+        '  fmiVersion="3.0"',
+        f"  modelName={quoteattr(table.model_name)}",
+        f"  instantiationToken={quoteattr(token)}",
+        f"  description={quoteattr(table.description)}",
+        '  generationTool="rmcmpc-cosim plant_fmu/build.py"',
+        '  variableNamingConvention="flat">',
+        "  <CoSimulation",
+        f"    modelIdentifier={quoteattr(model.identifier)}",
+        '    canHandleVariableCommunicationStepSize="true"',
+        '    canGetAndSetFMUState="true"',
+        '    canSerializeFMUState="true"',
+        '    hasEventMode="false"/>',
+        *_units_and_categories(table),
+        _DEFAULT_EXPERIMENT,
+        "  <ModelVariables>",
+        # FMI 3.0 wants the independent variable; the glue serves it after the table
+        f'    <Float64 name="time" valueReference="{len(table.variables)}" '
+        'causality="independent"',
+        '      variability="continuous" description="Simulation time" unit="s"/>',
+    ]
+    outputs: list[int] = []
+    for vr, v in enumerate(table.variables):
+        kind = "Int32" if v.type == _INTEGER else "Float64"
+        unit = f" unit={quoteattr(v.unit)}" if v.unit else ""
+        if v.causality == _INPUT:
+            attrs = f'causality="input" variability="continuous" start="{_format_start(v)}"'
+        elif v.causality == _OUTPUT:
+            attrs = 'causality="output" variability="continuous" initial="calculated"'
+            outputs.append(vr)
+        else:
+            attrs = (
+                'causality="parameter" variability="fixed" initial="exact" '
+                f'start="{_format_start(v)}"'
+            )
+        lines += [
+            f'    <{kind} name={quoteattr(v.name)} valueReference="{vr}"',
+            f"      description={quoteattr(v.description)} {attrs}{unit}/>",
+        ]
+    lines += ["  </ModelVariables>", "  <ModelStructure>"]
+    # Outputs are functions of the state only (model_outputs reads x):
+    # no direct feed-through from any input.
+    lines += [f'    <Output valueReference="{vr}" dependencies=""/>' for vr in outputs]
+    lines += [f'    <InitialUnknown valueReference="{vr}"/>' for vr in outputs]
+    lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
+    return "\n".join(lines)
+
+
+def build_description_xml3(model: FmuModel) -> str:
+    """``sources/buildDescription.xml`` of the FMI 3.0 FMU (what ``fmpy compile`` reads)."""
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        '<fmiBuildDescription fmiVersion="3.0">',
+        f"  <BuildConfiguration modelIdentifier={quoteattr(model.identifier)}>",
+        '    <SourceFileSet language="C99">',
+        *(f"      <SourceFile name={quoteattr(name)}/>" for name in model.c_files_for(3)),
+        "    </SourceFileSet>",
+        "  </BuildConfiguration>",
+        "</fmiBuildDescription>",
+        "",
+    ]
+    return "\n".join(lines)
+
+
 def _write_zip(target: Path, root: Path) -> None:
     """Zip the tree ``root`` into ``target`` deterministically and atomically."""
     files = sorted(p for p in root.rglob("*") if p.is_file())
@@ -371,18 +489,23 @@ def _write_zip(target: Path, root: Path) -> None:
         raise
 
 
-def build_model(model: FmuModel, out_dir: Path | str | None = None) -> BuildResult:
-    """Build ``out_dir/<identifier>.fmu`` for ``model`` (default ``out_dir``: ``plant_fmu/build``).
+def build_model(
+    model: FmuModel, out_dir: Path | str | None = None, fmi_version: int = 2
+) -> BuildResult:
+    """Build ``out_dir/<identifier>.fmu`` (FMI 2.0) or ``out_dir/<identifier>-fmi3.fmu``
+    (``fmi_version=3``) for ``model`` (default ``out_dir``: ``plant_fmu/build``).
 
     Raises ``BuildError`` (one-line message) on no compiler, a failed
-    compile, missing fmpy or an invalid variable table.
+    compile, missing fmpy or an invalid variable table, ``ValueError`` on an
+    ``fmi_version`` other than 2 or 3.
     """
+    v = _check_version(fmi_version)
     out = Path(out_dir) if out_dir is not None else DEFAULT_OUT_DIR
-    for name in model.sources:
+    for name in model.sources_for(v):
         if not (SOURCE_DIR / name).is_file():
             raise BuildError(f"source file {SOURCE_DIR / name} is missing")
-    platform_dir, suffix = _platform_binary()
-    guid = model_guid(model)
+    platform_dir, suffix = _platform_binary(v)
+    guid = model_guid(model, v)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -391,7 +514,7 @@ def build_model(model: FmuModel, out_dir: Path | str | None = None) -> BuildResu
         staging = Path(staging_name)
         sources = staging / "sources"
         sources.mkdir()
-        for name in model.sources:
+        for name in model.sources_for(v):
             shutil.copyfile(SOURCE_DIR / name, sources / name)
         (sources / "fmu_config.h").write_text(
             "/* Written by plant_fmu/build.py. */\n"
@@ -402,48 +525,62 @@ def build_model(model: FmuModel, out_dir: Path | str | None = None) -> BuildResu
         binaries = staging / "binaries" / platform_dir
         binaries.mkdir(parents=True)
         binary = binaries / f"{model.identifier}{suffix}"
-        compiler_output = _compile(model, sources, binary)
+        compiler_output = _compile(model, sources, binary, v)
         table = _read_table(binary)
-        (staging / "modelDescription.xml").write_text(model_description_xml(model, table, guid))
-        target = out / f"{model.identifier}.fmu"
+        if v == 2:
+            description = model_description_xml(model, table, guid)
+        else:
+            description = model_description_xml3(model, table, guid)
+            (sources / "buildDescription.xml").write_text(build_description_xml3(model))
+        (staging / "modelDescription.xml").write_text(description)
+        target = out / model.fmu_name(v)
         _write_zip(target, staging)
     return BuildResult(path=target.resolve(), guid=guid, compiler_output=compiler_output)
 
 
-def build_fmu(out_dir: Path | str | None = None) -> Path:
-    """Build ``out_dir/Quadrotor.fmu`` (default ``plant_fmu/build``) and return its path.
+def build_fmu(out_dir: Path | str | None = None, fmi_version: int = 2) -> Path:
+    """Build ``out_dir/Quadrotor.fmu`` (FMI 2.0) or ``out_dir/Quadrotor-fmi3.fmu``
+    (``fmi_version=3``; default ``out_dir`` ``plant_fmu/build``) and return its path.
 
     Raises ``BuildError`` (one-line message) on no compiler, a failed
     compile or missing fmpy.
     """
-    result = build_model(QUADROTOR, out_dir)
+    result = build_model(QUADROTOR, out_dir, fmi_version)
     if result.compiler_output:
         print(f"plant_fmu: compiler messages:\n{result.compiler_output}", file=sys.stderr)
     return result.path
 
 
-def ensure_fmu(out_dir: Path | str | None = None) -> Path:
-    """Return ``out_dir/Quadrotor.fmu`` (default ``plant_fmu/build``), building it first when
-    it is missing or older than any of its sources or this build script."""
+def ensure_fmu(out_dir: Path | str | None = None, fmi_version: int = 2) -> Path:
+    """Return ``out_dir/Quadrotor.fmu`` (``Quadrotor-fmi3.fmu`` for ``fmi_version=3``;
+    default ``out_dir`` ``plant_fmu/build``), building it first when it is missing or
+    older than any of its sources or this build script."""
     out = Path(out_dir) if out_dir is not None else DEFAULT_OUT_DIR
-    target = out / f"{QUADROTOR.identifier}.fmu"
+    target = out / QUADROTOR.fmu_name(fmi_version)
     if target.is_file():
         built = target.stat().st_mtime
-        inputs = [SOURCE_DIR / name for name in (*QUADROTOR.sources, "build.py")]
+        inputs = [SOURCE_DIR / name for name in (*QUADROTOR.sources_for(fmi_version), "build.py")]
         if all(p.stat().st_mtime <= built for p in inputs):
             return target.resolve()
-    return build_fmu(out)
+    return build_fmu(out, fmi_version)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command line: ``python plant_fmu/build.py [--out DIR]``; prints the FMU path."""
-    parser = argparse.ArgumentParser(description="Build the Quadrotor plant FMU (FMI 2.0 CS).")
+    """Command line: ``python plant_fmu/build.py [--fmi {2,3}] [--out DIR]``; prints the FMU
+    path."""
+    parser = argparse.ArgumentParser(
+        description="Build the Quadrotor plant FMU (FMI 2.0 or 3.0 Co-Simulation)."
+    )
     parser.add_argument(
         "--out", type=Path, default=None, help=f"output folder (default {DEFAULT_OUT_DIR})"
     )
+    parser.add_argument(
+        "--fmi", type=int, choices=FMI_VERSIONS, default=2,
+        help="FMI version: 2 (Quadrotor.fmu, default) or 3 (Quadrotor-fmi3.fmu)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     try:
-        path = build_fmu(args.out)
+        path = build_fmu(args.out, args.fmi)
     except BuildError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
