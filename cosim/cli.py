@@ -214,6 +214,8 @@ def build_parser() -> argparse.ArgumentParser:
     build = sub.add_parser("build-plant", help="build the quadrotor plant FMU")
     build.add_argument("--out", type=Path, default=None, metavar="DIR",
                        help="output folder (default plant_fmu/build)")
+    build.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                       help="FMI version: 2 (Quadrotor.fmu, default) or 3 (Quadrotor-fmi3.fmu)")
     return parser
 
 
@@ -375,10 +377,10 @@ def cmd_table(args: argparse.Namespace) -> int:
 
 
 def cmd_build_plant(args: argparse.Namespace) -> int:
-    """``cosim build-plant``: build the FMU and print its path."""
+    """``cosim build-plant``: build the FMU (FMI 2.0 or 3.0) and print its path."""
     from plant_fmu.build import build_fmu
 
-    path = build_fmu(args.out)
+    path = build_fmu(args.out, args.fmi)
     print(path)
     return EXIT_OK
 

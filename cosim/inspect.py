@@ -1,6 +1,6 @@
 """``cosim inspect FILE.fmu``: what an FMU is, what it has, and a suggested plant map.
 
-:func:`inspect_fmu` reports the FMU's identity (FMI version, model,
+:func:`inspect_fmu` reports an FMI 2.0 or 3.0 FMU's identity (FMI version, model,
 generation tool, GUID, Co-Simulation capabilities, platforms, default
 experiment), its variables (name, causality, variability, type, unit,
 start, description) and, from names, units and descriptions, a suggested
@@ -23,6 +23,7 @@ from cosim.plant import (
     COMMAND_INPUTS,
     DISTURBANCE_INPUTS,
     INITIAL_STATE,
+    START_TYPES,
     STATE_OUTPUTS,
     PlantLoadError,
     read_description,
@@ -128,7 +129,7 @@ def _wanted(ours: str) -> tuple[str, str, str]:
 
 
 def _group(var: ModelVariable, f: _Feature) -> str | None:
-    if var.type != "Real":
+    if var.type not in ("Real", "Float64"):  # what the plant reads and writes
         return None
     if var.causality == "output":
         return "output"
@@ -224,7 +225,7 @@ def suggested_map_text(md: ModelDescription) -> str:
         v
         for v in md.modelVariables
         if v.name not in used and settable_problem(v) is None and v.causality == "parameter"
-        and v.type in ("Real", "Integer", "Boolean") and v.start is not None
+        and v.type in START_TYPES and v.type != "Enumeration" and v.start is not None
     ]
     lines += ["", "[start]  # raw FMU start values set before initialisation; uncomment to change"]
     for v in params:
@@ -246,6 +247,8 @@ def _capabilities(md: ModelDescription) -> str:
         "canBeInstantiatedOnlyOncePerProcess",
         "providesDirectionalDerivative",
     )
+    if md.fmiVersion.startswith("3"):
+        flags += ("hasEventMode", "providesIntermediateUpdate", "mightReturnEarlyFromDoStep")
     return ", ".join(f"{f}={'yes' if getattr(cs, f, False) else 'no'}" for f in flags)
 
 
@@ -253,10 +256,10 @@ def inspect_fmu(path: str | Path) -> str:
     """The report of ``cosim inspect``: identity, variables and a suggested plant map.
 
     Raises :class:`~cosim.plant.PlantLoadError` when the file is not an FMU
-    at all (missing, not a zip, no or unreadable modelDescription.xml, not
-    FMI 2.0). An FMU the master cannot run for another reason (no
-    Co-Simulation interface, no binary for this platform) is still
-    reported, with the problem stated.
+    at all (missing, not a zip, no or unreadable modelDescription.xml,
+    neither FMI 2.0 nor 3.0). An FMU the master cannot run for another
+    reason (no Co-Simulation interface, no binary for this platform) is
+    still reported, with the problem stated.
     """
     from fmpy import supported_platforms
     from fmpy.model_description import read_model_description
@@ -294,7 +297,8 @@ def inspect_fmu(path: str | Path) -> str:
         f"  generation tool  {md.generationTool or '?'} ({md.generationDateAndTime or 'no date'})",
         f"  GUID             {md.guid}",
         f"  interfaces       {'Co-Simulation' if md.coSimulation else ''}"
-        f"{' Model-Exchange' if md.modelExchange else ''}".rstrip(),
+        f"{' Model-Exchange' if md.modelExchange else ''}"
+        f"{' Scheduled-Execution' if getattr(md, 'scheduledExecution', None) else ''}".rstrip(),
         f"  model identifier {ident or '-'}",
         f"  capabilities     {_capabilities(md)}",
         f"  platforms        {platforms}",

@@ -76,6 +76,9 @@ _INT_RANGES = {
 _INT_RANGES["Integer"] = _INT_RANGES["Int32"]
 _INT_RANGES["Enumeration"] = _INT_RANGES["Int64"]
 
+START_TYPES = (*_FLOAT_TYPES, *_INT_RANGES, "Boolean")
+"""Variable types (FMI 2.0 and 3.0) whose start values :func:`coerce_start` converts."""
+
 
 class _Api:
     """What differs between FMI 2.0 and 3.0 for the plant: names and the stepping calls.

@@ -489,7 +489,7 @@ static void refresh_initial_outputs(Instance *inst)
     }
 }
 
-static const char *type_name(int type) { return type == MODEL_REAL ? "Float64" : "Int32"; }
+static const char *type_name(int type) { return type == MODEL_REAL ? "a Float64" : "an Int32"; }
 
 /* The independent variable time (readable only) has the value reference
  * after the model's table. */
@@ -499,7 +499,7 @@ static int check_vr(const Instance *inst, const char *function, fmi3ValueReferen
 {
     if (vr >= (fmi3ValueReference)MODEL_INFO.n_variables ||
         MODEL_INFO.variables[vr].type != type) {
-        log_error(inst, "%s: value reference %u is not a %s variable of %s", function, vr,
+        log_error(inst, "%s: value reference %u is not %s variable of %s", function, vr,
                   type_name(type), MODEL_INFO.model_name);
         return 0;
     }

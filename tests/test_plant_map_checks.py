@@ -127,14 +127,14 @@ def test_no_model_description(tmp_path: Path) -> None:
     assert "no modelDescription.xml" in load_error(path)
 
 
-@pytest.mark.parametrize("version", ["1.0", "3.0"])
-def test_not_fmi2(third_party_fmus: dict[str, Path], tmp_path: Path, version: str) -> None:
+@pytest.mark.parametrize("version", ["1.0", "3.0-beta.2", "4.0"])
+def test_not_fmi2_or_fmi3(third_party_fmus: dict[str, Path], tmp_path: Path, version: str) -> None:
     path = broken_copy(
         third_party_fmus["deg"], tmp_path / "v.fmu",
         edit_xml=sub(r'fmiVersion="2\.0"', f'fmiVersion="{version}"'),
     )
     msg = load_error(path)
-    assert f"fmiVersion is '{version}'" in msg and "only FMI 2.0" in msg
+    assert f"fmiVersion is '{version}'" in msg and "only FMI 2.0 and 3.0" in msg
 
 
 def test_no_cosimulation_interface(third_party_fmus: dict[str, Path], tmp_path: Path) -> None:
