@@ -358,8 +358,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     inst->category_on[CAT_CALLS] = inst->logging_on;
     set_start_values(inst);
     inst->phase = PH_INSTANTIATED;
-    log_call(inst, "fmi3InstantiateCoSimulation: %s instantiated as %s", MODEL_INFO.model_name,
-             inst->instance_name);
+    log_call(inst, "fmi3InstantiateCoSimulation: %s instantiated", MODEL_INFO.model_name);
     return inst;
 }
 
