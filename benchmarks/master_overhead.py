@@ -3,9 +3,11 @@
 Runs the real plant FMU for N steps with a cheap PD controller (a few us per
 step, measured separately), and prints per-step wall times:
 the master's bookkeeping (recording, disturbance, progress, timing), the
-plant's fmi2 calls (write, doStep, read) and the whole loop.
+plant's FMI calls (write, doStep, read) and the whole loop.
 
-    python benchmarks/master_overhead.py [--steps 15000] [--condition 4]
+    python benchmarks/master_overhead.py [--steps 15000] [--condition 4] [--fmi {2,3}]
+
+``--fmi 3`` runs the FMI 3.0 build of the same plant (``Quadrotor-fmi3.fmu``).
 """
 
 from __future__ import annotations
@@ -46,8 +48,9 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=15000)
     ap.add_argument("--condition", type=int, default=4)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of the plant")
     args = ap.parse_args()
-    fmu = ensure_fmu()
+    fmu = ensure_fmu(fmi_version=args.fmi)
     rows = []
     for _ in range(args.repeats):
         r = run_closed_loop(FmuPlant(fmu), CheapPD(), condition(args.condition),
@@ -56,9 +59,10 @@ def main() -> None:
         rows.append(r.timing)
     best = min(rows, key=lambda t: t["loop_total_s"])
     n = args.steps
-    print(f"{n} steps of condition {args.condition}, best of {args.repeats}:")
+    print(f"{n} steps of condition {args.condition}, FMI {args.fmi}.0 plant, "
+          f"best of {args.repeats}:")
     print(f"  master bookkeeping  {best['master'] * 1e6:8.2f} us/step")
-    print(f"  plant fmi2 calls    {best['plant'] * 1e6:8.2f} us/step")
+    print(f"  plant fmi{args.fmi} calls    {best['plant'] * 1e6:8.2f} us/step")
     print(f"  controller (PD)    {best['controller'] * 1e6:8.2f} us/step")
     print(f"  whole loop          {best['loop_total_s'] / n * 1e6:8.2f} us/step")
 

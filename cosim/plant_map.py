@@ -21,9 +21,11 @@ and initial values are divided by it on the way in)::
     [start]                   # optional: raw FMU start values before initialisation
     Ixx = 0.010
 
-Our own FMU needs no map (:meth:`PlantMap.identity`). Whether the mapped
-names exist in a given FMU, and whether their causality fits, is checked by
-:class:`cosim.plant.FmuPlant` when it loads the FMU.
+Our own FMU needs no map (:meth:`PlantMap.identity`). The map is the same
+for FMI 2.0 and FMI 3.0 FMUs: it names variables, not types or value
+references. Whether the mapped names exist in a given FMU, and whether their
+causality and type fit (``Real`` in FMI 2.0, ``Float64`` in FMI 3.0), is
+checked by :class:`cosim.plant.FmuPlant` when it loads the FMU.
 """
 
 from __future__ import annotations

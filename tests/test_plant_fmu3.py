@@ -37,12 +37,11 @@ from test_plant_fmu import (
     SPEC_PARAMETERS,
     X0,
     Plant,
-    inputs_at,
     reference_trajectory,
     start_values,
 )
 
-from plant_fmu.build import QUADROTOR, build_model
+from plant_fmu.build import QUADROTOR, build_model, ensure_fmu
 
 FMI_ERROR = 3
 
@@ -74,9 +73,9 @@ class Plant2(Plant):
         self.fmu.exitInitializationMode()
 
 
-class Plant3:
+class Plant3(Plant):
     """fmpy's FMU3Slave around one instance, with the log messages captured;
-    the same methods as ``Plant`` (FMI 2.0)."""
+    ``Plant``'s stepping with the FMI 3.0 calls."""
 
     def __init__(self, unzipped, name: str = "plant", token: str | None = None,
                  log: list[str] | None = None, **instantiate: object) -> None:  # fmt: skip
@@ -120,22 +119,6 @@ class Plant3:
 
     def outputs(self) -> np.ndarray:
         return np.array(self.fmu.getFloat64([self.vr[n] for n in OUTPUTS]))
-
-    def step(self, dt: float) -> None:
-        self.fmu.doStep(self.time, dt)
-        self.time += dt
-
-    def run(self, times: np.ndarray, inputs=inputs_at) -> np.ndarray:
-        out = [self.outputs()]
-        for t0, t1 in zip(times[:-1], times[1:], strict=True):
-            self.set_inputs(*inputs(t0))
-            self.fmu.doStep(t0, t1 - t0)
-            self.time = t1
-            out.append(self.outputs())
-        return np.array(out)
-
-    def close(self) -> None:
-        self.fmu.freeInstance()
 
 
 @pytest.fixture
@@ -240,6 +223,17 @@ def test_model_description_is_the_fmi2_table_in_fmi3_form(
     assert [u.variable.name for u in md3.initialUnknowns] == list(OUTPUTS)
     assert {u.name for u in md3.unitDefinitions} == {u.name for u in md2.unitDefinitions}
     assert [c.name for c in md3.logCategories] == [c.name for c in md2.logCategories]
+
+
+def test_ensure_fmu_keeps_both_builds_apart(tmp_path: Path) -> None:
+    fmi3 = ensure_fmu(tmp_path, fmi_version=3)
+    assert fmi3 == (tmp_path / "Quadrotor-fmi3.fmu").resolve()
+    mtime = fmi3.stat().st_mtime_ns
+    fmi2 = ensure_fmu(tmp_path)  # the FMI 2.0 build beside it
+    assert fmi2.name == "Quadrotor.fmu" and fmi3.stat().st_mtime_ns == mtime
+    assert ensure_fmu(tmp_path, fmi_version=3) == fmi3 and fmi3.stat().st_mtime_ns == mtime
+    assert read_model_description(str(fmi3)).fmiVersion == "3.0"
+    assert read_model_description(str(fmi2)).fmiVersion == "2.0"
 
 
 def test_command_line_builds_fmi3(tmp_path: Path) -> None:
