@@ -90,7 +90,6 @@ class _Api:
     def __init__(self, version: str) -> None:
         import fmpy
 
-        self.version = version
         self.fmi3 = version == "3.0"
         self.prefix = "fmi3" if self.fmi3 else "fmi2"
         self.real = "Float64" if self.fmi3 else "Real"
