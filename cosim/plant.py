@@ -760,26 +760,23 @@ class FmuPlant:
         status = self._do_step(self._component, t, dt, *self._step_tail)
         if status:
             self._status(f"{self._api.prefix}DoStep from t = {t:.6g} s by {dt:g} s", t, status)
-        if self._step_flags:
-            self._check_step_flags(t, dt)
+        flags = self._step_flags
+        if flags and (flags[0].value or flags[1].value or flags[2].value):
+            self._step_flags_error(t, dt)
         self._time = float(t) + float(dt)
         self._read_outputs(self._time)
 
-    def _check_step_flags(self, t: float, dt: float) -> None:
-        """Fail when an FMI 3.0 doStep did not complete the step (the plant is
-        instantiated without event mode and without early return)."""
+    def _step_flags_error(self, t: float, dt: float) -> None:
+        """Fail: an FMI 3.0 doStep raised a flag, so it did not complete the step
+        (the plant is instantiated without event mode and without early return)."""
         event, terminate, early, last = (f.value for f in self._step_flags)
-        what = f"fmi3DoStep from t = {t:.6g} s by {dt:g} s"
         problem = (
             "asked to terminate the simulation (terminateSimulation)" if terminate
             else f"returned early at t = {last:.6g} s (earlyReturn)" if early
             else "needs event handling (eventHandlingNeeded), which the master does not do"
-            if event
-            else None
         )  # fmt: skip
-        if problem:
-            self._state = "failed"
-            raise self._fail(f"{what} {problem}", t)
+        self._state = "failed"
+        raise self._fail(f"fmi3DoStep from t = {t:.6g} s by {dt:g} s {problem}", t)
 
     def _release(self) -> None:
         fmu = self._fmu
