@@ -1,9 +1,10 @@
-"""The plant of SPEC section 1 as an FMI 2.0 Co-Simulation FMU built from C source.
+"""The plant of SPEC section 1 as an FMI 2.0 (or 3.0) Co-Simulation FMU built from C source.
 
 ``build_fmu(out_dir)`` compiles ``out_dir/Quadrotor.fmu`` (default
-``plant_fmu/build``); ``ensure_fmu()`` returns the default build, rebuilding it
-when it is missing or older than its sources; both raise ``BuildError`` with a
-one-line message. See ``plant_fmu/README.md``.
+``plant_fmu/build``; ``fmi_version=3``: ``Quadrotor-fmi3.fmu``);
+``ensure_fmu()`` returns the default build, rebuilding it when it is missing
+or older than its sources; both raise ``BuildError`` with a one-line
+message. See ``plant_fmu/README.md``.
 """
 
 from plant_fmu.build import BuildError, build_fmu, ensure_fmu
