@@ -166,18 +166,13 @@ def test_build_is_warning_free_and_deterministic(quadrotor_fmu3: Path, tmp_path:
         build_model(QUADROTOR, tmp_path, fmi_version=1)
 
 
-@pytest.mark.parametrize("version", [2, 3])
-def test_fmpy_validate_reports_no_problems(
-    quadrotor_fmu: Path, quadrotor_fmu3: Path, version: int
-) -> None:
+def test_fmpy_validate_reports_no_problems(quadrotor_fmu3: Path) -> None:
+    """(The FMI 2.0 build: test_plant_fmu.test_fmpy_validate_reports_no_problems.)"""
     from fmpy.validation import validate_fmu
 
-    fmu = {2: quadrotor_fmu, 3: quadrotor_fmu3}[version]
-    assert validate_fmu(str(fmu)) == []
-    proc = subprocess.run(
-        [sys.executable, "-m", "fmpy.cli", "validate", str(fmu)],
-        capture_output=True, text=True, check=False,
-    )  # fmt: skip
+    assert validate_fmu(str(quadrotor_fmu3)) == []
+    proc = subprocess.run([sys.executable, "-m", "fmpy.cli", "validate", str(quadrotor_fmu3)],
+                          capture_output=True, text=True, check=False)  # fmt: skip
     assert proc.returncode == 0 and "No problems found" in proc.stdout
 
 
