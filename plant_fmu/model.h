@@ -1,6 +1,6 @@
 /*
- * model.h -- the interface between the generic FMI 2.0 Co-Simulation glue
- * (fmi2_glue.c) and one model file (e.g. quadrotor.c).
+ * model.h -- the interface between the generic Co-Simulation glue (FMI 2.0:
+ * fmi2_glue.c, FMI 3.0: fmi3_glue.c) and one model file (e.g. quadrotor.c).
  *
  * A model file defines
  *   - its variable table (MODEL_INFO): every variable's name, type,
@@ -15,7 +15,7 @@
  * The glue keeps every variable's value in one array of doubles indexed by
  * value reference (Integer variables hold whole numbers), integrates the
  * state with classic RK4 over each communication step and implements the
- * FMI 2.0 API around it.
+ * FMI 2.0 or 3.0 API around it.
  */
 #ifndef PLANT_FMU_MODEL_H
 #define PLANT_FMU_MODEL_H

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import re
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -229,6 +230,29 @@ def test_ensure_fmu_keeps_both_builds_apart(tmp_path: Path) -> None:
     assert ensure_fmu(tmp_path, fmi_version=3) == fmi3 and fmi3.stat().st_mtime_ns == mtime
     assert read_model_description(str(fmi3)).fmiVersion == "3.0"
     assert read_model_description(str(fmi2)).fmiVersion == "2.0"
+
+
+def test_fmpy_compile_rebuilds_the_binary_from_sources(
+    quadrotor_fmu3: Path, unzipped3, tmp_path: Path
+) -> None:
+    if shutil.which("cmake") is None:
+        pytest.skip("cmake is not installed (fmpy compile needs it)")
+    from fmpy.build import build_platform_binary
+
+    folder = tmp_path / "unzipped"
+    zipfile.ZipFile(quadrotor_fmu3).extractall(folder)
+    shutil.rmtree(folder / "binaries")
+    (tmp_path / "cmake").mkdir()
+    build_platform_binary(folder.resolve(), build_dir=tmp_path / "cmake")  # buildDescription.xml
+    assert (folder / "binaries" / "x86_64-linux" / "Quadrotor.so").is_file()
+    times = np.arange(0, 51) * 0.01
+    results = []
+    for where in (unzipped3, (str(folder), *unzipped3[1:])):
+        p = Plant3(where)
+        p.start(start_values(n_substeps=4))
+        results.append(p.run(times))
+        p.close()
+    np.testing.assert_allclose(results[1], results[0], rtol=0, atol=1e-12)
 
 
 def test_command_line_builds_fmi3(tmp_path: Path) -> None:
