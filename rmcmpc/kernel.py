@@ -58,13 +58,16 @@ from __future__ import annotations
 import os
 import threading
 
+from rmcmpc import vector_width  # noqa: F401  (before numba is imported)
+
+# isort: split
 import numba
 import numpy as np
 from numba import njit, prange
 
 from rmcmpc.sampling import derive_key, fill_normals, pair_count, sincos
 
-LANES = 8
+LANES = 32
 """Samples per block (the vectorised inner-loop length)."""
 
 NX = 9
@@ -76,21 +79,26 @@ _INV_TWO_PI = 1.0 / (2.0 * np.pi)
 _PI = np.pi
 
 # scratch rows of a block (each LANES long): the 9 states, a copy of the previous
-# step's states (for the exact fallback), the four propagated trig values (sin phi,
-# cos phi, sin theta, cos theta), the structured noise e of the step, cost, the
+# step's states (for the exact fallback), the five propagated trig values (sin phi,
+# cos phi, sin theta, cos theta, 1 / cos theta), the structured noise e of the step, cost, the
 # per-lane step-size check. Constant row offsets: LLVM needs them to see the
 # lanes are independent and vectorise.
 _XB = 9
 _T = 18
-_E = 22
-_JR = 25
-_CHK = 26
-NROWS = 27
+_E = 23
+_JR = 26
+_CHK = 27
+NROWS = 28
 
 _ROT_MAX = 1.0 / 32.0
 """Largest angle increment |d| [rad] the Taylor rotation :func:`_rot` is exact for
 (2.5e-17); at dt = 2 ms the fast path holds up to angular rates of about 7 rad/s."""
 _ROT_MAX2 = _ROT_MAX * _ROT_MAX
+_REC_MAX = 1.0 / 16.0
+"""Largest |1 - cos(theta') / cos(theta)| between a stage's angle and the step's for
+which :func:`_recip` is exact; e is added to the step-size check as (e _ROT_MAX /
+_REC_MAX)^2, so a step within the check has |e| <= _REC_MAX."""
+_REC_W = (_ROT_MAX / _REC_MAX) ** 2
 MODEL_CODES = {"rigid6": 0, "lagged9": 1}
 
 THREADING_LAYER = "workqueue"
@@ -138,9 +146,22 @@ def _rot(s, c, d):
 
 
 @njit(inline="always", cache=True)
-def _rates_sc(sp, cp, st, ct, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz):
-    """:func:`_rates` with the sines and cosines of phi and theta given."""
-    ic = 1.0 / ct
+def _recip(c, r):
+    """(1 / c, e) from r close to 1 / c, without a division: with e = 1 - c r,
+    1 / c = r / (1 - e) = r (1 + e)(1 + e^2)(1 + e^4)(1 + e^8) + O(e^16), relative
+    error below 6e-20 for |e| <= :data:`_REC_MAX` (the caller checks e)."""
+    e = 1.0 - c * r
+    e2 = e * e
+    e4 = e2 * e2
+    q = r + r * e
+    q = q + q * e2
+    q = q + q * e4
+    return q + q * (e4 * e4), e
+
+
+@njit(inline="always", cache=True)
+def _rates_sc(sp, cp, st, ic, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz):
+    """:func:`_rates` with sin/cos phi, sin theta and ic = 1 / cos theta given."""
     a = wy * sp + wz * cp
     return (
         wx + a * st * ic,
@@ -153,9 +174,8 @@ def _rates_sc(sp, cp, st, ct, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz)
 
 
 @njit(inline="always", cache=True)
-def _rates_sj(sp, cp, st, ct, wx, wy, wz, ex, ey, ez, bx, by, bz):
+def _rates_sj(sp, cp, st, ic, wx, wy, wz, ex, ey, ez, bx, by, bz):
     """:func:`_rates_sc` with the inertia folded in: b = a / J, e = tau / J."""
-    ic = 1.0 / ct
     a = wy * sp + wz * cp
     return (
         wx + a * st * ic,
@@ -168,23 +188,26 @@ def _rates_sj(sp, cp, st, ct, wx, wy, wz, ex, ey, ez, bx, by, bz):
 
 
 @njit(inline="always", cache=True)
-def _rk4_rigid_rot(x0, x1, x2, x3, x4, x5, sp, cp, st, ct, u0, u1, u2, dt,
+def _rk4_rigid_rot(x0, x1, x2, x3, x4, x5, sp, cp, st, ct, ic, u0, u1, u2, dt,
                    ax, ay, az, ijx, ijy, ijz):
     """RK4 step of the rigid model with the stage angles' sin/cos rotated from the
-    step's (sp, cp, st, ct) by :func:`_rot`; also returns the rotated sin/cos of the
-    new angles and chk = the sum of the squared angle increments (the rotations are
-    exact when chk <= _ROT_MAX2)."""
+    step's (sp, cp, st, ct) by :func:`_rot` and 1 / cos theta from the step's ic by
+    :func:`_recip`; also returns the rotated sin/cos and 1 / cos theta of the new
+    angles and chk = the sum of the squared angle increments and weighted reciprocal
+    residuals (the rotations and reciprocals are exact when chk <= _ROT_MAX2)."""
     h = 0.5 * dt
     # the input is held over the step: scale it once, (a w w + u) / J = (a / J) w w + u / J
     bx, by, bz = ax * ijx, ay * ijy, az * ijz
     ex, ey, ez = u0 * ijx, u1 * ijy, u2 * ijz
-    k0, k1, k2, k3, k4, k5 = _rates_sj(sp, cp, st, ct, x3, x4, x5, ex, ey, ez, bx, by, bz)
+    k0, k1, k2, k3, k4, k5 = _rates_sj(sp, cp, st, ic, x3, x4, x5, ex, ey, ez, bx, by, bz)
     s0, s1, s2, s3, s4, s5 = k0, k1, k2, k3, k4, k5
     d0, d1 = h * k0, h * k1
     chk = d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
-    k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ct_, x3 + h * k3, x4 + h * k4,
+    ic_, e = _recip(ct_, ic)
+    chk += _REC_W * (e * e)
+    k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ic_, x3 + h * k3, x4 + h * k4,
                                        x5 + h * k5, ex, ey, ez, bx, by, bz)
     s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
     s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
@@ -192,7 +215,9 @@ def _rk4_rigid_rot(x0, x1, x2, x3, x4, x5, sp, cp, st, ct, u0, u1, u2, dt,
     chk += d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
-    k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ct_, x3 + h * k3, x4 + h * k4,
+    ic_, e = _recip(ct_, ic)
+    chk += _REC_W * (e * e)
+    k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ic_, x3 + h * k3, x4 + h * k4,
                                        x5 + h * k5, ex, ey, ez, bx, by, bz)
     s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
     s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
@@ -200,7 +225,9 @@ def _rk4_rigid_rot(x0, x1, x2, x3, x4, x5, sp, cp, st, ct, u0, u1, u2, dt,
     chk += d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
-    k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ct_, x3 + dt * k3, x4 + dt * k4,
+    ic_, e = _recip(ct_, ic)
+    chk += _REC_W * (e * e)
+    k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ic_, x3 + dt * k3, x4 + dt * k4,
                                        x5 + dt * k5, ex, ey, ez, bx, by, bz)
     g = dt / 6.0
     y0 = x0 + g * (s0 + k0)
@@ -209,18 +236,20 @@ def _rk4_rigid_rot(x0, x1, x2, x3, x4, x5, sp, cp, st, ct, u0, u1, u2, dt,
     chk += d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
+    ic_, e = _recip(ct_, ic)
+    chk += _REC_W * (e * e)
     return (
         y0, y1, x2 + g * (s2 + k2), x3 + g * (s3 + k3), x4 + g * (s4 + k4),
-        x5 + g * (s5 + k5), sp_, cp_, st_, ct_, chk,
+        x5 + g * (s5 + k5), sp_, cp_, st_, ct_, ic_, chk,
     )
 
 
 @njit(inline="always", cache=True)
-def _rk4_lagged_rot(x0, x1, x2, x3, x4, x5, t0, t1, t2, sp, cp, st, ct, u0, u1, u2, dt,
+def _rk4_lagged_rot(x0, x1, x2, x3, x4, x5, t0, t1, t2, sp, cp, st, ct, ic, u0, u1, u2, dt,
                     ax, ay, az, ijx, ijy, ijz, ita):
     """:func:`_rk4_lagged` with rotated sin/cos, as :func:`_rk4_rigid_rot`."""
     h = 0.5 * dt
-    k0, k1, k2, k3, k4, k5 = _rates_sc(sp, cp, st, ct, x3, x4, x5, t0, t1, t2,
+    k0, k1, k2, k3, k4, k5 = _rates_sc(sp, cp, st, ic, x3, x4, x5, t0, t1, t2,
                                        ax, ay, az, ijx, ijy, ijz)
     k6, k7, k8 = (u0 - t0) * ita, (u1 - t1) * ita, (u2 - t2) * ita
     s0, s1, s2, s3, s4, s5, s6, s7, s8 = k0, k1, k2, k3, k4, k5, k6, k7, k8
@@ -229,7 +258,9 @@ def _rk4_lagged_rot(x0, x1, x2, x3, x4, x5, t0, t1, t2, sp, cp, st, ct, u0, u1, 
     chk = d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
-    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ct_, x3 + h * k3, x4 + h * k4,
+    ic_, e = _recip(ct_, ic)
+    chk += _REC_W * (e * e)
+    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ic_, x3 + h * k3, x4 + h * k4,
                                        x5 + h * k5, y6, y7, y8, ax, ay, az, ijx, ijy, ijz)
     k6, k7, k8 = (u0 - y6) * ita, (u1 - y7) * ita, (u2 - y8) * ita
     s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
@@ -240,7 +271,9 @@ def _rk4_lagged_rot(x0, x1, x2, x3, x4, x5, t0, t1, t2, sp, cp, st, ct, u0, u1, 
     chk += d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
-    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ct_, x3 + h * k3, x4 + h * k4,
+    ic_, e = _recip(ct_, ic)
+    chk += _REC_W * (e * e)
+    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ic_, x3 + h * k3, x4 + h * k4,
                                        x5 + h * k5, y6, y7, y8, ax, ay, az, ijx, ijy, ijz)
     k6, k7, k8 = (u0 - y6) * ita, (u1 - y7) * ita, (u2 - y8) * ita
     s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
@@ -251,7 +284,9 @@ def _rk4_lagged_rot(x0, x1, x2, x3, x4, x5, t0, t1, t2, sp, cp, st, ct, u0, u1, 
     chk += d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
-    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ct_, x3 + dt * k3, x4 + dt * k4,
+    ic_, e = _recip(ct_, ic)
+    chk += _REC_W * (e * e)
+    k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ic_, x3 + dt * k3, x4 + dt * k4,
                                        x5 + dt * k5, y6, y7, y8, ax, ay, az, ijx, ijy, ijz)
     k6, k7, k8 = (u0 - y6) * ita, (u1 - y7) * ita, (u2 - y8) * ita
     g = dt / 6.0
@@ -261,10 +296,12 @@ def _rk4_lagged_rot(x0, x1, x2, x3, x4, x5, t0, t1, t2, sp, cp, st, ct, u0, u1, 
     chk += d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
+    ic_, e = _recip(ct_, ic)
+    chk += _REC_W * (e * e)
     return (
         z0, z1, x2 + g * (s2 + k2), x3 + g * (s3 + k3), x4 + g * (s4 + k4),
         x5 + g * (s5 + k5), t0 + g * (s6 + k6), t1 + g * (s7 + k7), t2 + g * (s8 + k8),
-        sp_, cp_, st_, ct_, chk,
+        sp_, cp_, st_, ct_, ic_, chk,
     )
 
 
@@ -433,6 +470,7 @@ def _step_exact(model, b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, i
         b[(_T + 1) * L + ln] = cp
         b[(_T + 2) * L + ln] = st
         b[(_T + 3) * L + ln] = ct
+        b[(_T + 4) * L + ln] = 1.0 / ct
 
 
 @njit(parallel=True, fastmath=_FM, cache=True)
@@ -482,6 +520,7 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
     cz = np.sqrt(1.0 - ar_coeff * ar_coeff)
     sp0, cp0 = sincos(x0[0])
     st0, ct0 = sincos(x0[1])
+    ic0 = 1.0 / ct0
     for blk in prange(nblk):
         b = buf[blk]
         nb = nbuf[blk]
@@ -497,6 +536,7 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
             b[(_T + 1) * L + ln] = cp0
             b[(_T + 2) * L + ln] = st0
             b[(_T + 3) * L + ln] = ct0
+            b[(_T + 4) * L + ln] = ic0
             b[_E * L + ln] = 0.0
             b[(_E + 1) * L + ln] = 0.0
             b[(_E + 2) * L + ln] = 0.0
@@ -529,9 +569,10 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                     b[(_XB + 5) * L + ln] = x5_
                     b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
                                                    fr, wrap, wt, rt, axis_w)
-                    y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, chk = _rk4_rigid_rot(
+                    y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk = _rk4_rigid_rot(
                         x0_, x1_, x2_, x3_, x4_, x5_, b[_T * L + ln], b[(_T + 1) * L + ln],
-                        b[(_T + 2) * L + ln], b[(_T + 3) * L + ln], q0 + v0, q1 + v1, q2 + v2,
+                        b[(_T + 2) * L + ln], b[(_T + 3) * L + ln], b[(_T + 4) * L + ln],
+                        q0 + v0, q1 + v1, q2 + v2,
                         dt, ax, ay, az, ijx, ijy, ijz,
                     )
                     b[ln] = y0
@@ -544,6 +585,7 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                     b[(_T + 1) * L + ln] = c1
                     b[(_T + 2) * L + ln] = c2
                     b[(_T + 3) * L + ln] = c3
+                    b[(_T + 4) * L + ln] = c4
                     b[_CHK * L + ln] = chk
             else:
                 for ln in range(L):
@@ -564,9 +606,10 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                     b[(_XB + 8) * L + ln] = t2_
                     b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
                                                    fr, wrap, wt, rt, axis_w)
-                    y0, y1, y2, y3, y4, y5, y6, y7, y8, c0, c1, c2, c3, chk = _rk4_lagged_rot(
+                    y0, y1, y2, y3, y4, y5, y6, y7, y8, c0, c1, c2, c3, c4, chk = _rk4_lagged_rot(
                         x0_, x1_, x2_, x3_, x4_, x5_, t0_, t1_, t2_, b[_T * L + ln],
                         b[(_T + 1) * L + ln], b[(_T + 2) * L + ln], b[(_T + 3) * L + ln],
+                        b[(_T + 4) * L + ln],
                         q0 + v0, q1 + v1, q2 + v2, dt, ax, ay, az, ijx, ijy, ijz, ita,
                     )
                     b[ln] = y0
@@ -582,6 +625,7 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                     b[(_T + 1) * L + ln] = c1
                     b[(_T + 2) * L + ln] = c2
                     b[(_T + 3) * L + ln] = c3
+                    b[(_T + 4) * L + ln] = c4
                     b[_CHK * L + ln] = chk
             # an angle increment beyond _ROT_MAX in any lane (fast spin, theta near
             # 90 deg): redo this block's step with full range-reduced sin/cos

@@ -37,6 +37,9 @@ from __future__ import annotations
 
 import math
 
+from rmcmpc import vector_width  # noqa: F401  (before numba is imported)
+
+# isort: split
 import numpy as np
 from llvmlite import ir as llvm_ir
 from numba import njit, types
