@@ -63,6 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--warmup", type=int, default=10)
     args = ap.parse_args(argv)
+    import rmcmpc.vector_width  # noqa: F401  (before numba: 512-bit vectors on AVX-512)
+
     try:
         import torch
         from pytorch_mppi import MPPI

@@ -110,6 +110,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
+    import rmcmpc.vector_width  # noqa: F401  (before numba: 512-bit vectors on AVX-512)
+
+    # isort: split
     import numba
 
     if args.layer:

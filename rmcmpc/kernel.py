@@ -779,22 +779,3 @@ def buffers(samples: int, horizon: int) -> tuple[np.ndarray, np.ndarray, np.ndar
     return (np.empty((nb, NROWS * LANES)), np.empty((nb, rows, LANES), dtype=np.float32),
             np.empty(nb * LANES))
 
-
-def warm_up() -> None:
-    """Compile (or load from the on-disk cache) every kernel with the project's argument types."""
-    H = 2
-    x0 = np.zeros(NX)
-    m = np.zeros((H, 3))
-    ref = np.zeros((H, 6))
-    W = np.eye(6)
-    R = np.eye(3)
-    params = np.array([0.01, 0.011, 0.015, 0.02])
-    buf, nbuf, costs = buffers(LANES, H)
-    out = np.empty((H, 3))
-    idx = np.empty(2, dtype=np.int64)
-    ec = np.empty(2)
-    optimise_phase(np.int64(0), x0, m, m, ref, 1.0, W, R, 0.1, np.int64(0), 0.0, np.int64(0),
-                   np.int64(0), np.int64(0), np.int64(1), np.int64(LANES), np.int64(2), params,
-                   0.002, buf, nbuf, costs, out, idx, ec, np.empty((H, 3)))
-    pred = np.empty((H, NX))
-    predict(np.int64(0), x0, m, 0.002, params, pred)

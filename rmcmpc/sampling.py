@@ -49,14 +49,6 @@ NOISE_KINDS = ("iid", "held", "ar1")
 """Names of the noise structures, in the order of their integer codes."""
 
 _MASK64 = (1 << 64) - 1
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
-_MIX2 = np.uint64(0x94D049BB133111EB)
-_KSTEP = np.uint64(0xD1B54A32D192ED03)
-_KITER = np.uint64(0x8CB92BA72F3D8DD7)
-_S30 = np.uint64(30)
-_S27 = np.uint64(27)
-_S31 = np.uint64(31)
 _S32 = np.uint64(32)
 _S62 = np.uint64(62)
 _ZERO = np.uint64(0)
@@ -113,14 +105,6 @@ def derive_key(seed: int, step: int, iteration: int, phase: int) -> np.uint64:
     return np.uint64(z)
 
 
-@njit(cache=True)
-def derive_key_compiled(seed, step, iteration, phase):
-    """:func:`derive_key` inside compiled code (same value, uint64 arithmetic)."""
-    z = _mix64(np.uint64(seed) + _GOLDEN)
-    z = _mix64(z ^ (np.uint64(step) * _KSTEP))
-    return _mix64(z ^ (np.uint64((iteration << 1) | phase) * _KITER + _ONE))
-
-
 @intrinsic
 def _f64_bits(typingctx, x):
     """Bit pattern of a float64 as uint64 (an LLVM bitcast; vectorises)."""
@@ -143,13 +127,6 @@ def _bits_f64(typingctx, b):
         return builder.bitcast(args[0], llvm_ir.DoubleType())
 
     return types.float64(b), codegen
-
-
-@njit(inline="always", cache=True)
-def _mix64(z):
-    z = (z ^ (z >> _S30)) * _MIX1
-    z = (z ^ (z >> _S27)) * _MIX2
-    return z ^ (z >> _S31)
 
 
 @njit(inline="always", cache=True)
@@ -405,7 +382,3 @@ def noise(
                 np.float64(ar_coeff), out)
     return out
 
-
-def standard_normals(key: np.uint64, samples: int, horizon: int) -> np.ndarray:
-    """The raw i.i.d. N(0, 1) draws eps, shape (samples, horizon, 3)."""
-    return noise(key, samples, horizon, "iid")

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import rmcmpc.vector_width  # noqa: F401  (first: it must run before numba is imported)
+
+# isort: split
+
 from pathlib import Path
 
 import pytest

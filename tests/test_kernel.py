@@ -69,11 +69,6 @@ def test_keys_differ_by_every_counter() -> None:
     assert len(keys) == 24
 
 
-def test_compiled_key_derivation_matches_python() -> None:
-    for args in [(0, 0, 0, 0), (7, 3, 2, 1), (2**62 + 5, 10**9, 9, 0)]:
-        assert sampling.derive_key_compiled(*args) == derive_key(*args)
-
-
 def test_normals_are_standard_normal() -> None:
     e = noise(derive_key(7, 3, 0, 0), 4000, 50, "iid")  # 600,000 draws
     z = e.ravel()
