@@ -23,11 +23,10 @@ from cosim.names import (
     COMMAND_INPUTS,
     DISTURBANCE_INPUTS,
     INITIAL_STATE,
-    START_TYPES,
     STATE_OUTPUTS,
     PlantLoadError,
 )
-from cosim.plant import read_description, settable_problem
+from cosim.plant import START_TYPES, read_description, settable_problem
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription, ModelVariable
