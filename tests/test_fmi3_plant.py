@@ -171,8 +171,8 @@ FMI2_NAMES = (("Int32", "Integer"), ("Float64", "Real"))
 @pytest.mark.parametrize(
     ("changes", "needle"),
     [
-        ({"outputs": {"phi": "ph1"}}, "[outputs] phi: no variable 'ph1' in the FMU; closest "
-                                      "names: phi"),
+        ({"outputs": {"phi": "ph1"}}, "[outputs] phi: no variable 'ph1' in the FMU (did you "
+                                      "mean phi"),
         ({"outputs": {"phi": "n_substeps"}}, "FMU variable 'n_substeps' is Int32, expected "
                                              "Float64"),
         ({"outputs": {"phi": "phi_0"}}, "has causality 'parameter'; a measured output must"),
@@ -182,7 +182,7 @@ FMI2_NAMES = (("Int32", "Integer"), ("Float64", "Real"))
         ({"start": {"n_substeps": 2.5}}, "value 2.5 does not fit the FMU variable's type Int32"),
         ({"start": {"n_substeps": 2**40}}, "does not fit the FMU variable's type Int32"),
         ({"start": {"n_substeps": True}}, "value True does not fit the FMU variable's type Int32"),
-        ({"start": {"J_x": 0.01}}, "[start] J_x: no such variable in the FMU; closest names"),
+        ({"start": {"J_x": 0.01}}, "[start] J_x: no such variable in the FMU (did you mean"),
     ],
 )
 def test_plant_map_errors_as_for_the_fmi2_build(
