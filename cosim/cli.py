@@ -211,6 +211,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "plant map")
     inspect.add_argument("fmu", type=Path, metavar="FILE.fmu")
 
+    from cosim import controller_export
+
+    controller_export.add_parser(sub)
     build = sub.add_parser("build-plant", help="build the quadrotor plant FMU")
     build.add_argument("--out", type=Path, default=None, metavar="DIR",
                        help="output folder (default plant_fmu/build)")
@@ -406,8 +409,16 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
 
 
+def cmd_export_controller(args: argparse.Namespace) -> int:
+    """``cosim export-controller``: see :mod:`cosim.controller_export`."""
+    from cosim.controller_export import cmd_export_controller
+
+    return cmd_export_controller(args)
+
+
 COMMANDS = {"run": cmd_run, "table": cmd_table, "build-plant": cmd_build_plant,
-            "inspect": cmd_inspect, "campaign": cmd_campaign}
+            "inspect": cmd_inspect, "campaign": cmd_campaign,
+            "export-controller": cmd_export_controller}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
