@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from cosim.controller_fmu import controller_label
 from cosim.controllers import controller_names
 from cosim.scenario import CONDITION_NUMBERS, parse_condition_list
 
@@ -89,10 +90,12 @@ def parse_conditions(text: str) -> list[int]:
 
 def parse_controllers(text: str) -> list[str]:
     """Parse a comma-separated controller list such as ``rmcmpc,mcmpc``."""
+    from cosim.controller_fmu import is_fmu_controller
+
     names = [s.strip() for s in text.split(",") if s.strip()]
     known = controller_names()
     for n in names:
-        if n not in known:
+        if n not in known and not is_fmu_controller(n):
             raise argparse.ArgumentTypeError(
                 f"unknown controller {n!r}; choose from {', '.join(known)}")
     if not names:
@@ -154,6 +157,8 @@ def _add_plant_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant-map", type=Path, default=None, metavar="MAP.toml",
                    help="plant map of a third-party FMU: which of its variables and units "
                         "stand for ours (see README; `cosim inspect` suggests one)")
+    p.add_argument("--controller-map", type=Path, default=None, metavar="MAP.toml",
+                   help="controller map of a controller FMU (--controller fmu:PATH.fmu)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -164,7 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="one closed-loop run: indices, result.csv, run.json, "
                          "attitude.png")
-    run.add_argument("--controller", required=True, choices=controller_names())
+    run.add_argument("--controller", required=True, type=_controller_name,
+                     metavar="{" + ",".join(controller_names()) + ",fmu:PATH.fmu}")
     run.add_argument("--condition", required=True, type=_condition, metavar="N",
                      help="condition 1-8 (SPEC section 5)")
     run.add_argument("--duration", type=_positive_float, default=30.0, metavar="S",
@@ -237,9 +243,21 @@ def _controller_kwargs(args: argparse.Namespace) -> dict[str, object]:
             "noise": args.noise, "ar_coeff": args.ar_coeff}
 
 
+def _controller_name(text: str) -> str:
+    """One ``--controller``: a registered name or ``fmu:PATH.fmu``."""
+    names = parse_controllers(text)
+    if len(names) != 1:
+        raise argparse.ArgumentTypeError(f"give one controller, got {text!r}")
+    return names[0]
+
+
 def _check_controller(name: str, args: argparse.Namespace, seed: int) -> None:
+    from cosim.controller_fmu import check_fmu_controller, is_fmu_controller
     from cosim.controllers import make_controller
 
+    if is_fmu_controller(name):
+        check_fmu_controller(name, args)
+        return
     try:
         make_controller(name, seed=seed, **_controller_kwargs(args))  # type: ignore[arg-type]
     except ValueError as exc:
@@ -250,6 +268,7 @@ def _check_plant(plant: Path, plant_map: Path | None = None,
                  conditions: Sequence[int] = (), controllers: Sequence[str] = (),
                  args: argparse.Namespace | None = None) -> None:
     """Load the plant (and its map) and check it serves every controller x condition."""
+    from cosim.controller_fmu import is_fmu_controller, load_fmu_controller
     from cosim.controllers import make_controller
     from cosim.plant import FmuPlant, PlantLoadError
     from cosim.plant_map import PlantMap
@@ -260,7 +279,8 @@ def _check_plant(plant: Path, plant_map: Path | None = None,
         fmu = FmuPlant(plant, pm)
         for name in controllers:
             kwargs = {} if args is None else _controller_kwargs(args)
-            ctrl = make_controller(name, **kwargs)  # type: ignore[arg-type]
+            ctrl = (load_fmu_controller(name, getattr(args, "controller_map", None))
+                    if is_fmu_controller(name) else make_controller(name, **kwargs))  # type: ignore[arg-type]
             for c in conditions:
                 cond = condition(c)
                 fmu.require(n_measured=ctrl.n_measured, disturbance=not cond.disturbance.is_zero,
@@ -280,16 +300,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     _check_controller(args.controller, args, args.seed)
     plant = _resolve_plant(args)
     _check_plant(plant, args.plant_map, [args.condition], [args.controller], args)
-    out = args.out or Path("results") / f"{args.controller}-condition{args.condition}"
+    label = controller_label(args.controller, args.controller_map)
+    out = args.out or Path("results") / f"{label}-condition{args.condition}"
     spec = RunSpec(controller=args.controller, condition=args.condition, plant=str(plant),
                    duration=args.duration, seed=args.seed, out_dir=str(out),
                    plant_map=None if args.plant_map is None else str(args.plant_map),
+                   controller_map=None if args.controller_map is None else str(args.controller_map),
                    **_controller_kwargs(args))  # type: ignore[arg-type]
     n = int(round(args.duration / spec.dt))
-    with tqdm(total=n, unit="step", desc=f"{args.controller} c{args.condition}",
+    with tqdm(total=n, unit="step", desc=f"{label} c{args.condition}",
               mininterval=1.0, file=sys.stderr) as bar:
         result = run_spec(spec, progress=bar.update)
-    print(f"{args.controller} on {result.condition['name']}, seed {args.seed}, "
+    print(f"{label} on {result.condition['name']}, seed {args.seed}, "
           f"{result.n_steps} steps of {spec.dt} s; plant {plant}")
     print(format_indices(result.indices(), "per-step"))
     print(format_indices(result.indices(), "integral"))
@@ -331,10 +353,12 @@ def cmd_table(args: argparse.Namespace) -> int:
     _check_plant(plant, args.plant_map, args.conditions, args.controllers, args)
     out: Path = args.out
     seeds = [args.seed + i for i in range(args.seeds)]
+    labels = {ctrl: controller_label(ctrl, args.controller_map) for ctrl in args.controllers}
     specs = [
         RunSpec(controller=ctrl, condition=c, plant=str(plant), duration=args.duration,
-                seed=s, out_dir=str(out / "runs" / f"c{c}-{ctrl}-s{s}"),
+                seed=s, out_dir=str(out / "runs" / f"c{c}-{labels[ctrl]}-s{s}"),
                 plant_map=None if args.plant_map is None else str(args.plant_map),
+                controller_map=None if args.controller_map is None else str(args.controller_map),
                 **_controller_kwargs(args))  # type: ignore[arg-type]
         for c in args.conditions for ctrl in args.controllers for s in seeds
     ]
@@ -353,9 +377,9 @@ def cmd_table(args: argparse.Namespace) -> int:
     except CampaignError as exc:
         raise UsageError(str(exc)) from None
     records, interrupted, reused = made.records, made.interrupted, made.resumed
-    table = build_table(records, args.conditions, args.controllers, args.outlier_factor)
+    table = build_table(records, args.conditions, list(labels.values()), args.outlier_factor)
     title = (f"Performance indices, {args.duration:g} s per run, "
-             f"controllers {', '.join(args.controllers)}")
+             f"controllers {', '.join(labels.values())}")
     paths = write_table(table, out, title)
     figures = []
     for c in args.conditions:

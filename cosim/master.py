@@ -239,6 +239,7 @@ class RunSpec:
     ar_coeff: float | None = None  # AR(1) coefficient of the ar1 noise; None: config default
     start_values: tuple[tuple[str, float], ...] = ()
     disturbance_scale: float = 1.0
+    controller_map: str | None = None  # map of a controller FMU (controller "fmu:PATH.fmu")
 
 
 def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> RunResult:
@@ -248,10 +249,15 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     cond = condition(spec.condition)
     if spec.disturbance_scale != 1.0:
         cond = _scale_disturbance(cond, spec.disturbance_scale)
-    ctrl = make_controller(spec.controller, dt=spec.dt, seed=spec.seed, preset=spec.preset,
-                           sigma=spec.sigma, iterations=spec.iterations, samples=spec.samples,
-                           horizon=spec.horizon, model=spec.model, noise=spec.noise,
-                           ar_coeff=spec.ar_coeff)
+    from cosim.controller_fmu import is_fmu_controller, load_fmu_controller
+
+    if is_fmu_controller(spec.controller):  # fmu:PATH.fmu, see cosim.controller_fmu
+        ctrl: Controller = load_fmu_controller(spec.controller, spec.controller_map, dt=spec.dt)
+    else:
+        ctrl = make_controller(spec.controller, dt=spec.dt, seed=spec.seed, preset=spec.preset,
+                               sigma=spec.sigma, iterations=spec.iterations,
+                               samples=spec.samples, horizon=spec.horizon, model=spec.model,
+                               noise=spec.noise, ar_coeff=spec.ar_coeff)
     plant_map = None
     if spec.plant_map is not None:
         from cosim.plant_map import PlantMap
@@ -260,6 +266,8 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     plant = FmuPlant(spec.plant, plant_map, start_values=dict(spec.start_values))
     result = run_closed_loop(plant, ctrl, cond, duration=spec.duration, dt=spec.dt,
                              seed=spec.seed, progress=progress)
+    if is_fmu_controller(spec.controller):
+        ctrl.close()  # type: ignore[attr-defined]
     result.plant["plant_map"] = spec.plant_map
     if spec.start_values:
         result.plant["start_values"] = dict(spec.start_values)
