@@ -35,13 +35,12 @@ from typing import Any
 
 import numpy as np
 
+from cosim.controller_fmu import TARGET_NAMES
 from cosim.plant import ACTUATOR_OUTPUTS, COMMAND_INPUTS, STATE_OUTPUTS
 from rmcmpc.interface import Controller
 
 PACKAGE = "rmcmpc-cosim"
 """The distribution the FMU's Python must have installed."""
-TARGET_INPUTS = tuple(f"{n}_c" for n in STATE_OUTPUTS)
-"""The target inputs of an exported controller: ``phi_c .. omega_z_c`` [rad, rad/s]."""
 MODEL_NAMES = {"rmcmpc": "RMCMPC", "mcmpc": "MCMPC", "lqr": "LQR", "smc": "SMC", "ismc": "ISMC"}
 """Controller name -> the FMU's model name (and file name)."""
 PARTS = {"rmcmpc": ("u_n", "u_s")}
@@ -140,7 +139,7 @@ def controller_spec(name: str, seed: int = 0, config_path: str | Path | None = N
     for n in states:
         variables.append({"name": n, "kind": "input", "type": "Real", "start": 0.0,
                           "unit": _UNIT[n], "description": f"measured {_QUANTITY[n]}"})
-    for n, base in zip(TARGET_INPUTS, STATE_OUTPUTS, strict=True):
+    for n, base in zip(TARGET_NAMES, STATE_OUTPUTS, strict=True):
         variables.append({"name": n, "kind": "input", "type": "Real", "start": 0.0,
                           "unit": _UNIT[base], "description": f"target {_QUANTITY[base]}"})
     for n in COMMAND_INPUTS:
@@ -173,7 +172,7 @@ def controller_spec(name: str, seed: int = 0, config_path: str | Path | None = N
         "dt": params["dt"], "options": opts, "parameters": params,
         "config_file": None if config_path is None else "controller_config.toml",
         "variables": variables, "state_inputs": list(states),
-        "target_inputs": list(TARGET_INPUTS), "command_outputs": list(COMMAND_INPUTS),
+        "target_inputs": list(TARGET_NAMES), "command_outputs": list(COMMAND_INPUTS),
         "parts": list(part_outputs), "part_outputs": part_outputs,
     }
 
