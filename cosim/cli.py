@@ -217,9 +217,10 @@ def build_parser() -> argparse.ArgumentParser:
                              "plant map")
     inspect.add_argument("fmu", type=Path, metavar="FILE.fmu")
 
-    from cosim import controller_export
+    from cosim import controller_export, fmi_system
 
     controller_export.add_parser(sub)
+    fmi_system.add_parser(sub)
     build = sub.add_parser("build-plant", help="build the quadrotor plant FMU")
     build.add_argument("--out", type=Path, default=None, metavar="DIR",
                        help="output folder (default plant_fmu/build)")
@@ -440,9 +441,16 @@ def cmd_export_controller(args: argparse.Namespace) -> int:
     return cmd_export_controller(args)
 
 
+def cmd_export_system(args: argparse.Namespace) -> int:
+    """``cosim export-system``: see :mod:`cosim.fmi_system`."""
+    from cosim.fmi_system import cmd_export_system
+
+    return cmd_export_system(args)
+
+
 COMMANDS = {"run": cmd_run, "table": cmd_table, "build-plant": cmd_build_plant,
             "inspect": cmd_inspect, "campaign": cmd_campaign,
-            "export-controller": cmd_export_controller}
+            "export-controller": cmd_export_controller, "export-system": cmd_export_system}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
