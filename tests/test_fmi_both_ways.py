@@ -275,3 +275,22 @@ def test_controller_fmu_without_map_needs_our_names(pd_fmu: Path,
     assert main(["run", "--controller", f"fmu:{pd_fmu}", "--samples", "5", "--condition", "1",
                  "--duration", "0.01"]) == 2
     assert "controller options do not apply" in capsys.readouterr().err
+
+
+def test_exported_parameters_rebuild_the_controller(fmus: dict[str, Path],
+                                                    quadrotor_fmu: Path) -> None:
+    import dataclasses
+
+    from fmpy.model_description import read_model_description
+
+    md = read_model_description(str(fmus["rmcmpc"]))
+    cmap = dataclasses.replace(ControllerMap.by_name(md, "test"), start={"seed": 4, "samples": 24})
+    cond = condition(1)
+    a = run_closed_loop(FmuPlant(quadrotor_fmu), FmuController(fmus["rmcmpc"], cmap), cond,
+                        duration=0.02)
+    native = make_controller("rmcmpc", seed=4, samples=24, horizon=8)
+    b = run_closed_loop(FmuPlant(quadrotor_fmu), native, cond, duration=0.02)
+    c = run_closed_loop(FmuPlant(quadrotor_fmu), make_controller("rmcmpc", seed=3, **SMALL), cond,
+                        duration=0.02)
+    assert np.array_equal(a.command[:-1], b.command[:-1])
+    assert not np.array_equal(a.command[:-1], c.command[:-1])
