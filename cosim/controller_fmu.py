@@ -174,12 +174,14 @@ class FmuController(Controller):
 
     ``path``: the ``.fmu``; ``controller_map``: a :class:`ControllerMap`, a
     map file, or None (the FMU uses our names); ``dt``: the control period
-    [s] the master steps it with. The constructor checks everything it can
-    without an instance; :meth:`reset` instantiates.
+    [s] the master steps it with; ``seed``: set on the FMU's Integer
+    parameter ``seed`` when it has one (an exported sampling controller) and
+    the map's ``[start]`` does not set it. The constructor checks everything
+    it can without an instance; :meth:`reset` instantiates.
     """
 
     def __init__(self, path: str | Path, controller_map: ControllerMap | str | Path | None = None,
-                 *, dt: float = 0.002) -> None:
+                 *, dt: float = 0.002, seed: int | None = None) -> None:
         self.path = Path(path)
         if not self.path.is_file():
             raise ControllerLoadError(f"{self.path}: controller FMU file does not exist")
@@ -201,7 +203,12 @@ class FmuController(Controller):
         self._inputs = [(k, *self._bind("inputs", k, m)) for k, m in cmap.inputs.items()]
         self._outputs = [self._bind("outputs", k, cmap.outputs[k]) for k in COMMAND_INPUTS]
         self._start: list[tuple[Any, float | int | bool]] = []
-        for name, value in cmap.start.items():
+        start = dict(cmap.start)
+        seed_var = self._vars.get("seed")
+        if (seed is not None and "seed" not in start and seed_var is not None
+                and seed_var.type == "Integer" and settable_problem(seed_var) is None):
+            start["seed"] = int(seed)
+        for name, value in start.items():
             var = self._vars.get(name)
             where = f"{self.path}: {cmap.source}: [start] {name}"
             if var is None:
@@ -368,15 +375,17 @@ class FmuController(Controller):
 
     def describe(self) -> dict[str, object]:
         return {"name": self.name, "fmu": str(self.path), "guid": self.guid,
-                "controller_map": self.controller_map.source, "dt": self._dt}
+                "controller_map": self.controller_map.source, "dt": self._dt,
+                "start": {var.name: value for var, value in self._start}}
 
 
 def load_fmu_controller(name: str, controller_map: str | Path | None = None, *,
-                        dt: float = 0.002) -> FmuController:
-    """The controller named ``fmu:PATH.fmu`` (see :func:`is_fmu_controller`) at ``dt`` [s]."""
+                        dt: float = 0.002, seed: int | None = None) -> FmuController:
+    """The controller named ``fmu:PATH.fmu`` (see :func:`is_fmu_controller`) at ``dt`` [s]
+    (``seed``: see :class:`FmuController`)."""
     if not is_fmu_controller(name):
         raise ValueError(f"{name!r} does not name a controller FMU (fmu:PATH.fmu)")
-    return FmuController(name[len(FMU_PREFIX):], controller_map, dt=dt)
+    return FmuController(name[len(FMU_PREFIX):], controller_map, dt=dt, seed=seed)
 
 
 def controller_label(name: str, controller_map: str | Path | None = None) -> str:

@@ -252,7 +252,8 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     from cosim.controller_fmu import is_fmu_controller, load_fmu_controller
 
     if is_fmu_controller(spec.controller):  # fmu:PATH.fmu, see cosim.controller_fmu
-        ctrl: Controller = load_fmu_controller(spec.controller, spec.controller_map, dt=spec.dt)
+        ctrl: Controller = load_fmu_controller(spec.controller, spec.controller_map, dt=spec.dt,
+                                               seed=spec.seed)
     else:
         ctrl = make_controller(spec.controller, dt=spec.dt, seed=spec.seed, preset=spec.preset,
                                sigma=spec.sigma, iterations=spec.iterations,

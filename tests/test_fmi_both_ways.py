@@ -284,10 +284,11 @@ def test_exported_parameters_rebuild_the_controller(fmus: dict[str, Path],
     from fmpy.model_description import read_model_description
 
     md = read_model_description(str(fmus["rmcmpc"]))
-    cmap = dataclasses.replace(ControllerMap.by_name(md, "test"), start={"seed": 4, "samples": 24})
+    cmap = dataclasses.replace(ControllerMap.by_name(md, "test"), start={"samples": 24})
     cond = condition(1)
-    a = run_closed_loop(FmuPlant(quadrotor_fmu), FmuController(fmus["rmcmpc"], cmap), cond,
-                        duration=0.02)
+    fmu = FmuController(fmus["rmcmpc"], cmap, seed=4)  # as cosim run --seed 4 does
+    assert fmu.describe()["start"] == {"samples": 24, "seed": 4}
+    a = run_closed_loop(FmuPlant(quadrotor_fmu), fmu, cond, duration=0.02)
     native = make_controller("rmcmpc", seed=4, samples=24, horizon=8)
     b = run_closed_loop(FmuPlant(quadrotor_fmu), native, cond, duration=0.02)
     c = run_closed_loop(FmuPlant(quadrotor_fmu), make_controller("rmcmpc", seed=3, **SMALL), cond,
