@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from cosim.controller_fmu import TARGET_NAMES
-from cosim.plant import ACTUATOR_OUTPUTS, COMMAND_INPUTS, STATE_OUTPUTS
+from cosim.names import ACTUATOR_OUTPUTS, COMMAND_INPUTS, STATE_OUTPUTS
 from rmcmpc.interface import Controller
 
 PACKAGE = "rmcmpc-cosim"

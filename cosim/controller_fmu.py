@@ -49,17 +49,9 @@ from typing import Any
 
 import numpy as np
 
-from cosim.plant import (
-    ACTUATOR_OUTPUTS,
-    COMMAND_INPUTS,
-    STATE_OUTPUTS,
-    PlantLoadError,
-    _closest,
-    coerce_start,
-    read_description,
-    settable_problem,
-)
-from cosim.plant_map import Mapped, _check_start_value, _parse_entry, _suggest
+from cosim.names import ACTUATOR_OUTPUTS, COMMAND_INPUTS, STATE_OUTPUTS, did_you_mean
+from cosim.plant import PlantLoadError, coerce_start, read_description, settable_problem
+from cosim.plant_map import Mapped, _check_start_value, _parse_entry
 from rmcmpc.interface import Controller, ControllerError, Target, check_measurement, zero_target
 
 FMU_PREFIX = "fmu:"
@@ -100,8 +92,8 @@ class ControllerMap:
         for table, allowed in (("inputs", INPUT_NAMES), ("outputs", COMMAND_INPUTS)):
             for key in getattr(self, table):
                 if key not in allowed:
-                    raise ControllerLoadError(
-                        f"{where}: [{table}] {key}: unknown name{_suggest(key, allowed)}")
+                    hint = did_you_mean(key, allowed, list_all=True)
+                    raise ControllerLoadError(f"{where}: [{table}] {key}: unknown name{hint}")
         if not self.inputs:
             raise ControllerLoadError(f"{where}: [inputs] maps none of {', '.join(INPUT_NAMES)}")
         missing = [k for k in COMMAND_INPUTS if k not in self.outputs]
@@ -145,8 +137,8 @@ class ControllerMap:
         where = str(p)
         for table in data:
             if table not in TABLES:
-                raise ControllerLoadError(
-                    f"{where}: unknown table [{table}]{_suggest(table, TABLES)}")
+                hint = did_you_mean(table, TABLES, list_all=True)
+                raise ControllerLoadError(f"{where}: unknown table [{table}]{hint}")
         parsed: dict[str, dict[str, Mapped]] = {}
         for table in ("inputs", "outputs"):
             raw = data.get(table)
@@ -213,7 +205,7 @@ class FmuController(Controller):
             where = f"{self.path}: {cmap.source}: [start] {name}"
             if var is None:
                 raise ControllerLoadError(
-                    f"{where}: no such variable in the FMU{_closest(name, md)}")
+                    f"{where}: no such variable in the FMU{did_you_mean(name, self._vars)}")
             problem = settable_problem(var)
             if problem:
                 raise ControllerLoadError(f"{where}: FMU variable {name!r} {problem}")
@@ -252,7 +244,7 @@ class FmuController(Controller):
         var = self._vars.get(mapped.name)
         if var is None:
             raise ControllerLoadError(f"{where}: no variable {mapped.name!r} in the FMU"
-                                      f"{_closest(mapped.name, self._md)}")
+                                      f"{did_you_mean(mapped.name, self._vars)}")
         if var.type != "Real":
             raise ControllerLoadError(f"{where}: FMU variable {var.name!r} is {var.type}, "
                                       "expected Real")

@@ -39,14 +39,14 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from cosim.controller_fmu import TARGET_NAMES
-from cosim.plant import (
+from cosim.names import (
     ACTUATOR_OUTPUTS,
     COMMAND_INPUTS,
     DISTURBANCE_INPUTS,
     INITIAL_STATE,
     STATE_OUTPUTS,
-    read_description,
 )
+from cosim.plant import read_description
 from cosim.scenario import Condition, ConstantDisturbance, ConstantTarget, NoDisturbance, ZeroTarget
 from rmcmpc.interface import Controller, Target, zero_target
 
