@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from cosim.controller_fmu import controller_label
+from cosim.controller_fmu import check_controller_map_use, controller_label
 from cosim.controllers import controller_names
 from cosim.scenario import CONDITION_NUMBERS, parse_condition_list
 
@@ -97,7 +97,7 @@ def parse_controllers(text: str) -> list[str]:
     for n in names:
         if n not in known and not is_fmu_controller(n):
             raise argparse.ArgumentTypeError(
-                f"unknown controller {n!r}; choose from {', '.join(known)}")
+                f"unknown controller {n!r}; choose from {', '.join(known)} or fmu:PATH.fmu")
     if not names:
         raise argparse.ArgumentTypeError("no controller given")
     return list(dict.fromkeys(names))
@@ -299,6 +299,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from cosim.master import RunSpec, run_spec
 
     _check_controller(args.controller, args, args.seed)
+    check_controller_map_use([args.controller], args.controller_map)
     plant = _resolve_plant(args)
     _check_plant(plant, args.plant_map, [args.condition], [args.controller], args)
     label = controller_label(args.controller, args.controller_map)
@@ -350,6 +351,7 @@ def cmd_table(args: argparse.Namespace) -> int:
 
     for name in args.controllers:
         _check_controller(name, args, args.seed)
+    check_controller_map_use(args.controllers, args.controller_map)
     plant = _resolve_plant(args)
     _check_plant(plant, args.plant_map, args.conditions, args.controllers, args)
     out: Path = args.out

@@ -387,6 +387,15 @@ def controller_label(name: str, controller_map: str | Path | None = None) -> str
     return load_fmu_controller(name, controller_map).name
 
 
+def check_controller_map_use(names: list[str], controller_map: Path | None) -> None:
+    """Refuse ``--controller-map`` when none of ``names`` is a controller FMU (exit 2)."""
+    from cosim.cli import UsageError
+
+    if controller_map is not None and not any(is_fmu_controller(n) for n in names):
+        raise UsageError(f"--controller-map {controller_map}: applies to controller FMUs "
+                         "(--controller fmu:PATH.fmu) only")
+
+
 def check_fmu_controller(name: str, args: Any) -> None:
     """The command line's checks of ``--controller fmu:PATH.fmu`` (load it; no sampling options).
 

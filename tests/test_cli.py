@@ -42,7 +42,7 @@ def test_run_writes_results(quadrotor_fmu: Path, tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
-        (["run", "--controller", "pid", "--condition", "1"], "invalid choice: 'pid'"),
+        (["run", "--controller", "pid", "--condition", "1"], "unknown controller 'pid'"),
         (["run", "--controller", "rmcmpc", "--condition", "9"], "condition must be 1-8"),
         (["run", "--controller", "rmcmpc", "--condition", "1", "--duration", "-1"],
          "positive number"),

@@ -155,8 +155,8 @@ def test_exported_rmcmpc_in_our_master_equals_the_native_controller(
     b = run_closed_loop(FmuPlant(quadrotor_fmu), fmu, cond, duration=0.1)
     fmu.close()
     assert a.complete and b.complete and b.controller == "RMCMPC"
-    assert np.max(np.abs(a.outputs - b.outputs)) <= 1e-12
-    assert np.max(np.abs(a.command - b.command)[:-1]) <= 1e-12
+    assert np.array_equal(a.outputs, b.outputs)  # bit for bit
+    assert np.array_equal(a.command[:-1], b.command[:-1])
 
 
 @pytest.mark.parametrize(("name", "number"), [("lqr", 1), ("ismc", 2), ("rmcmpc", 2)])
@@ -275,6 +275,9 @@ def test_controller_fmu_without_map_needs_our_names(pd_fmu: Path,
     assert main(["run", "--controller", f"fmu:{pd_fmu}", "--samples", "5", "--condition", "1",
                  "--duration", "0.01"]) == 2
     assert "controller options do not apply" in capsys.readouterr().err
+    assert main(["run", "--controller", "lqr", "--controller-map", str(PD_MAP), "--condition", "1",
+                 "--duration", "0.01"]) == 2
+    assert "applies to controller FMUs" in capsys.readouterr().err
 
 
 def test_exported_parameters_rebuild_the_controller(fmus: dict[str, Path],
