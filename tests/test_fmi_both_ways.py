@@ -69,7 +69,8 @@ def test_export_writes_a_valid_fmu_with_units_and_parameters(fmus: dict[str, Pat
     assert "seed" not in lqr and "u_n_x" not in lqr and "dt" in lqr
 
 
-def test_export_bad_input_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_export_bad_input_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                 monkeypatch: pytest.MonkeyPatch) -> None:
     assert main(["export-controller", "--controller", "lqr", "--samples", "20",
                  "--out", str(tmp_path)]) == 2
     assert "does not take option(s) samples" in capsys.readouterr().err
@@ -78,6 +79,9 @@ def test_export_bad_input_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert main(["export-controller", "--controller", "lqr", "--controller-config", str(cfg),
                  "--out", str(tmp_path)]) == 2
     assert "make_exported_controller" in capsys.readouterr().err
+    monkeypatch.setitem(sys.modules, "pythonfmu", None)  # not installed
+    assert main(["export-controller", "--controller", "lqr", "--out", str(tmp_path)]) == 2
+    assert "needs pythonfmu: pip install 'rmcmpc-cosim[fmu]'" in capsys.readouterr().err
 
 
 def _slave(fmu: Path, tmp: Path) -> tuple[object, dict[str, int], list[str]]:
