@@ -45,8 +45,9 @@ def test_export_writes_a_valid_fmu_with_units_and_parameters(fmus: dict[str, Pat
 
     assert main(["export-controller", "--controller", "mcmpc", "--samples", "20",
                  "--out", str(tmp_path)]) == 0
+    assert main(["export-controller", "--controller", "smc", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "MCMPC.fmu").is_file()
-    for fmu in (*fmus.values(), tmp_path / "MCMPC.fmu"):
+    for fmu in (*fmus.values(), tmp_path / "MCMPC.fmu", tmp_path / "SMC.fmu"):
         assert validate_fmu(str(fmu)) == [], fmu
     md = read_model_description(str(fmus["rmcmpc"]))
     assert md.modelName == "RMCMPC" and not md.coSimulation.canHandleVariableCommunicationStepSize
