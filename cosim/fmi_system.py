@@ -153,7 +153,8 @@ def _variables(ex: Any, index: int) -> dict[str, tuple[int, int]]:
     return {v.name.decode(): (v.reference, v.type) for v in ex.slave_variables(index)}
 
 
-def _simulate(ex: Any, index: Mapping[str, int], pair: SystemPair, duration: float) -> Trajectory:
+def _simulate(ex: Any, index: Mapping[str, int], measured_names: tuple[str, ...], dt: float,
+              duration: float) -> Trajectory:
     """Step ``ex`` N = round(duration / dt) times, observing after every step.
 
     Row k >= 1 of the outputs is the plant's outputs after step k (t_k);
@@ -163,29 +164,29 @@ def _simulate(ex: Any, index: Mapping[str, int], pair: SystemPair, duration: flo
     """
     from libcosimpy.CosimObserver import CosimObserver
 
-    n = int(round(duration / pair.dt))
+    n = int(round(duration / dt))
     if n < 1:
-        raise ValueError(f"duration {duration} s is shorter than one step of {pair.dt} s")
+        raise ValueError(f"duration {duration} s is shorter than one step of {dt} s")
     p, c = index[PLANT], index[CONTROLLER]
     pv, cv = _variables(ex, p), _variables(ex, c)
     out_names = STATE_OUTPUTS + ACTUATOR_OUTPUTS
     out_vr = [pv[k][0] for k in out_names]
     cmd_vr = [pv[k][0] for k in COMMAND_INPUTS]
-    measured = [(out_names.index(k), cv[k][0]) for k in pair.measured]
+    measured = [(out_names.index(k), cv[k][0]) for k in measured_names]
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
     outputs = np.full((n + 1, 9), np.nan)
     command = np.full((n, 3), np.nan)
     for k in range(1, n + 1):
         if not ex.step():
-            raise RuntimeError(f"libcosim failed in step {k} (from t = {(k - 1) * pair.dt:g} s)")
+            raise RuntimeError(f"libcosim failed in step {k} (from t = {(k - 1) * dt:g} s)")
         outputs[k] = obs.last_real_values(p, out_vr)
         command[k - 1] = obs.last_real_values(p, cmd_vr)
         if k == 1:
             seen = obs.last_real_values(c, [vr for _, vr in measured])
             for (i, _), v in zip(measured, seen, strict=True):
                 outputs[0, i] = v
-    return Trajectory(np.arange(n + 1) * pair.dt, outputs, command)
+    return Trajectory(np.arange(n + 1) * dt, outputs, command)
 
 
 def _quiet() -> None:
@@ -216,23 +217,30 @@ def run_libcosim(pair: SystemPair, duration: float) -> Trajectory:
     for a, out, b, inp in pair.connections:
         if ex.connect_real_variables(index[a], var[a][out][0], index[b], var[b][inp][0]) != 0:
             raise RuntimeError(f"libcosim refused the connection {a}.{out} -> {b}.{inp}")
-    return _simulate(ex, index, pair, duration)
+    return _simulate(ex, index, pair.measured, pair.dt, duration)
 
 
-def run_ssp(ssp: str | Path, duration: float, dt: float = 0.002) -> Trajectory:
-    """Run an SSP package from :func:`export_system` in libcosim (``from_ssp_file``)."""
+def run_ssp(ssp: str | Path, duration: float) -> Trajectory:
+    """Run an SSP package from :func:`export_system` for ``duration`` [s] in libcosim
+    (``from_ssp_file``, at the step of the package's fixed-step annotation)."""
+    import re
+
     from libcosimpy.CosimExecution import CosimExecution
 
     ssp = Path(ssp)
     if not ssp.is_file():
         raise PairError(f"{ssp}: SSP package does not exist")
+    with zipfile.ZipFile(ssp) as z:
+        found = re.search(r'baseStepSize="([^"]+)"', z.read("SystemStructure.ssd").decode())
+    if found is None:
+        raise PairError(f"{ssp}: SystemStructure.ssd has no fixed-step baseStepSize")
+    dt = float(found.group(1))
     _quiet()
-    ex = CosimExecution.from_ssp_file(str(ssp.resolve()), step_size=int(round(dt * 1e9)))
+    ex = CosimExecution.from_ssp_file(str(ssp.resolve()))  # libcosim reads the algorithm
     index = {k: ex.slave_index_from_instance_name(k) for k in (PLANT, CONTROLLER)}
     measured = tuple(n for n in STATE_OUTPUTS + ACTUATOR_OUTPUTS
                      if n in _variables(ex, index[CONTROLLER]))
-    pair = SystemPair(ssp, ssp, tuple((PLANT, n, CONTROLLER, n) for n in measured), {}, dt)
-    return _simulate(ex, index, pair, duration)
+    return _simulate(ex, index, measured, dt, duration)
 
 
 def _ssd(pair: SystemPair, plant_src: str, controller_src: str, name: str) -> str:
