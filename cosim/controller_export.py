@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from cosim import controller_fmu
 from cosim.controller_fmu import TARGET_NAMES
 from cosim.names import ACTUATOR_OUTPUTS, COMMAND_INPUTS, STATE_OUTPUTS
 from rmcmpc.interface import Controller
@@ -43,7 +44,7 @@ PACKAGE = "rmcmpc-cosim"
 """The distribution the FMU's Python must have installed."""
 MODEL_NAMES = {"rmcmpc": "RMCMPC", "mcmpc": "MCMPC", "lqr": "LQR", "smc": "SMC", "ismc": "ISMC"}
 """Controller name -> the FMU's model name (and file name)."""
-PARTS = {"rmcmpc": ("u_n", "u_s")}
+PARTS = {"rmcmpc": controller_fmu.PARTS}
 """Diagnostics a controller's FMU puts on extra outputs, per axis."""
 SAMPLING_PARAMETERS = ("samples", "horizon", "iterations", "sigma")
 """The sampling settings an exported sampling controller takes as parameters."""

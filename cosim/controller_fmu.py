@@ -60,6 +60,8 @@ TARGET_NAMES = tuple(f"{n}_c" for n in STATE_OUTPUTS)
 """Our target names: ``phi_c theta_c psi_c`` [rad], ``omega_x_c .. omega_z_c`` [rad/s]."""
 INPUT_NAMES = STATE_OUTPUTS + ACTUATOR_OUTPUTS + TARGET_NAMES
 """Our names a controller FMU's inputs may stand for."""
+PARTS = ("u_n", "u_s")
+"""RMCMPC's nominal and sliding-mode parts, read from outputs ``u_n_x .. u_s_z`` if present."""
 TABLES = ("inputs", "outputs", "start")
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 
@@ -233,6 +235,11 @@ class FmuController(Controller):
         self._out_buf = (ctypes.c_double * 3)()
         self._out_view = np.ctypeslib.as_array(self._out_buf)
         self._out_scale = np.array([s for _, s in self._outputs])
+        parts = [self._vars.get(f"{p}_{a}") for p in PARTS for a in "xyz"]
+        self._parts_vr = (None if not all(v is not None and v.causality == "output"
+                                          and v.type == "Real" for v in parts)
+                          else (ctypes.c_uint * 6)(*[v.valueReference for v in parts]))
+        self._parts_buf = (ctypes.c_double * 6)()
         self._all = np.zeros(len(INPUT_NAMES))
         self._target: Target = zero_target
         self._fmu: Any = None
@@ -356,7 +363,17 @@ class FmuController(Controller):
         u = self._out_view * self._out_scale
         if not np.isfinite(u).all():
             raise self._fail(f"the FMU returned a non-finite command {u.tolist()} at t = {t:.6g} s")
+        if self._parts_vr is not None and get_real(c, self._parts_vr, 6, self._parts_buf) > 1:
+            raise self._fail(f"fmi2GetReal of {', '.join(PARTS)} failed at t = {t:.6g} s")
         return u
+
+    def diagnostics(self) -> dict[str, float | np.ndarray]:
+        """``u_n``, ``u_s`` [N m] of the last step when the FMU has the outputs ``u_n_x ..
+        u_s_z`` (an exported RMCMPC), else nothing."""
+        if self._parts_vr is None:
+            return {}
+        parts = np.array(self._parts_buf[:])
+        return {"u_n": parts[:3], "u_s": parts[3:]}
 
     def close(self) -> None:
         """Free the instance and remove the extracted files (idempotent)."""

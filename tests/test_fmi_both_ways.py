@@ -162,6 +162,7 @@ def test_exported_rmcmpc_in_our_master_equals_the_native_controller(
     assert a.complete and b.complete and b.controller == "RMCMPC"
     assert np.array_equal(a.outputs, b.outputs)  # bit for bit
     assert np.array_equal(a.command[:-1], b.command[:-1])
+    assert np.array_equal(a.u_n[:-1], b.u_n[:-1]) and np.array_equal(a.u_s[:-1], b.u_s[:-1])
 
 
 @pytest.mark.parametrize(("name", "number"), [("lqr", 1), ("ismc", 2), ("rmcmpc", 2)])
