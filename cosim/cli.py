@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from cosim.controller_config import AUTO, ConfigError, Option, options
+from cosim.controller_fmu import check_controller_map_use, controller_label
 from cosim.controllers import controller_names
 from cosim.scenario import CONDITION_NUMBERS, parse_condition_list
 
@@ -92,12 +93,14 @@ def parse_conditions(text: str) -> list[int]:
 
 def parse_controllers(text: str) -> list[str]:
     """Parse a comma-separated controller list such as ``rmcmpc,mcmpc``."""
+    from cosim.controller_fmu import is_fmu_controller
+
     names = [s.strip() for s in text.split(",") if s.strip()]
     known = controller_names()
     for n in names:
-        if n not in known:
+        if n not in known and not is_fmu_controller(n):
             raise argparse.ArgumentTypeError(
-                f"unknown controller {n!r}; choose from {', '.join(known)}")
+                f"unknown controller {n!r}; choose from {', '.join(known)} or fmu:PATH.fmu")
     if not names:
         raise argparse.ArgumentTypeError("no controller given")
     return list(dict.fromkeys(names))
@@ -185,6 +188,8 @@ def _add_plant_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant-map", type=Path, default=None, metavar="MAP.toml",
                    help="plant map of a third-party FMU: which of its variables and units "
                         "stand for ours (see README; `cosim inspect` suggests one)")
+    p.add_argument("--controller-map", type=Path, default=None, metavar="MAP.toml",
+                   help="controller map of a controller FMU (--controller fmu:PATH.fmu)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -195,7 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="one closed-loop run: indices, result.csv, run.json, "
                          "attitude.png")
-    run.add_argument("--controller", required=True, choices=controller_names())
+    run.add_argument("--controller", required=True, type=_controller_name,
+                     metavar="{" + ",".join(controller_names()) + ",fmu:PATH.fmu}")
     run.add_argument("--condition", required=True, type=_condition, metavar="N",
                      help="condition 1-8 (SPEC section 5)")
     run.add_argument("--duration", type=_positive_float, default=30.0, metavar="S",
@@ -249,6 +255,10 @@ def build_parser() -> argparse.ArgumentParser:
     config.add_argument("--print", action="store_true", dest="print_toml",
                         help="print the effective configuration as a controller file")
 
+    from cosim import controller_export, fmi_system
+
+    controller_export.add_parser(sub)
+    fmi_system.add_parser(sub)
     build = sub.add_parser("build-plant", help="build the quadrotor plant FMU")
     build.add_argument("--out", type=Path, default=None, metavar="DIR",
                        help="output folder (default plant_fmu/build)")
@@ -280,10 +290,14 @@ def _controller_config(args: argparse.Namespace, names: Sequence[str]) -> Contro
     A flag that none of ``names`` uses is refused.
     """
     from cosim.controller_config import build_config, load_controller_config, nest
+    from cosim.controller_fmu import is_fmu_controller
     from cosim.controllers import unused_options
 
     flat = _flag_values(args)
-    unused = set.intersection(*(set(unused_options(n, flat)) for n in names))
+    # a controller FMU takes only the control period; its parameters are [start] in its map
+    unused = set.intersection(*(
+        {k for k in flat if k != "dt"} if is_fmu_controller(n) else set(unused_options(n, flat))
+        for n in names))
     if unused:
         shown = ", ".join("--" + k.replace("_", "-") for k in flat if k in unused)
         if len(names) == 1:
@@ -297,11 +311,23 @@ def _controller_config(args: argparse.Namespace, names: Sequence[str]) -> Contro
         raise UsageError(str(exc)) from None
 
 
+def _controller_name(text: str) -> str:
+    """One ``--controller``: a registered name or ``fmu:PATH.fmu``."""
+    names = parse_controllers(text)
+    if len(names) != 1:
+        raise argparse.ArgumentTypeError(f"give one controller, got {text!r}")
+    return names[0]
+
+
 def _check_controller(name: str, config: ControllerConfig, seed: int,
-                      step: float | None) -> None:
+                      step: float | None, controller_map: Path | None = None) -> None:
     from cosim.controller_config import check_period
+    from cosim.controller_fmu import check_fmu_controller, is_fmu_controller
     from cosim.controllers import make_controller
 
+    if is_fmu_controller(name):
+        check_fmu_controller(name, controller_map, config.dt, seed)
+        return
     try:
         make_controller(name, config, seed)
         if step is not None:
@@ -312,8 +338,10 @@ def _check_controller(name: str, config: ControllerConfig, seed: int,
 
 def _check_plant(plant: Path, plant_map: Path | None = None,
                  conditions: Sequence[int] = (), controllers: Sequence[str] = (),
-                 config: ControllerConfig | None = None, step: float | None = None) -> None:
+                 config: ControllerConfig | None = None, step: float | None = None,
+                 controller_map: Path | None = None) -> None:
     """Load the plant (and its map) and check it serves every controller x condition."""
+    from cosim.controller_fmu import is_fmu_controller, load_fmu_controller
     from cosim.controllers import make_controller
     from cosim.plant import FmuPlant, PlantLoadError
     from cosim.plant_map import PlantMap
@@ -323,7 +351,8 @@ def _check_plant(plant: Path, plant_map: Path | None = None,
         pm = None if plant_map is None else PlantMap.from_toml(plant_map)
         fmu = FmuPlant(plant, pm)
         for name in controllers:
-            ctrl = make_controller(name, config)
+            ctrl = (load_fmu_controller(name, controller_map, dt=config.dt)
+                    if is_fmu_controller(name) else make_controller(name, config))
             for c in conditions:
                 cond = condition(c)
                 fmu.require(n_measured=ctrl.n_measured, disturbance=not cond.disturbance.is_zero,
@@ -342,19 +371,23 @@ def cmd_run(args: argparse.Namespace) -> int:
     from cosim.master import RunSpec, run_spec
 
     config = _controller_config(args, [args.controller])
-    _check_controller(args.controller, config, args.seed, args.step)
+    _check_controller(args.controller, config, args.seed, args.step, args.controller_map)
+    check_controller_map_use([args.controller], args.controller_map)
     plant = _resolve_plant(args)
-    _check_plant(plant, args.plant_map, [args.condition], [args.controller], config, args.step)
-    out = args.out or Path("results") / f"{args.controller}-condition{args.condition}"
+    _check_plant(plant, args.plant_map, [args.condition], [args.controller], config, args.step,
+                 args.controller_map)
+    label = controller_label(args.controller, args.controller_map)
+    out = args.out or Path("results") / f"{label}-condition{args.condition}"
     spec = RunSpec(controller=args.controller, condition=args.condition, plant=str(plant),
                    duration=args.duration, seed=args.seed, out_dir=str(out),
                    plant_map=None if args.plant_map is None else str(args.plant_map),
+                   controller_map=None if args.controller_map is None else str(args.controller_map),
                    options=config, step=args.step)
     n = int(round(args.duration / spec.dt))
-    with tqdm(total=n, unit="step", desc=f"{args.controller} c{args.condition}",
+    with tqdm(total=n, unit="step", desc=f"{label} c{args.condition}",
               mininterval=1.0, file=sys.stderr) as bar:
         result = run_spec(spec, progress=bar.update)
-    print(f"{args.controller} on {result.condition['name']}, seed {args.seed}, "
+    print(f"{label} on {result.condition['name']}, seed {args.seed}, "
           f"{result.n_steps} steps of {spec.dt} s; plant {plant}")
     print(format_indices(result.indices(), "per-step"))
     print(format_indices(result.indices(), "integral"))
@@ -392,15 +425,19 @@ def cmd_table(args: argparse.Namespace) -> int:
 
     config = _controller_config(args, args.controllers)
     for name in args.controllers:
-        _check_controller(name, config, args.seed, args.step)
+        _check_controller(name, config, args.seed, args.step, args.controller_map)
+    check_controller_map_use(args.controllers, args.controller_map)
     plant = _resolve_plant(args)
-    _check_plant(plant, args.plant_map, args.conditions, args.controllers, config, args.step)
+    _check_plant(plant, args.plant_map, args.conditions, args.controllers, config, args.step,
+                 args.controller_map)
     out: Path = args.out
     seeds = [args.seed + i for i in range(args.seeds)]
+    labels = {ctrl: controller_label(ctrl, args.controller_map) for ctrl in args.controllers}
     specs = [
         RunSpec(controller=ctrl, condition=c, plant=str(plant), duration=args.duration,
-                seed=s, out_dir=str(out / "runs" / f"c{c}-{ctrl}-s{s}"),
+                seed=s, out_dir=str(out / "runs" / f"c{c}-{labels[ctrl]}-s{s}"),
                 plant_map=None if args.plant_map is None else str(args.plant_map),
+                controller_map=None if args.controller_map is None else str(args.controller_map),
                 options=config, step=args.step)
         for c in args.conditions for ctrl in args.controllers for s in seeds
     ]
@@ -419,9 +456,9 @@ def cmd_table(args: argparse.Namespace) -> int:
     except CampaignError as exc:
         raise UsageError(str(exc)) from None
     records, interrupted, reused = made.records, made.interrupted, made.resumed
-    table = build_table(records, args.conditions, args.controllers, args.outlier_factor)
+    table = build_table(records, args.conditions, list(labels.values()), args.outlier_factor)
     title = (f"Performance indices, {args.duration:g} s per run, "
-             f"controllers {', '.join(args.controllers)}")
+             f"controllers {', '.join(labels.values())}")
     paths = write_table(table, out, title)
     figures = []
     for c in args.conditions:
@@ -492,8 +529,23 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
 
 
+def cmd_export_controller(args: argparse.Namespace) -> int:
+    """``cosim export-controller``: see :mod:`cosim.controller_export`."""
+    from cosim.controller_export import cmd_export_controller
+
+    return cmd_export_controller(args)
+
+
+def cmd_export_system(args: argparse.Namespace) -> int:
+    """``cosim export-system``: see :mod:`cosim.fmi_system`."""
+    from cosim.fmi_system import cmd_export_system
+
+    return cmd_export_system(args)
+
+
 COMMANDS = {"run": cmd_run, "table": cmd_table, "build-plant": cmd_build_plant,
-            "inspect": cmd_inspect, "campaign": cmd_campaign, "config": cmd_config}
+            "inspect": cmd_inspect, "campaign": cmd_campaign, "config": cmd_config,
+            "export-controller": cmd_export_controller, "export-system": cmd_export_system}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

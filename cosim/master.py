@@ -236,6 +236,7 @@ class RunSpec:
     plant_map: str | None = None  # plant map (TOML) of a third-party FMU; None: our FMU
     start_values: tuple[tuple[str, float], ...] = ()
     disturbance_scale: float = 1.0
+    controller_map: str | None = None  # map of a controller FMU (controller "fmu:PATH.fmu")
 
     @property
     def dt(self) -> float:
@@ -280,7 +281,13 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     cond = condition(spec.condition)
     if spec.disturbance_scale != 1.0:
         cond = _scale_disturbance(cond, spec.disturbance_scale)
-    ctrl = make_controller(spec.controller, spec.options, spec.seed)
+    from cosim.controller_fmu import is_fmu_controller, load_fmu_controller
+
+    if is_fmu_controller(spec.controller):  # fmu:PATH.fmu, see cosim.controller_fmu
+        ctrl: Controller = load_fmu_controller(spec.controller, spec.controller_map, dt=spec.dt,
+                                               seed=spec.seed)
+    else:
+        ctrl = make_controller(spec.controller, spec.options, spec.seed)
     plant_map = None
     if spec.plant_map is not None:
         from cosim.plant_map import PlantMap
@@ -290,6 +297,8 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     stepped = plant if n_sub == 1 else _HeldCommand(plant, step, n_sub)
     result = run_closed_loop(stepped, ctrl, cond, duration=spec.duration,  # type: ignore[arg-type]
                              dt=spec.dt, seed=spec.seed, progress=progress)
+    if is_fmu_controller(spec.controller):
+        ctrl.close()  # type: ignore[attr-defined]
     result.plant["plant_map"] = spec.plant_map
     result.plant["communication_step"] = step
     if spec.start_values:
