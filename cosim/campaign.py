@@ -105,6 +105,8 @@ from cosim.results import (
 )
 
 if TYPE_CHECKING:
+    from dask.distributed import LocalCluster
+
     from cosim.controller_config import ControllerConfig
 
 SPEC_JSON = "spec.json"
@@ -765,6 +767,34 @@ def _leaves(doc: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+def local_cluster(n_workers: int, threads: int) -> LocalCluster:
+    """A Dask ``LocalCluster`` of ``n_workers`` processes, one Dask thread each, whose
+    compiled kernels run ``threads`` numba threads.
+
+    The thread count must be in a worker's environment before its process starts
+    (it may import numba while it starts, e.g. by re-importing the ``cosim`` script,
+    and numba refuses a changed NUMBA_NUM_THREADS at its first compile), so it goes
+    through ``distributed.nanny.pre-spawn-environ``, not ``env=`` (applied after the
+    start). The nanny writes those variables into this process's environment too;
+    they are put back.
+    """
+    import dask
+    from dask.distributed import LocalCluster
+
+    spawn_env = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}),
+                 "NUMBA_NUM_THREADS": str(threads)}
+    saved = os.environ.get("NUMBA_NUM_THREADS")
+    try:
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": spawn_env}):
+            return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                                dashboard_address=None, silence_logs=40)
+    finally:
+        if saved is None:
+            os.environ.pop("NUMBA_NUM_THREADS", None)
+        else:
+            os.environ["NUMBA_NUM_THREADS"] = saved
+
+
 def execute_runs(
     runs: Sequence[CampaignRun],
     runs_dir: str | Path,
@@ -846,14 +876,11 @@ def execute_runs(
         bar = tqdm(total=len(todo), unit="run", desc=desc, file=sys.stderr, disable=not progress,
                    smoothing=0.0)
         try:
-            from dask.distributed import Client, LocalCluster, as_completed
+            from dask.distributed import Client, as_completed
 
             if scheduler is None:
                 with _workers_ignore_ctrl_c():  # Ctrl-C stops the client, which closes them
-                    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1,
-                                           processes=True, dashboard_address=None,
-                                           silence_logs=40,
-                                           env={"NUMBA_NUM_THREADS": str(threads)})
+                    cluster = local_cluster(n_workers, threads)
                 client = Client(cluster)
             else:
                 try:

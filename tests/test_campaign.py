@@ -379,3 +379,43 @@ def test_cosim_campaign_bad_file_is_one_line_exit_2(tmp_path: Path) -> None:
     assert p.stderr.strip().splitlines() == [
         f"cosim campaign: error: {spec}: [campaign] conditions: is empty: give at least one "
         "condition (1-8), got []"]
+
+
+
+_WORKER_COMPILES = """
+import numba  # imported again by every spawned worker as __mp_main__, before it starts
+
+def compile_in_worker():
+    @numba.njit
+    def twice(x):
+        return 2.0 * x
+
+    assert twice(1.5) == 3.0  # a first compile reloads numba's configuration
+    return numba.config.NUMBA_NUM_THREADS, numba.get_num_threads()
+
+if __name__ == "__main__":
+    import os
+    from dask.distributed import Client
+    from cosim.campaign import local_cluster
+
+    before = os.environ.get("NUMBA_NUM_THREADS")
+    cluster = local_cluster(1, 1)
+    with Client(cluster) as client:
+        print(client.submit(compile_in_worker, pure=False).result(timeout=120))
+    cluster.close()
+    print(os.environ.get("NUMBA_NUM_THREADS") == before)
+"""
+
+
+def test_local_cluster_workers_compile_with_numba_imported_at_start(tmp_path: Path) -> None:
+    """A worker that imports numba while it starts (the `cosim` script does, re-imported
+    as the workers' main module) has the kernel's thread count and compiles. Regression:
+    "Cannot set NUMBA_NUM_THREADS to a different value once the threads have been
+    launched" at the first compile in a worker (a campaign on a cold numba cache)."""
+    script = tmp_path / "worker_compiles.py"
+    script.write_text(_WORKER_COMPILES)
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=240, env=env, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.split() == ["(1,", "1)", "True"], done.stdout
