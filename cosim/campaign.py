@@ -90,6 +90,7 @@ import numpy as np
 
 from cosim.indices import ANGLES, AXES, INDEX_NAMES, Indices
 from cosim.master import RunSpec, run_one
+from cosim.preflight import PreflightError, check_out_dir
 from cosim.results import (
     RESULT_CSV,
     RUN_JSON,
@@ -696,7 +697,7 @@ def _check_existing(run: CampaignRun, run_dir: Path) -> None:
     stored = json.loads((run_dir / SPEC_JSON).read_text())
     old = dict(stored.get("spec") or {})
     new = dict(spec_document(run)["spec"])  # type: ignore[call-overload]
-    for loose in ("figure",):  # does not change the result
+    for loose in ("figure", "plant_process", "step_timeout"):  # do not change the result
         old.pop(loose, None)
         new.pop(loose, None)
     if old != new:
@@ -705,6 +706,17 @@ def _check_existing(run: CampaignRun, run_dir: Path) -> None:
         raise CampaignError(
             f"{run_dir}: this run was made with other settings ({k}: {old.get(k)!r} there, "
             f"{new.get(k)!r} now); use another --out folder or delete the old one")
+
+
+def _finished_on_disk(run: CampaignRun, run_dir: Path) -> RunOutcome | None:
+    """The outcome of ``run`` when its folder holds a finished run with its settings."""
+    if run_status(run_dir) != "done":
+        return None
+    try:
+        _check_existing(run, run_dir)
+    except CampaignError:
+        return None
+    return RunOutcome(run.run_id, load_record(run_dir, run.spec.condition), variant=run.variant)
 
 
 def execute_runs(
@@ -833,6 +845,12 @@ def execute_runs(
                 client.close()
             if cluster is not None:
                 cluster.close()
+    if interrupted:  # runs that finished while the session shut down are on disk
+        for run in todo:
+            if run.run_id not in outcomes:
+                found = _finished_on_disk(run, root / run.run_id)
+                if found is not None:
+                    outcomes[run.run_id] = found
     ordered = tuple(outcomes[r.run_id] for r in runs if r.run_id in outcomes)
     return CampaignResult(
         runs=tuple(runs), outcomes=ordered, wall_time=time.perf_counter() - t0,
@@ -1115,6 +1133,10 @@ def campaign_command(spec_file: str | Path, *, scheduler: str | None = None,
 
         plant = ensure_fmu()
     out_dir = Path(out) if out is not None else default_out_dir(campaign)
+    try:
+        check_out_dir(out_dir)
+    except PreflightError as exc:
+        raise CampaignError(str(exc)) from None
     result = run_campaign(campaign, out_dir, scheduler=scheduler, workers=workers, plant=plant)
     print((out_dir / SUMMARY_MD).read_text(), end="")
     print(f"wrote {out_dir / SUMMARY_MD}, {out_dir / SUMMARY_CSV}, {out_dir / RUNS_CSV} and "

@@ -59,6 +59,10 @@ def _positive_int(text: str) -> int:
     return v
 
 
+SEED_LIMIT = 2**63
+"""Seeds are integers in [0, 2**63) for every controller (the samplers' hash is 64-bit)."""
+
+
 def _seed(text: str) -> int:
     try:
         v = int(text)
@@ -66,6 +70,8 @@ def _seed(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if v < 0:
         raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}")
+    if v >= SEED_LIMIT:
+        raise argparse.ArgumentTypeError(f"must be below 2**63, got {text!r}")
     return v
 
 
@@ -138,6 +144,50 @@ def _add_controller_options(p: argparse.ArgumentParser) -> None:
                    help="AR(1) coefficient in (-1, 1) of --noise ar1 (default 0.9)")
 
 
+def _add_isolation_options(p: argparse.ArgumentParser) -> None:
+    from cosim.plant_process import DEFAULT_STEP_TIMEOUT, PLANT_PROCESS_MODES
+
+    g = p.add_argument_group("plant isolation")
+    g.add_argument("--plant-process", choices=PLANT_PROCESS_MODES, default=None,
+                   help="run the plant FMU in its own worker process (isolated: a hang or "
+                        "crash ends the run, not the master) or in this one (inprocess); "
+                        "default: isolated for an FMU given with --plant, inprocess for the "
+                        "project's own FMU")
+    g.add_argument("--step-timeout", type=_positive_float, default=DEFAULT_STEP_TIMEOUT,
+                   metavar="S", help="longest one plant step may take [s] before the isolated "
+                   f"worker is killed and the run ends (default {DEFAULT_STEP_TIMEOUT:g})")
+
+
+def _isolation_kwargs(args: argparse.Namespace) -> dict[str, object]:
+    """RunSpec fields of ``--plant-process`` and ``--step-timeout``."""
+    mode = args.plant_process
+    if mode is None and args.plant is not None:
+        mode = "isolated"
+    return {"plant_process": mode, "step_timeout": args.step_timeout}
+
+
+def _preflight(args: argparse.Namespace) -> None:
+    """Check the run length and the memory it and the sampling options imply."""
+    from cosim.master import RunSpec
+    from cosim.preflight import PreflightError, check_run_memory, check_sampling_memory
+
+    try:
+        check_run_memory(args.duration, RunSpec.dt)
+        check_sampling_memory(args.samples, args.horizon)
+    except PreflightError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _prepare_out(out: Path) -> None:
+    """Create the output folder and prove it takes a file, before the run."""
+    from cosim.preflight import PreflightError, check_out_dir
+
+    try:
+        check_out_dir(out)
+    except PreflightError as exc:
+        raise UsageError(str(exc)) from None
+
+
 def _add_cluster_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("Dask (each run is one task)")
     g.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -172,6 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=_seed, default=0, metavar="K", help="random seed (default 0)")
     _add_controller_options(run)
     _add_plant_option(run)
+    _add_isolation_options(run)
     run.add_argument("--out", type=Path, default=None, metavar="DIR",
                      help="output folder (default results/<controller>-condition<N>)")
 
@@ -191,6 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
                             "the other seeds (default 10)")
     _add_controller_options(table)
     _add_plant_option(table)
+    _add_isolation_options(table)
     _add_cluster_options(table)
     table.add_argument("--out", type=Path, default=Path("results/table"), metavar="DIR",
                        help="output folder (default results/table)")
@@ -248,7 +300,7 @@ def _check_plant(plant: Path, plant_map: Path | None = None,
                  args: argparse.Namespace | None = None) -> None:
     """Load the plant (and its map) and check it serves every controller x condition."""
     from cosim.controllers import make_controller
-    from cosim.plant import FmuPlant, PlantLoadError
+    from cosim.plant import FmuPlant, PlantLoadError, unsafe_zip_entries
     from cosim.plant_map import PlantMap
     from cosim.scenario import condition
 
@@ -265,6 +317,12 @@ def _check_plant(plant: Path, plant_map: Path | None = None,
         fmu.close()
     except PlantLoadError as exc:
         raise UsageError(str(exc).splitlines()[0]) from None
+    with zipfile.ZipFile(plant) as zf:
+        parent = unsafe_zip_entries(zf.namelist())[1]
+    if parent:
+        print(f"cosim: note: {plant}: {len(parent)} zip entries with '..' "
+              f"({', '.join(repr(n) for n in parent[:3])}) point outside the FMU and are not "
+              "extracted", file=sys.stderr)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -274,13 +332,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     from cosim.indices import format_indices
     from cosim.master import RunSpec, run_spec
 
+    out = args.out or Path("results") / f"{args.controller}-condition{args.condition}"
+    _preflight(args)
     _check_controller(args.controller, args, args.seed)
     plant = _resolve_plant(args)
     _check_plant(plant, args.plant_map, [args.condition], [args.controller], args)
-    out = args.out or Path("results") / f"{args.controller}-condition{args.condition}"
+    _prepare_out(out)
     spec = RunSpec(controller=args.controller, condition=args.condition, plant=str(plant),
                    duration=args.duration, seed=args.seed, out_dir=str(out),
                    plant_map=None if args.plant_map is None else str(args.plant_map),
+                   **_isolation_kwargs(args),  # type: ignore[arg-type]
                    **_controller_kwargs(args))  # type: ignore[arg-type]
     n = int(round(args.duration / spec.dt))
     with tqdm(total=n, unit="step", desc=f"{args.controller} c{args.condition}",
@@ -322,16 +383,19 @@ def cmd_table(args: argparse.Namespace) -> int:
     from cosim.master import RunSpec
     from cosim.results import build_table, format_table_md, load_result, write_table
 
+    out: Path = args.out
+    _preflight(args)
     for name in args.controllers:
         _check_controller(name, args, args.seed)
     plant = _resolve_plant(args)
     _check_plant(plant, args.plant_map, args.conditions, args.controllers, args)
-    out: Path = args.out
+    _prepare_out(out)
     seeds = [args.seed + i for i in range(args.seeds)]
     specs = [
         RunSpec(controller=ctrl, condition=c, plant=str(plant), duration=args.duration,
                 seed=s, out_dir=str(out / "runs" / f"c{c}-{ctrl}-s{s}"),
                 plant_map=None if args.plant_map is None else str(args.plant_map),
+                **_isolation_kwargs(args),  # type: ignore[arg-type]
                 **_controller_kwargs(args))  # type: ignore[arg-type]
         for c in args.conditions for ctrl in args.controllers for s in seeds
     ]
@@ -417,6 +481,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return COMMANDS[args.command](args)
     except UsageError as exc:
         print(f"cosim {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except MemoryError as exc:  # a size no check foresaw: still one line, nothing lost
+        print(f"cosim {args.command}: error: not enough memory for these arguments "
+              f"({exc or 'MemoryError'})", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("cosim: interrupted", file=sys.stderr)

@@ -27,6 +27,7 @@ from cosim.plant import (
     PlantLoadError,
     read_description,
     settable_problem,
+    unsafe_zip_entries,
 )
 
 if TYPE_CHECKING:
@@ -267,7 +268,8 @@ def inspect_fmu(path: str | Path) -> str:
         md = read_description(p)
     except PlantLoadError as exc:
         text = str(exc)
-        if "no Co-Simulation interface" not in text and "no binary for this platform" not in text:
+        if not any(w in text for w in ("no Co-Simulation interface", "no binary for this platform",
+                                       "has an absolute path")):
             raise
         problem = text
         md = read_model_description(str(p), validate=False)
@@ -302,6 +304,12 @@ def inspect_fmu(path: str | Path) -> str:
     ]
     if problem:
         lines.append(f"  PROBLEM          {problem}")
+    with zipfile.ZipFile(p) as zf:
+        parent = unsafe_zip_entries(zf.namelist())[1]
+    if parent:
+        shown = ", ".join(repr(n) for n in parent[:3])
+        lines.append(f"  NOTE             zip entries with '..' ({shown}) point outside the FMU; "
+                     "fmpy does not extract them")
     rows = [("name", "causality", "variability", "type", "unit", "start", "description")]
     for v in md.modelVariables:
         unit = v.unit or (v.declaredType.unit if v.declaredType else None) or ""

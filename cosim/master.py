@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import datetime as _dt
 import math
+import signal
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -36,7 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.plant import FmuPlant, PlantRuntimeError
+from cosim.plant import FmuPlant, PlantRuntimeError, start_refusal
+from cosim.plant_process import DEFAULT_STEP_TIMEOUT, IsolatedPlant, open_plant
+from cosim.preflight import check_run_memory
 from cosim.results import RunRecord, RunResult, save_result
 from cosim.scenario import Condition, condition
 from rmcmpc.interface import Controller, ControllerError
@@ -45,8 +49,38 @@ from rmcmpc.interface import Controller, ControllerError
 PROGRESS_EVERY = 50
 
 
+class _CtrlC:
+    """Notes a Ctrl-C (SIGINT) during a run, then lets it raise KeyboardInterrupt as usual.
+
+    A Ctrl-C that lands inside an in-process plant's step can surface as the
+    plant's failure (a pythonfmu plant turns the KeyboardInterrupt into
+    fmi2Fatal); :attr:`seen` tells the master it was an interrupt.
+    """
+
+    def __init__(self) -> None:
+        self.seen = False
+        self._old: object = None
+
+    def _handler(self, signum: int, frame: object) -> None:
+        self.seen = True
+        raise KeyboardInterrupt
+
+    def __enter__(self) -> _CtrlC:
+        if threading.current_thread() is threading.main_thread():
+            old = signal.getsignal(signal.SIGINT)
+            if old is signal.default_int_handler:  # leave an ignored or custom SIGINT alone
+                self._old = old
+                signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)  # type: ignore[arg-type]
+            self._old = None
+
+
 def run_closed_loop(
-    plant: FmuPlant,
+    plant: FmuPlant | IsolatedPlant,
     controller: Controller,
     condition: Condition,
     *,
@@ -73,9 +107,7 @@ def run_closed_loop(
     if abs(controller.dt - dt) > 1e-12 * dt:
         raise ValueError(f"controller {controller.name!r} runs at dt = {controller.dt} s, "
                          f"the master at dt = {dt} s")
-    n = int(round(duration / dt))
-    if n < 1:
-        raise ValueError(f"duration {duration} s is shorter than one step of {dt} s")
+    n = check_run_memory(duration, dt, "duration")
     nm = int(controller.n_measured)
     x0 = condition.initial_state.x0
     plant.require(n_measured=nm, disturbance=not condition.disturbance.is_zero,
@@ -106,8 +138,15 @@ def run_closed_loop(
     perf = time.perf_counter
     wall0 = perf()
     loop0 = loop1 = wall0
+    ctrl_c = _CtrlC().__enter__()
     try:
-        plant.start(x0, t0, dt)
+        try:
+            plant.start(x0, t0, dt)
+        except PlantRuntimeError as exc:  # start values the FMU refused are bad input
+            refusal = start_refusal(plant.start_value_origins(), exc)
+            if refusal is not None:
+                raise refusal from None
+            raise
         y = plant.read()
         controller.reset(np.array(y[:nm]), t0, condition.target)
         loop0 = perf()
@@ -147,7 +186,11 @@ def run_closed_loop(
     except PlantRuntimeError as exc:
         loop1 = perf()
         error_time = float(exc.time) if getattr(exc, "time", None) is not None else t_now
-        error = f"plant error at t = {error_time:.6g} s: {exc}"
+        if ctrl_c.seen:  # Ctrl-C inside the plant's step: an interrupt, not a plant failure
+            interrupted = True
+            error = f"interrupted (KeyboardInterrupt) at t = {error_time:.6g} s"
+        else:
+            error = f"plant error at t = {error_time:.6g} s: {exc}"
     except ControllerError as exc:
         loop1 = perf()
         error_time = t_now
@@ -158,7 +201,10 @@ def run_closed_loop(
         interrupted = True
         error = f"interrupted (KeyboardInterrupt) at t = {t_now:.6g} s"
     finally:
-        plant.close()
+        try:
+            plant.close()
+        finally:
+            ctrl_c.__exit__()
     wall = perf() - wall0
     if progress is not None and rows > reported:
         progress(rows - reported)
@@ -197,7 +243,9 @@ def run_closed_loop(
         error=error,
         error_time=error_time,
         seed=seed,
-        plant={"path": str(plant.path), "guid": plant.guid, "model_name": plant.model_name},
+        plant={"path": str(plant.path), "guid": plant.guid, "model_name": plant.model_name,
+               "process": "isolated" if isinstance(plant, IsolatedPlant) else "inprocess",
+               "log": list(plant.log)},
         wall_time=wall,
         started_utc=started,
         timing=timing,
@@ -209,7 +257,9 @@ class RunSpec:
     """Everything one experiment run needs, as plain picklable values.
 
     ``condition``: 1-8; ``duration``, ``dt`` [s]; controller options as in
-    :func:`cosim.controllers.make_controller`; ``plant``: path of the FMU;
+    :func:`cosim.controllers.make_controller`; ``plant``: path of the FMU,
+    run in its own process or in this one by ``plant_process`` (see
+    :func:`cosim.plant_process.open_plant`) with ``step_timeout`` [s];
     ``out_dir``: where to save ``result.csv``, ``run.json`` and (with
     ``figure``) ``attitude.png``, or None to save nothing.
 
@@ -239,6 +289,8 @@ class RunSpec:
     ar_coeff: float | None = None  # AR(1) coefficient of the ar1 noise; None: config default
     start_values: tuple[tuple[str, float], ...] = ()
     disturbance_scale: float = 1.0
+    plant_process: str | None = None  # isolated | inprocess; None: see plant_process.open_plant
+    step_timeout: float = DEFAULT_STEP_TIMEOUT  # [s] per plant step (isolated plants)
 
 
 def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> RunResult:
@@ -252,12 +304,8 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
                            sigma=spec.sigma, iterations=spec.iterations, samples=spec.samples,
                            horizon=spec.horizon, model=spec.model, noise=spec.noise,
                            ar_coeff=spec.ar_coeff)
-    plant_map = None
-    if spec.plant_map is not None:
-        from cosim.plant_map import PlantMap
-
-        plant_map = PlantMap.from_toml(spec.plant_map)
-    plant = FmuPlant(spec.plant, plant_map, start_values=dict(spec.start_values))
+    plant = open_plant(spec.plant, spec.plant_map, start_values=dict(spec.start_values),
+                       mode=spec.plant_process, step_timeout=spec.step_timeout)
     result = run_closed_loop(plant, ctrl, cond, duration=spec.duration, dt=spec.dt,
                              seed=spec.seed, progress=progress)
     result.plant["plant_map"] = spec.plant_map

@@ -23,6 +23,7 @@ import contextlib
 import ctypes
 import difflib
 import math
+import re
 import shutil
 import tempfile
 import weakref
@@ -52,6 +53,9 @@ INITIAL_STATE = ("phi_0", "theta_0", "psi_0", "omega_x_0", "omega_y_0", "omega_z
 
 MAX_LOG_LINES = 1000
 """The plant keeps at most this many of the FMU's latest log messages."""
+
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
+"""The range of an fmi2Integer."""
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 _SETTABLE_CAUSALITIES = ("parameter", "input")
@@ -107,11 +111,22 @@ class _Channel:
         self.table = table
 
 
+def unsafe_zip_entries(names: list[str]) -> tuple[list[str], list[str]]:
+    """The zip entries that do not stay inside the extraction folder:
+    ``(absolute, parent)``: entries with an absolute path or a drive letter
+    (``/etc/x``, ``\\x``, ``C:x``), which fmpy refuses to extract, and entries
+    with a ``..`` component, which fmpy leaves out without a word."""
+    absolute = [n for n in names if n.startswith(("/", "\\")) or re.match(r"^[A-Za-z]:", n)]
+    parent = [n for n in names if n not in absolute and ".." in re.split(r"[/\\]", n)]
+    return absolute, parent
+
+
 def read_description(path: str | Path) -> ModelDescription:
     """Read and check an FMU's model description (no extraction, no instance).
 
     Raises :class:`PlantLoadError` when the file is missing, not a zip, has
-    no ``modelDescription.xml``, is not FMI 2.0, has no Co-Simulation
+    no ``modelDescription.xml`` or an entry with an absolute path (see
+    :func:`unsafe_zip_entries`), is not FMI 2.0, has no Co-Simulation
     interface or no binary for this platform.
     """
     import fmpy
@@ -132,6 +147,12 @@ def read_description(path: str | Path) -> ModelDescription:
             xml = zf.read("modelDescription.xml")
     except zipfile.BadZipFile as exc:
         raise PlantLoadError(f"{p}: not an FMU (broken zip archive: {exc})") from None
+    absolute = unsafe_zip_entries(names)[0]
+    if absolute:
+        raise PlantLoadError(
+            f"{p}: zip entry {absolute[0]!r} has an absolute path or a drive letter; "
+            "the FMU cannot be extracted safely"
+        )
     try:
         root = ElementTree.fromstring(xml)
     except ElementTree.ParseError as exc:
@@ -199,6 +220,48 @@ def settable_problem(var: ModelVariable) -> str | None:
     return None
 
 
+def range_problem(var: ModelVariable, value: float | int | bool) -> str | None:
+    """Why ``value`` lies outside the ``min``/``max`` the FMU declares for ``var``, or None."""
+    if isinstance(value, bool):
+        return None
+    for bound, below in (("min", True), ("max", False)):
+        raw = getattr(var, bound, None)
+        if raw in (None, ""):
+            continue
+        try:
+            limit = float(raw)
+        except (TypeError, ValueError):
+            continue
+        if (value < limit) if below else (value > limit):
+            side = "below" if below else "above"
+            return f"value {value!r} is {side} the FMU's declared {bound} {raw}"
+    return None
+
+
+def start_refusal(
+    origins: Mapping[str, tuple[str, float | int | bool]], exc: PlantRuntimeError
+) -> PlantLoadError | None:
+    """A failed start blamed on the start values the FMU's words name, or None.
+
+    ``origins``: :meth:`FmuPlant.start_value_origins`. When the FMU's error
+    (its message or log) names start values that were set, the failure is
+    bad input: a :class:`PlantLoadError` naming where each came from (map
+    file, ``[start]``, key), its value and the FMU's own line.
+    """
+    lines = [*exc.log, exc.reason]
+
+    def named(n: str) -> list[str]:
+        return [ln for ln in lines if re.search(rf"\b{re.escape(n)}\b", ln)]
+
+    blamed = [n for n in origins if named(n)]
+    if not blamed:
+        return None
+    said = named(blamed[0])[0]
+    said = re.sub(r"^\[\w+\] [\w.]*: ", "", said)
+    values = ", ".join(f"{origins[n][0]} {n} = {origins[n][1]!r}" for n in blamed)
+    return PlantLoadError(f"{values}: refused by the FMU at initialisation: {said}")
+
+
 def coerce_start(var: ModelVariable, value: Any) -> float | int | bool | None:
     """``value`` converted to the type of ``var``, or ``None`` when it does not fit."""
     if var.type == "Real":
@@ -208,10 +271,10 @@ def coerce_start(var: ModelVariable, value: Any) -> float | int | bool | None:
     if var.type in ("Integer", "Enumeration"):
         if isinstance(value, bool):
             return None
-        if isinstance(value, int):
-            return value
         if isinstance(value, float) and value.is_integer():
-            return int(value)
+            value = int(value)
+        if isinstance(value, int) and INT32_MIN <= value <= INT32_MAX:
+            return value  # an fmi2Integer is 32 bits: larger values would wrap
         return None
     if var.type == "Boolean":
         return value if isinstance(value, bool) else None
@@ -267,6 +330,7 @@ class FmuPlant:
         used = {c.fmu_name: f"[{c.table}] {c.ours}" for c in self._commands + self._disturbances}
         used.update({c.fmu_name: f"[initial] {c.ours}" for c in self._initial.values()})
         self._start: dict[str, tuple[ModelVariable, float | int | bool]] = {}
+        self._start_origin: dict[str, str] = {}
         for name, value in merged.items():
             origin = "start value" if name in (start_values or {}) else f"{pm.source}: [start]"
             var = self._vars.get(name)
@@ -288,8 +352,13 @@ class FmuPlant:
                 raise PlantLoadError(
                     f"{self.path}: {origin} {name}: value {value!r} does not fit the FMU "
                     f"variable's type {var.type}"
+                    + (" (32-bit signed)" if var.type in ("Integer", "Enumeration") else "")
                 )
+            outside = range_problem(var, coerced)
+            if outside:
+                raise PlantLoadError(f"{self.path}: {origin} {name}: {outside}")
             self._start[name] = (var, coerced)
+            self._start_origin[name] = origin
 
         self._out_channels = self._outputs + self._actuators
         self._in_channels = self._commands + self._disturbances
@@ -524,15 +593,10 @@ class FmuPlant:
         self._set_real = fmu.dll.fmi2SetReal
         self._get_real = fmu.dll.fmi2GetReal
         self._do_step = fmu.dll.fmi2DoStep
-        # Keep the FMU's problems, not its call traces: when it declares
-        # status categories (logStatusError ...), enable only those.
-        wanted = [
-            cat.name
-            for cat in md.logCategories
-            if any(w in cat.name.lower() for w in ("error", "warning", "discard", "fatal"))
-        ]
-        if wanted:
-            self._call("fmi2SetDebugLogging", t0, fmu.setDebugLogging, True, wanted)
+        # Every log category on (an empty list means all in FMI 2.0): some
+        # FMUs (pythonfmu) file their error messages outside the status
+        # categories, and a plant's own words are what a user needs.
+        self._call("fmi2SetDebugLogging", t0, fmu.setDebugLogging, True, [])
         self._time = float(t0)
 
         by_type: dict[str, tuple[list[int], list[Any]]] = {}
@@ -586,6 +650,11 @@ class FmuPlant:
                 time, ch.ours,
             )
         self._y[: self._n_out] = y
+
+    def start_value_origins(self) -> dict[str, tuple[str, float | int | bool]]:
+        """Start values set before initialisation: FMU name -> (where it came
+        from, e.g. ``"M.toml: [start]"``, value)."""
+        return {n: (self._start_origin[n], v) for n, (_, v) in self._start.items()}
 
     def _check_running(self) -> None:
         if self._state != "running":

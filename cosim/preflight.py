@@ -1,0 +1,113 @@
+"""Checks of a command's arguments before any work: the output folder, the
+run length, the memory a run implies.
+
+Each check raises :class:`PreflightError` (a ValueError) with one line that
+names the argument, the value and the problem; the command line turns it
+into exit status 2.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from pathlib import Path
+
+RUN_BYTES_PER_ROW = 512
+"""Memory [bytes] one recorded control step needs while a run is held and
+saved: 29 float64 columns, their copies in the result, and the CSV writer's
+row (measured figure rounded up)."""
+
+SAMPLE_BYTES_PER_STEP = 48
+"""Lower bound of the memory [bytes] a sampling controller holds per sample
+and horizon step (sampled noise, rolled-out commands and costs)."""
+
+
+class PreflightError(ValueError):
+    """An argument that would fail the run (one line: argument, value, problem)."""
+
+
+def available_memory() -> int | None:
+    """Memory [bytes] available for new allocations (Linux ``MemAvailable``), or None."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _gib(n: float) -> str:
+    return f"{n / 2**30:.3g} GiB"
+
+
+def check_out_dir(path: str | Path, option: str = "--out") -> Path:
+    """Create the output folder ``path`` (with parents) and prove it takes a file.
+
+    Refused: an existing file, a path under a file, a folder that cannot be
+    created or written (``/proc/x``, read-only). Returns the path.
+    """
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise PreflightError(f"{option} {p}: exists and is not a folder")
+    for parent in p.parents:
+        if parent.exists() and not parent.is_dir():
+            raise PreflightError(f"{option} {p}: {parent} is a file, not a folder")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".cosim-write-test-", dir=p)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise PreflightError(f"{option} {p}: cannot write there: {reason}") from None
+    return p
+
+
+def check_duration(duration: float, dt: float, option: str = "--duration") -> int:
+    """The number of control steps of ``duration`` [s] at ``dt`` [s] (at least one)."""
+    if not (math.isfinite(duration) and duration > 0):
+        raise PreflightError(f"{option} {duration!r}: must be a positive number of seconds")
+    n = int(round(duration / dt))
+    if n < 1:
+        raise PreflightError(f"{option} {duration:g}: shorter than one control step of {dt:g} s")
+    return n
+
+
+def check_run_memory(duration: float, dt: float, option: str = "--duration") -> int:
+    """Refuse a run whose recorded rows would not fit in the available memory.
+
+    Returns the number of control steps. A run holds
+    :data:`RUN_BYTES_PER_ROW` bytes per step (1 h at 2 ms: 1.8 M steps, about
+    0.9 GB).
+    """
+    n = check_duration(duration, dt, option)
+    need = (n + 1) * RUN_BYTES_PER_ROW
+    have = available_memory()
+    if have is not None and need > have:
+        raise PreflightError(
+            f"{option} {duration:g}: {n} steps of {dt:g} s need about {_gib(need)} of memory "
+            f"for the recorded result, {_gib(have)} is available")
+    return n
+
+
+def check_sampling_memory(samples: int | None, horizon: int | None) -> None:
+    """Refuse ``--samples`` x ``--horizon`` a sampling controller cannot hold in memory
+    (at least :data:`SAMPLE_BYTES_PER_STEP` bytes per sample and step); None: Table 2."""
+    from rmcmpc.config import MCMPCConfig
+
+    if samples is None and horizon is None:
+        return
+    p = MCMPCConfig.samples if samples is None else int(samples)
+    h = MCMPCConfig.horizon if horizon is None else int(horizon)
+    need = p * h * SAMPLE_BYTES_PER_STEP
+    have = available_memory()
+    if have is not None and need > have:
+        raise PreflightError(
+            f"--samples {p} x --horizon {h}: a sampling controller needs at least "
+            f"{_gib(need)} of memory for them, {_gib(have)} is available")
