@@ -344,13 +344,28 @@ def cmd_run(args: argparse.Namespace) -> int:
                    **_isolation_kwargs(args),  # type: ignore[arg-type]
                    **_controller_kwargs(args))  # type: ignore[arg-type]
     n = int(round(args.duration / spec.dt))
-    with tqdm(total=n, unit="step", desc=f"{args.controller} c{args.condition}",
-              mininterval=1.0, file=sys.stderr) as bar:
-        result = run_spec(spec, progress=bar.update)
+    bars: list[tqdm] = []  # shown from the first steps on: a refused start prints one line
+
+    def progress(k: int) -> None:
+        if not bars:
+            bars.append(tqdm(total=n, unit="step", desc=f"{args.controller} c{args.condition}",
+                             mininterval=1.0, file=sys.stderr))
+        bars[0].update(k)
+
+    try:
+        result = run_spec(spec, progress=progress)
+    finally:
+        for bar in bars:
+            bar.close()
     print(f"{args.controller} on {result.condition['name']}, seed {args.seed}, "
           f"{result.n_steps} steps of {spec.dt} s; plant {plant}")
-    print(format_indices(result.indices(), "per-step"))
-    print(format_indices(result.indices(), "integral"))
+    if result.n_steps:
+        print(format_indices(result.indices(), "per-step"))
+        print(format_indices(result.indices(), "integral"))
+    if result.complete:  # the plant's warnings (a failure's message carries its log)
+        for line in result.plant.get("log", []):
+            if not line.startswith("[ok]"):
+                print(f"cosim: plant log: {line}", file=sys.stderr)
     why = result.divergence()
     if why:
         print(f"DIVERGED: {why}")

@@ -119,6 +119,7 @@ class _ModelTable:
     variables: tuple[_Variable, ...]
     n_states: int
     vr_substeps: int
+    max_substeps: int
 
 
 class _CVariable(ctypes.Structure):
@@ -140,6 +141,7 @@ class _CModelInfo(ctypes.Structure):
         ("variables", ctypes.POINTER(_CVariable)),
         ("n_states", ctypes.c_int),
         ("vr_substeps", ctypes.c_int),
+        ("max_substeps", ctypes.c_int),
     ]
 
 
@@ -246,6 +248,7 @@ def _read_table(binary: Path) -> _ModelTable:
         variables=variables,
         n_states=info.n_states,
         vr_substeps=info.vr_substeps,
+        max_substeps=info.max_substeps,
     )
     _check_table(table)
     return table
@@ -274,6 +277,9 @@ def _check_table(table: _ModelTable) -> None:
         sub = table.variables[table.vr_substeps]
         if sub.type != _INTEGER or sub.causality != _PARAMETER:
             raise BuildError(f"model {table.model_name}: {sub.name} must be an Integer parameter")
+        if not 1 <= sub.start <= table.max_substeps:
+            raise BuildError(f"model {table.model_name}: {sub.name} needs a max_substeps >= its "
+                             f"start {sub.start:g}, got {table.max_substeps}")
 
 
 def _format_start(v: _Variable) -> str:
@@ -331,7 +337,8 @@ def model_description_xml(model: FmuModel, table: _ModelTable, guid: str) -> str
             outputs.append(index)
         else:
             attrs = 'causality="parameter" variability="fixed" initial="exact"'
-            element = f'<{kind} start="{_format_start(v)}"{unit}/>'
+            bounds = f' min="1" max="{table.max_substeps}"' if vr == table.vr_substeps else ""
+            element = f'<{kind} start="{_format_start(v)}"{bounds}{unit}/>'
         lines += [
             f"    <!-- {index} -->",
             f'    <ScalarVariable name={quoteattr(v.name)} valueReference="{vr}"',

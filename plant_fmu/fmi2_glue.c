@@ -189,9 +189,14 @@ static void set_start_values(Instance *inst)
     inst->stop_time_defined = 0;
 }
 
+/* RK4 sub-steps per communication step, or 0 when the value is outside
+ * 1..max_substeps (a state restored with fmi2SetFMUstate is not re-checked). */
 static int n_substeps(const Instance *inst)
 {
-    return MODEL_INFO.vr_substeps < 0 ? 1 : (int)inst->values[MODEL_INFO.vr_substeps];
+    double v;
+    if (MODEL_INFO.vr_substeps < 0) return 1;
+    v = inst->values[MODEL_INFO.vr_substeps];
+    return (v >= 1.0 && v <= (double)MODEL_INFO.max_substeps) ? (int)v : 0;
 }
 
 static int state_finite(const double *x)
@@ -548,10 +553,17 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     size_t i;
     BEGIN("fmi2SetInteger", PH_SET);
     if (!check_arrays(inst, "fmi2SetInteger", nvr, vr, value)) return fmi2Error;
-    for (i = 0; i < nvr; i++)
+    for (i = 0; i < nvr; i++) {
         if (!check_vr(inst, "fmi2SetInteger", vr[i], MODEL_INTEGER) ||
             !check_settable(inst, "fmi2SetInteger", vr[i]))
             return fmi2Error;
+        if ((int)vr[i] == MODEL_INFO.vr_substeps &&
+            (value[i] < 1 || value[i] > MODEL_INFO.max_substeps)) {
+            log_error(inst, "fmi2SetInteger: %s = %d is outside 1..%d (the declared min and max)",
+                      MODEL_INFO.variables[vr[i]].name, (int)value[i], MODEL_INFO.max_substeps);
+            return fmi2Error;
+        }
+    }
     for (i = 0; i < nvr; i++) inst->values[vr[i]] = (double)value[i];
     return fmi2OK;
 }
@@ -814,6 +826,10 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
         }
     }
     n = n_substeps(inst);
+    if (n == 0) {
+        log_error(inst, "fmi2DoStep: n_substeps is outside 1..%d", MODEL_INFO.max_substeps);
+        return fmi2Error;
+    }
     h = communicationStepSize / n;
     xw = inst->work;
     memcpy(xw, inst->x, sizeof(double) * (size_t)MODEL_INFO.n_states);

@@ -49,6 +49,8 @@ typedef struct {
     const ModelVariable *variables;
     int n_states;          /* size of the continuous state */
     int vr_substeps;       /* Integer parameter: RK4 sub-steps per communication step, or -1 */
+    int max_substeps;      /* its largest admissible value (declared as max in the XML and
+                            * checked by fmi2SetInteger; bounds the work of one fmi2DoStep) */
 } ModelInfo;
 
 /* The table of the model (defined by the model file). */

@@ -35,6 +35,10 @@ enum { X_PHI, X_THETA, X_PSI, X_WX, X_WY, X_WZ, X_TX, X_TY, X_TZ, N_STATES };
 #define THETA_LIMIT_DEG 89.9
 #define RAD_TO_DEG (180.0 / 3.14159265358979323846)
 
+/* Largest n_substeps: 10,000 RK4 sub-steps make one fmi2DoStep about 1 ms of
+ * work, so no value an FMI caller can set keeps a step busy for long. */
+#define MAX_SUBSTEPS 10000
+
 static const ModelVariable VARIABLES[N_VARIABLES] = {
     {"tau_cmd_x", MODEL_REAL, MODEL_INPUT, "N.m", "Commanded roll moment", 0.0},
     {"tau_cmd_y", MODEL_REAL, MODEL_INPUT, "N.m", "Commanded pitch moment", 0.0},
@@ -73,6 +77,7 @@ const ModelInfo MODEL_INFO = {
     VARIABLES,
     N_STATES,
     VR_N_SUBSTEPS,
+    MAX_SUBSTEPS,
 };
 
 int model_validate(const double *v, char *msg, size_t msg_len)
@@ -86,8 +91,9 @@ int model_validate(const double *v, char *msg, size_t msg_len)
             return 1;
         }
     }
-    if (v[VR_N_SUBSTEPS] < 1.0) {
-        snprintf(msg, msg_len, "parameter n_substeps = %d must be >= 1", (int)v[VR_N_SUBSTEPS]);
+    if (v[VR_N_SUBSTEPS] < 1.0 || v[VR_N_SUBSTEPS] > MAX_SUBSTEPS) {
+        snprintf(msg, msg_len, "parameter n_substeps = %.0f must be in 1..%d", v[VR_N_SUBSTEPS],
+                 MAX_SUBSTEPS);
         return 1;
     }
     if (fabs(v[VR_THETA_0]) * RAD_TO_DEG >= THETA_LIMIT_DEG) {
