@@ -273,6 +273,7 @@ def test_model_description(quadrotor_fmu: Path) -> None:
         assert var[name].causality == "parameter" and float(var[name].start) == 0.0
     sub = var["n_substeps"]
     assert sub.type == "Integer" and sub.causality == "parameter" and int(sub.start) == 1
+    assert (sub.min, sub.max) == ("1", "10000")
     base = {u.name: u.baseUnit for u in md.unitDefinitions}
     assert base["N.m"].kg == 1 and base["N.m"].m == 2 and base["N.m"].s == -2
     assert base["rad/s"].rad == 1 and base["rad/s"].s == -1
@@ -505,6 +506,21 @@ def test_bad_set_and_get_calls_are_rejected(plant: Plant) -> None:
     f.doStep(0.0, 0.01)
 
 
+@pytest.mark.parametrize("value", [0, -3, 10001, 2**31 - 1, -(2**31)])
+def test_n_substeps_outside_its_declared_bounds_is_refused_when_set(
+    plant: Plant, value: int
+) -> None:
+    f, vr = plant.fmu, plant.vr
+    f.setupExperiment(startTime=0.0)
+    expect_error(plant, lambda: f.setInteger([vr["n_substeps"]], [value]),
+                 rf"fmi2SetInteger: n_substeps = {value} is outside 1\.\.10000")
+    f.enterInitializationMode()
+    assert f.getInteger([vr["n_substeps"]]) == [1]  # unchanged
+    f.setInteger([vr["n_substeps"]], [10000])  # the maximum is accepted
+    f.exitInitializationMode()
+    f.doStep(0.0, 0.002)
+
+
 @pytest.mark.parametrize(
     ("name", "value", "pattern"),
     [
@@ -515,8 +531,6 @@ def test_bad_set_and_get_calls_are_rejected(plant: Plant) -> None:
         ("T_a", math.inf, r"parameter T_a = inf is not finite"),
         ("phi_0", math.nan, r"parameter phi_0 = nan is not finite"),
         ("theta_0", math.radians(90.0), r"theta_0 .* singularity"),
-        ("n_substeps", 0, r"n_substeps = 0 must be >= 1"),
-        ("n_substeps", -3, r"n_substeps = -3 must be >= 1"),
     ],
 )
 def test_invalid_parameters_rejected_at_end_of_initialisation(
