@@ -238,6 +238,10 @@ def range_problem(var: ModelVariable, value: float | int | bool) -> str | None:
     return None
 
 
+def _show(value: float | int | bool) -> str:
+    return f"{value:g}" if isinstance(value, float) else repr(value)
+
+
 def start_refusal(
     origins: Mapping[str, tuple[str, float | int | bool]], exc: PlantRuntimeError
 ) -> PlantLoadError | None:
@@ -258,7 +262,7 @@ def start_refusal(
         return None
     said = named(blamed[0])[0]
     said = re.sub(r"^\[\w+\] [\w.]*: ", "", said)
-    values = ", ".join(f"{origins[n][0]} {n} = {origins[n][1]!r}" for n in blamed)
+    values = ", ".join(f"{origins[n][0]} {n} = {_show(origins[n][1])}" for n in blamed)
     return PlantLoadError(f"{values}: refused by the FMU at initialisation: {said}")
 
 
