@@ -708,9 +708,10 @@ def _check_existing(run: CampaignRun, run_dir: Path) -> None:
             f"{new.get(k)!r} now); use another --out folder or delete the old one")
 
 
-def _finished_on_disk(run: CampaignRun, run_dir: Path) -> RunOutcome | None:
-    """The outcome of ``run`` when its folder holds a finished run with its settings."""
-    if run_status(run_dir) != "done":
+def _finished_on_disk(run: CampaignRun, run_dir: Path, since: float) -> RunOutcome | None:
+    """The outcome of ``run`` when its folder holds a run with its settings finished
+    after ``since`` (``time.time()``)."""
+    if run_status(run_dir) != "done" or (run_dir / RUN_JSON).stat().st_mtime < since:
         return None
     try:
         _check_existing(run, run_dir)
@@ -744,12 +745,14 @@ def execute_runs(
     ``progress``: a progress bar with ETA on stderr; ``log``: where the
     one-line notes go (default stderr); ``on_outcome``: called with each
     :class:`RunOutcome` as it arrives (resumed ones first). Ctrl-C stops the
-    campaign and returns what finished (``interrupted``).
+    campaign and returns what finished (``interrupted``), including runs
+    that a worker finished on disk while the session shut down.
     """
     from tqdm import tqdm
 
     say = log or (lambda text: print(text, file=sys.stderr))
     t0 = time.perf_counter()
+    session_start = time.time()
     root = Path(runs_dir)
     root.mkdir(parents=True, exist_ok=True)
     ids = [r.run_id for r in runs]
@@ -848,7 +851,7 @@ def execute_runs(
     if interrupted:  # runs that finished while the session shut down are on disk
         for run in todo:
             if run.run_id not in outcomes:
-                found = _finished_on_disk(run, root / run.run_id)
+                found = _finished_on_disk(run, root / run.run_id, session_start)
                 if found is not None:
                     outcomes[run.run_id] = found
     ordered = tuple(outcomes[r.run_id] for r in runs if r.run_id in outcomes)

@@ -24,8 +24,8 @@ with the 9 outputs. Every wait has a deadline:
   FMU); :meth:`close` then kills the worker if it is still busy.
 
 All three are :class:`~cosim.plant.PlantRuntimeError`, so the master keeps
-the rows recorded so far. The worker dies with the master (Linux
-``PR_SET_PDEATHSIG``) and when its pipe closes.
+the rows recorded so far. The worker ends within a second when the master
+dies (a thread watches the parent process), and when its pipe closes.
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ import signal
 import struct
 import subprocess
 import sys
+import threading
 import time
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -176,7 +177,6 @@ class IsolatedPlant:
     def _answer(self, what: str, t: float, timeout: float) -> bytes:
         """The worker's next answer, within ``timeout`` [s]; raises for a hang or a crash."""
         assert self._recv is not None
-        self._busy = True
         deadline = time.monotonic() + timeout
         while not self._recv.poll(max(deadline - time.monotonic(), 0.0)):
             if time.monotonic() >= deadline:
@@ -198,6 +198,7 @@ class IsolatedPlant:
 
     def _request(self, message: tuple, what: str, t: float, timeout: float) -> Any:
         assert self._send is not None
+        self._busy = True  # from here until the answer: an interrupted close kills the worker
         try:
             self._send.send_bytes(b"P" + pickle.dumps(message))
         except OSError:
@@ -256,6 +257,7 @@ class IsolatedPlant:
         self._check_running()
         assert self._send is not None
         what = f"plant step from t = {t:.6g} s"
+        self._busy = True
         try:
             self._send.send_bytes(b"S" + _STEP.pack(t, dt, *self._u, *self._d))
         except OSError:
@@ -391,13 +393,19 @@ def _rebuild(payload: tuple, plant: IsolatedPlant) -> Exception:
 # ------------------------------------------------------------------ the worker side
 
 
-def _die_with_parent() -> None:
-    """Linux: the kernel kills this process when the master dies (PR_SET_PDEATHSIG)."""
-    if sys.platform.startswith("linux"):
-        import ctypes
+def _die_with_parent(period: float = 1.0) -> None:
+    """End this process within ``period`` [s] of the master's death, even while the
+    FMU hangs in a step (a thread watching the parent process id; ctypes releases
+    the GIL during native calls, and Python code gives it up regularly)."""
+    parent = os.getppid()
 
-        with contextlib.suppress(Exception):
-            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    def watch() -> None:
+        while True:
+            time.sleep(period)
+            if os.getppid() != parent:
+                os._exit(70)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 def worker_main(read_fd: int, write_fd: int) -> int:

@@ -162,3 +162,33 @@ def test_ctrl_c_during_a_slow_plant_step_is_an_interrupt(
     assert doc["interrupted"] is True and doc["complete"] is False
     assert doc["error"].startswith("interrupted") and "fmi2" not in doc["error"]
     assert doc["rows"]["n_steps"] == 10
+
+
+def _children(pid: int) -> list[int]:
+    """Child process ids of ``pid`` (Linux /proc)."""
+    kids: list[int] = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        kids += [int(k) for k in (task / "children").read_text().split()]
+    return kids
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_the_worker_ends_with_the_master_even_during_a_hang(hostile: Path,
+                                                            tmp_path: Path) -> None:
+    marker = tmp_path / "marker"
+    env = dict(os.environ, HOSTILE_PLANT_MARKER=str(marker))
+    proc = _cosim(["run", "--controller", "lqr", "--condition", "5", "--duration", "0.1",
+                   "--plant", str(hostile), "--plant-map", str(_map(tmp_path, 1)),
+                   "--step-timeout", "60", "--out", str(tmp_path / "run")], env)
+    _wait_for(marker, proc)
+    workers = _children(proc.pid)
+    assert len(workers) == 1
+    assert b"cosim.plant_process" in Path(f"/proc/{workers[0]}/cmdline").read_bytes()
+    proc.kill()  # the master dies without closing anything
+    proc.communicate(timeout=30)
+    t0 = time.monotonic()
+    while Path(f"/proc/{workers[0]}").exists() and time.monotonic() - t0 < 5.0:
+        time.sleep(0.05)
+    status = Path(f"/proc/{workers[0]}/stat")
+    assert not status.exists() or status.read_text().split()[2] == "Z", \
+        "the plant worker outlived the master"

@@ -1,0 +1,48 @@
+"""An interrupted session keeps the runs that finished while it shut down (issue 12, item 7)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from cosim.campaign import CampaignRun, RunOutcome, execute_runs, run_status
+from cosim.master import RunSpec
+
+
+@pytest.fixture(scope="module")
+def scheduler() -> Iterator[str]:
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=40, env={"NUMBA_NUM_THREADS": "1"}) as cluster:
+        yield cluster.scheduler_address
+
+
+def test_runs_finished_during_shutdown_are_counted(
+    quadrotor_fmu: Path, tmp_path: Path, scheduler: str
+) -> None:
+    runs = [CampaignRun(f"c{c}-lqr-s0", RunSpec(controller="lqr", condition=c,
+                                                plant=str(quadrotor_fmu), duration=0.1,
+                                                figure=False))
+            for c in (1, 2)]
+    root = tmp_path / "runs"
+    seen: list[str] = []
+
+    def ctrl_c_after_the_first(o: RunOutcome) -> None:
+        # the Ctrl-C lands while the other run is finishing on its worker
+        seen.append(o.run_id)
+        other = next(r for r in runs if r.run_id != o.run_id)
+        t0 = time.monotonic()
+        while run_status(root / other.run_id) != "done":
+            assert time.monotonic() - t0 < 120
+            time.sleep(0.05)
+        raise KeyboardInterrupt
+
+    result = execute_runs(runs, root, scheduler=scheduler, progress=False,
+                          on_outcome=ctrl_c_after_the_first)
+    assert result.interrupted and len(seen) == 1
+    assert sorted(r.condition for r in result.records) == [1, 2]  # not "not run"
+    assert all(r.complete for r in result.records)
