@@ -70,27 +70,42 @@ def test_hostile_plant_ends_the_run_not_the_master(
     assert plant._proc is None  # the worker is gone
 
 
+def _run_cli(hostile: Path, tmp_path: Path, mode: int, process: str) -> tuple[int, str, Path]:
+    """``cosim run`` (a subprocess: a pythonfmu plant loaded and freed in-process can
+    crash its host's garbage collector later); exit status, stderr, output folder."""
+    out = tmp_path / f"{process}-{mode}"
+    proc = _cosim(["run", "--controller", "lqr", "--condition", "5", "--duration", "0.05",
+                   "--plant", str(hostile), "--plant-map", str(_map(tmp_path, mode)),
+                   "--plant-process", process, "--out", str(out)], dict(os.environ))
+    _, err = proc.communicate(timeout=120)
+    return proc.returncode, err.decode(), out
+
+
 def test_a_normal_plant_runs_the_same_isolated_and_in_process(hostile: Path,
                                                               tmp_path: Path) -> None:
-    pm = _map(tmp_path, 0)
-    runs = [run_closed_loop(p, make_controller("lqr"), condition(5), duration=0.05)
-            for p in (IsolatedPlant(hostile, pm), open_plant(hostile, pm, mode="inprocess"))]
-    assert all(r.complete for r in runs)
-    np.testing.assert_array_equal(runs[0].outputs, runs[1].outputs)
-    assert [r.plant["process"] for r in runs] == ["isolated", "inprocess"]
+    csv = []
+    for process in ("isolated", "inprocess"):
+        code, err, out = _run_cli(hostile, tmp_path, 0, process)
+        assert code == 0, err
+        assert json.loads((out / "run.json").read_text())["plant"]["process"] == process
+        csv.append((out / "result.csv").read_text().splitlines())
+    drop = csv[0][0].split(",").index("compute_time")
+    strip = [[",".join(v for i, v in enumerate(row.split(",")) if i != drop) for row in c]
+             for c in csv]
+    assert strip[0] == strip[1] and len(strip[0]) == 1 + 26
 
 
 def test_the_plants_own_error_message_reaches_the_result_in_process(
     hostile: Path, tmp_path: Path
 ) -> None:
     # pythonfmu files the exception outside the status log categories: all must be on
-    from cosim.plant_map import PlantMap
-
-    plant = FmuPlant(hostile, PlantMap.from_toml(_map(tmp_path, 6)))
-    result = run_closed_loop(plant, make_controller("lqr"), condition(5), duration=0.1)
-    assert "hostile plant raised on purpose at t = 0.018 s" in result.error
-    assert "logged nothing" not in result.error
-    assert any("hostile plant raised on purpose" in line for line in result.plant["log"])
+    code, err, out = _run_cli(hostile, tmp_path, 6, "inprocess")
+    assert code == 1
+    assert "hostile plant raised on purpose at t = 0.018 s" in err
+    doc = json.loads((out / "run.json").read_text())
+    assert "hostile plant raised on purpose" in doc["error"]
+    assert "logged nothing" not in doc["error"]
+    assert any("hostile plant raised on purpose" in line for line in doc["plant"]["log"])
 
 
 def test_default_plant_process(hostile: Path, quadrotor_fmu: Path, tmp_path: Path) -> None:
