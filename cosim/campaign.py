@@ -90,7 +90,7 @@ import numpy as np
 
 from cosim.indices import ANGLES, AXES, INDEX_NAMES, Indices
 from cosim.master import RunSpec, run_one
-from cosim.preflight import PreflightError, check_out_dir
+from cosim.preflight import PreflightError, check_out_dir, check_run_memory
 from cosim.results import (
     RESULT_CSV,
     RUN_JSON,
@@ -1137,6 +1137,7 @@ def campaign_command(spec_file: str | Path, *, scheduler: str | None = None,
         plant = ensure_fmu()
     out_dir = Path(out) if out is not None else default_out_dir(campaign)
     try:
+        check_run_memory(campaign.duration, campaign.dt, "[campaign] duration")
         check_out_dir(out_dir)
     except PreflightError as exc:
         raise CampaignError(str(exc)) from None

@@ -95,6 +95,9 @@ def test_unusable_campaign_out_is_refused(
     for out, needle in _outs(a_file):
         code, err = _cli(["campaign", str(spec), "--out", out], capsys)
         _one_line(code, err, needle)
+    spec.write_text(spec.read_text().replace("duration = 0.01", "duration = 1e9"))
+    code, err = _cli(["campaign", str(spec), "--out", str(tmp_path / "c")], capsys)
+    _one_line(code, err, "[campaign] duration 1e+09", "GiB of memory")
 
 
 @pytest.mark.parametrize(
