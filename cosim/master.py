@@ -17,7 +17,12 @@ A run that fails (:class:`cosim.plant.PlantRuntimeError`,
 every row recorded so far and returns with ``complete=False`` and ``error``
 (what happened, at which time). A control row is kept once its command has
 been written to the plant; when the outputs of a step were read but no
-command followed, they become the final state row.
+command followed, they become the final state row. A Ctrl-C that lands inside
+the plant's step is an interrupt even when the plant reports it as its own
+failure (a pythonfmu plant returns fmi2Fatal); a native in-process step
+cannot be interrupted, the Ctrl-C takes effect when it returns (an isolated
+plant, :mod:`cosim.plant_process`, is interrupted at once). Start values the
+FMU refuses at initialisation are bad input (:func:`cosim.plant.start_refusal`).
 
 :func:`run_one` is one whole experiment run from a picklable
 :class:`RunSpec` (build controller and plant, run, save, plot), returning a
