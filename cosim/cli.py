@@ -176,6 +176,10 @@ def _preflight(args: argparse.Namespace) -> None:
         check_sampling_memory(args.samples, args.horizon)
     except PreflightError as exc:
         raise UsageError(str(exc)) from None
+    last = args.seed + getattr(args, "seeds", 1) - 1
+    if last >= SEED_LIMIT:
+        raise UsageError(f"--seed {args.seed} --seeds {args.seeds}: the last seed {last} is "
+                         "not below 2**63")
 
 
 def _prepare_out(out: Path) -> None:

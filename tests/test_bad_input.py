@@ -112,6 +112,8 @@ def test_unusable_campaign_out_is_refused(
          "memory"),
         (["run", "--controller", "lqr", "--seed", str(2**70)], "must be below 2**63"),
         (["run", "--controller", "rmcmpc", "--seed", str(2**70)], "must be below 2**63"),
+        (["table", "--controllers", "lqr", "--conditions", "1", "--seed", str(2**63 - 1),
+          "--seeds", "2"], "is not below 2**63"),
         (["run", "--controller", "lqr", "--step-timeout", "0"], "positive number"),
         (["run", "--controller", "lqr", "--plant-process", "thread"], "invalid choice"),
     ],
