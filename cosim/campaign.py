@@ -94,6 +94,7 @@ import numpy as np
 
 from cosim.indices import ANGLES, AXES, INDEX_NAMES, Indices
 from cosim.master import RunSpec, run_one
+from cosim.preflight import PreflightError, check_out_dir, check_run_memory
 from cosim.results import (
     RESULT_CSV,
     RUN_JSON,
@@ -744,7 +745,8 @@ def _check_existing(run: CampaignRun, run_dir: Path) -> None:
     old = dict(stored.get("spec") or {})
     new = dict(spec_document(run)["spec"])  # type: ignore[call-overload]
     for doc in (old, new):  # what does not change the result
-        doc.pop("figure", None)
+        for loose in ("figure", "plant_process", "step_timeout"):
+            doc.pop(loose, None)
         for key in ("file", "file_sha256", "identification"):  # provenance, not options
             doc.get("options", {}).pop(key, None)
     old, new = _leaves(old), _leaves(new)
@@ -793,6 +795,16 @@ def local_cluster(n_workers: int, threads: int) -> LocalCluster:
             os.environ.pop("NUMBA_NUM_THREADS", None)
         else:
             os.environ["NUMBA_NUM_THREADS"] = saved
+def _finished_on_disk(run: CampaignRun, run_dir: Path, since: float) -> RunOutcome | None:
+    """The outcome of ``run`` when its folder holds a run with its settings finished
+    after ``since`` (``time.time()``)."""
+    if run_status(run_dir) != "done" or (run_dir / RUN_JSON).stat().st_mtime < since:
+        return None
+    try:
+        _check_existing(run, run_dir)
+    except CampaignError:
+        return None
+    return RunOutcome(run.run_id, load_record(run_dir, run.spec.condition), variant=run.variant)
 
 
 def execute_runs(
@@ -820,12 +832,14 @@ def execute_runs(
     ``progress``: a progress bar with ETA on stderr; ``log``: where the
     one-line notes go (default stderr); ``on_outcome``: called with each
     :class:`RunOutcome` as it arrives (resumed ones first). Ctrl-C stops the
-    campaign and returns what finished (``interrupted``).
+    campaign and returns what finished (``interrupted``), including runs
+    that a worker finished on disk while the session shut down.
     """
     from tqdm import tqdm
 
     say = log or (lambda text: print(text, file=sys.stderr))
     t0 = time.perf_counter()
+    session_start = time.time()
     root = Path(runs_dir)
     root.mkdir(parents=True, exist_ok=True)
     ids = [r.run_id for r in runs]
@@ -918,6 +932,12 @@ def execute_runs(
                 client.close()
             if cluster is not None:
                 cluster.close()
+    if interrupted:  # runs that finished while the session shut down are on disk
+        for run in todo:
+            if run.run_id not in outcomes:
+                found = _finished_on_disk(run, root / run.run_id, session_start)
+                if found is not None:
+                    outcomes[run.run_id] = found
     ordered = tuple(outcomes[r.run_id] for r in runs if r.run_id in outcomes)
     return CampaignResult(
         runs=tuple(runs), outcomes=ordered, wall_time=time.perf_counter() - t0,
@@ -1200,6 +1220,11 @@ def campaign_command(spec_file: str | Path, *, scheduler: str | None = None,
 
         plant = ensure_fmu()
     out_dir = Path(out) if out is not None else default_out_dir(campaign)
+    try:
+        check_run_memory(campaign.duration, campaign.dt, "[campaign] duration")
+        check_out_dir(out_dir)
+    except PreflightError as exc:
+        raise CampaignError(str(exc)) from None
     result = run_campaign(campaign, out_dir, scheduler=scheduler, workers=workers, plant=plant)
     print((out_dir / SUMMARY_MD).read_text(), end="")
     print(f"wrote {out_dir / SUMMARY_MD}, {out_dir / SUMMARY_CSV}, {out_dir / RUNS_CSV} and "

@@ -63,6 +63,10 @@ def _positive_int(text: str) -> int:
     return v
 
 
+SEED_LIMIT = 2**63
+"""Seeds are integers in [0, 2**63) for every controller (the samplers' hash is 64-bit)."""
+
+
 def _seed(text: str) -> int:
     try:
         v = int(text)
@@ -70,6 +74,8 @@ def _seed(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if v < 0:
         raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}")
+    if v >= SEED_LIMIT:
+        raise argparse.ArgumentTypeError(f"must be below 2**63, got {text!r}")
     return v
 
 
@@ -172,6 +178,53 @@ def _add_controller_options(p: argparse.ArgumentParser) -> None:
         g.add_argument(opt.cli_flag, **kwargs)  # type: ignore[arg-type]
 
 
+def _add_isolation_options(p: argparse.ArgumentParser) -> None:
+    from cosim.plant_process import DEFAULT_STEP_TIMEOUT, PLANT_PROCESS_MODES
+
+    g = p.add_argument_group("plant isolation")
+    g.add_argument("--plant-process", choices=PLANT_PROCESS_MODES, default=None,
+                   help="run the plant FMU in its own worker process (isolated: a hang or "
+                        "crash ends the run, not the master) or in this one (inprocess); "
+                        "default: isolated for an FMU given with --plant, inprocess for the "
+                        "project's own FMU")
+    g.add_argument("--step-timeout", type=_positive_float, default=DEFAULT_STEP_TIMEOUT,
+                   metavar="S", help="longest one plant step may take [s] before the isolated "
+                   f"worker is killed and the run ends (default {DEFAULT_STEP_TIMEOUT:g})")
+
+
+def _isolation_kwargs(args: argparse.Namespace) -> dict[str, object]:
+    """RunSpec fields of ``--plant-process`` and ``--step-timeout``."""
+    mode = args.plant_process
+    if mode is None and args.plant is not None:
+        mode = "isolated"
+    return {"plant_process": mode, "step_timeout": args.step_timeout}
+
+
+def _preflight(args: argparse.Namespace, config: ControllerConfig) -> None:
+    """Check the run length and the memory it and the sampling options imply."""
+    from cosim.preflight import PreflightError, check_run_memory, check_sampling_memory
+
+    try:
+        check_run_memory(args.duration, config.dt)
+        check_sampling_memory(config.sampling.samples, config.sampling.horizon)
+    except PreflightError as exc:
+        raise UsageError(str(exc)) from None
+    last = args.seed + getattr(args, "seeds", 1) - 1
+    if last >= SEED_LIMIT:
+        raise UsageError(f"--seed {args.seed} --seeds {args.seeds}: the last seed {last} is "
+                         "not below 2**63")
+
+
+def _prepare_out(out: Path) -> None:
+    """Create the output folder and prove it takes a file, before the run."""
+    from cosim.preflight import PreflightError, check_out_dir
+
+    try:
+        check_out_dir(out)
+    except PreflightError as exc:
+        raise UsageError(str(exc)) from None
+
+
 def _add_cluster_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("Dask (each run is one task)")
     g.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -209,6 +262,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=_seed, default=0, metavar="K", help="random seed (default 0)")
     _add_controller_options(run)
     _add_plant_option(run)
+    _add_isolation_options(run)
     run.add_argument("--out", type=Path, default=None, metavar="DIR",
                      help="output folder (default results/<controller>-condition<N>)")
 
@@ -228,6 +282,7 @@ def build_parser() -> argparse.ArgumentParser:
                             "the other seeds (default 10)")
     _add_controller_options(table)
     _add_plant_option(table)
+    _add_isolation_options(table)
     _add_cluster_options(table)
     table.add_argument("--out", type=Path, default=Path("results/table"), metavar="DIR",
                        help="output folder (default results/table)")
@@ -343,7 +398,7 @@ def _check_plant(plant: Path, plant_map: Path | None = None,
     """Load the plant (and its map) and check it serves every controller x condition."""
     from cosim.controller_fmu import is_fmu_controller, load_fmu_controller
     from cosim.controllers import make_controller
-    from cosim.plant import FmuPlant, PlantLoadError
+    from cosim.plant import FmuPlant, PlantLoadError, unsafe_zip_entries
     from cosim.plant_map import PlantMap
     from cosim.scenario import condition
 
@@ -361,6 +416,12 @@ def _check_plant(plant: Path, plant_map: Path | None = None,
         fmu.close()
     except PlantLoadError as exc:
         raise UsageError(str(exc).splitlines()[0]) from None
+    with zipfile.ZipFile(plant) as zf:
+        parent = unsafe_zip_entries(zf.namelist())[1]
+    if parent:
+        print(f"cosim: note: {plant}: {len(parent)} zip entries with '..' "
+              f"({', '.join(repr(n) for n in parent[:3])}) point outside the FMU and are not "
+              "extracted", file=sys.stderr)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -371,6 +432,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from cosim.master import RunSpec, run_spec
 
     config = _controller_config(args, [args.controller])
+    _preflight(args, config)
     _check_controller(args.controller, config, args.seed, args.step, args.controller_map)
     check_controller_map_use([args.controller], args.controller_map)
     plant = _resolve_plant(args)
@@ -378,19 +440,36 @@ def cmd_run(args: argparse.Namespace) -> int:
                  args.controller_map)
     label = controller_label(args.controller, args.controller_map)
     out = args.out or Path("results") / f"{label}-condition{args.condition}"
+    _prepare_out(out)
     spec = RunSpec(controller=args.controller, condition=args.condition, plant=str(plant),
                    duration=args.duration, seed=args.seed, out_dir=str(out),
                    plant_map=None if args.plant_map is None else str(args.plant_map),
                    controller_map=None if args.controller_map is None else str(args.controller_map),
-                   options=config, step=args.step)
+                   options=config, step=args.step,
+                   **_isolation_kwargs(args))  # type: ignore[arg-type]
     n = int(round(args.duration / spec.dt))
-    with tqdm(total=n, unit="step", desc=f"{label} c{args.condition}",
-              mininterval=1.0, file=sys.stderr) as bar:
-        result = run_spec(spec, progress=bar.update)
+    bars: list[tqdm] = []  # shown from the first steps on: a refused start prints one line
+
+    def progress(k: int) -> None:
+        if not bars:
+            bars.append(tqdm(total=n, unit="step", desc=f"{label} c{args.condition}",
+                             mininterval=1.0, file=sys.stderr))
+        bars[0].update(k)
+
+    try:
+        result = run_spec(spec, progress=progress)
+    finally:
+        for bar in bars:
+            bar.close()
     print(f"{label} on {result.condition['name']}, seed {args.seed}, "
           f"{result.n_steps} steps of {spec.dt} s; plant {plant}")
-    print(format_indices(result.indices(), "per-step"))
-    print(format_indices(result.indices(), "integral"))
+    if result.n_steps:
+        print(format_indices(result.indices(), "per-step"))
+        print(format_indices(result.indices(), "integral"))
+    if result.complete:  # the plant's warnings (a failure's message carries its log)
+        for line in result.plant.get("log", []):
+            if not line.startswith("[ok]"):
+                print(f"cosim: plant log: {line}", file=sys.stderr)
     why = result.divergence()
     if why:
         print(f"DIVERGED: {why}")
@@ -424,13 +503,15 @@ def cmd_table(args: argparse.Namespace) -> int:
     from cosim.results import build_table, format_table_md, load_result, write_table
 
     config = _controller_config(args, args.controllers)
+    out: Path = args.out
+    _preflight(args, config)
     for name in args.controllers:
         _check_controller(name, config, args.seed, args.step, args.controller_map)
     check_controller_map_use(args.controllers, args.controller_map)
     plant = _resolve_plant(args)
     _check_plant(plant, args.plant_map, args.conditions, args.controllers, config, args.step,
                  args.controller_map)
-    out: Path = args.out
+    _prepare_out(out)
     seeds = [args.seed + i for i in range(args.seeds)]
     labels = {ctrl: controller_label(ctrl, args.controller_map) for ctrl in args.controllers}
     specs = [
@@ -438,7 +519,8 @@ def cmd_table(args: argparse.Namespace) -> int:
                 seed=s, out_dir=str(out / "runs" / f"c{c}-{labels[ctrl]}-s{s}"),
                 plant_map=None if args.plant_map is None else str(args.plant_map),
                 controller_map=None if args.controller_map is None else str(args.controller_map),
-                options=config, step=args.step)
+                options=config, step=args.step,
+                **_isolation_kwargs(args))  # type: ignore[arg-type]
         for c in args.conditions for ctrl in args.controllers for s in seeds
     ]
     from cosim.campaign import CampaignError, CampaignRun, RunOutcome, execute_runs
@@ -555,6 +637,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return COMMANDS[args.command](args)
     except UsageError as exc:
         print(f"cosim {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except MemoryError as exc:  # a size no check foresaw: still one line, nothing lost
+        print(f"cosim {args.command}: error: not enough memory for these arguments "
+              f"({exc or 'MemoryError'})", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("cosim: interrupted", file=sys.stderr)

@@ -149,6 +149,7 @@ class _ModelTable:
     variables: tuple[_Variable, ...]
     n_states: int
     vr_substeps: int
+    max_substeps: int
 
 
 class _CVariable(ctypes.Structure):
@@ -170,6 +171,7 @@ class _CModelInfo(ctypes.Structure):
         ("variables", ctypes.POINTER(_CVariable)),
         ("n_states", ctypes.c_int),
         ("vr_substeps", ctypes.c_int),
+        ("max_substeps", ctypes.c_int),
     ]
 
 
@@ -282,6 +284,7 @@ def _read_table(binary: Path) -> _ModelTable:
         variables=variables,
         n_states=info.n_states,
         vr_substeps=info.vr_substeps,
+        max_substeps=info.max_substeps,
     )
     _check_table(table)
     return table
@@ -310,6 +313,9 @@ def _check_table(table: _ModelTable) -> None:
         sub = table.variables[table.vr_substeps]
         if sub.type != _INTEGER or sub.causality != _PARAMETER:
             raise BuildError(f"model {table.model_name}: {sub.name} must be an Integer parameter")
+        if not 1 <= sub.start <= table.max_substeps:
+            raise BuildError(f"model {table.model_name}: {sub.name} needs a max_substeps >= its "
+                             f"start {sub.start:g}, got {table.max_substeps}")
 
 
 def _format_start(v: _Variable) -> str:
@@ -374,7 +380,8 @@ def model_description_xml(model: FmuModel, table: _ModelTable, guid: str) -> str
             outputs.append(index)
         else:
             attrs = 'causality="parameter" variability="fixed" initial="exact"'
-            element = f'<{kind} start="{_format_start(v)}"{unit}/>'
+            bounds = f' min="1" max="{table.max_substeps}"' if vr == table.vr_substeps else ""
+            element = f'<{kind} start="{_format_start(v)}"{bounds}{unit}/>'
         lines += [
             f"    <!-- {index} -->",
             f'    <ScalarVariable name={quoteattr(v.name)} valueReference="{vr}"',
@@ -442,6 +449,8 @@ def model_description_xml3(model: FmuModel, table: _ModelTable, token: str) -> s
                 'causality="parameter" variability="fixed" initial="exact" '
                 f'start="{_format_start(v)}"'
             )
+            if vr == table.vr_substeps:
+                attrs += f' min="1" max="{table.max_substeps}"'
         lines += [
             f'    <{kind} name={quoteattr(v.name)} valueReference="{vr}"',
             f"      description={quoteattr(v.description)} {attrs}{unit}/>",

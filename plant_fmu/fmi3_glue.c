@@ -188,9 +188,14 @@ static void set_start_values(Instance *inst)
     inst->stop_time_defined = 0;
 }
 
+/* RK4 sub-steps per communication step, or 0 when the value is outside
+ * 1..max_substeps (a state restored with fmi3SetFMUState is not re-checked). */
 static int n_substeps(const Instance *inst)
 {
-    return MODEL_INFO.vr_substeps < 0 ? 1 : (int)inst->values[MODEL_INFO.vr_substeps];
+    double v;
+    if (MODEL_INFO.vr_substeps < 0) return 1;
+    v = inst->values[MODEL_INFO.vr_substeps];
+    return (v >= 1.0 && v <= (double)MODEL_INFO.max_substeps) ? (int)v : 0;
 }
 
 static int state_finite(const double *x)
@@ -602,6 +607,15 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
     if (!check_access(inst, "fmi3SetInt32", valueReferences, nValueReferences, values, nValues,
                       MODEL_INTEGER, 1))
         return fmi3Error;
+    for (i = 0; i < nValueReferences; i++) {
+        if ((int)valueReferences[i] == MODEL_INFO.vr_substeps &&
+            (values[i] < 1 || values[i] > MODEL_INFO.max_substeps)) {
+            log_error(inst, "fmi3SetInt32: %s = %d is outside 1..%d (the declared min and max)",
+                      MODEL_INFO.variables[valueReferences[i]].name, (int)values[i],
+                      MODEL_INFO.max_substeps);
+            return fmi3Error;
+        }
+    }
     for (i = 0; i < nValueReferences; i++) inst->values[valueReferences[i]] = (double)values[i];
     return fmi3OK;
 }
@@ -1034,6 +1048,10 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
         }
     }
     n = n_substeps(inst);
+    if (n == 0) {
+        log_error(inst, "fmi3DoStep: n_substeps is outside 1..%d", MODEL_INFO.max_substeps);
+        return fmi3Error;
+    }
     h = communicationStepSize / n;
     xw = inst->work;
     memcpy(xw, inst->x, sizeof(double) * (size_t)MODEL_INFO.n_states);

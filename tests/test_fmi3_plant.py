@@ -165,7 +165,8 @@ def test_no_binary_for_this_platform(fmus: dict[int, Path], tmp_path: Path) -> N
     assert "binaries/x86_64-linux/Quadrotor.so is missing" in msg and "fmpy can compile" in msg
 
 
-FMI2_NAMES = (("Int32", "Integer"), ("Float64", "Real"))
+FMI2_NAMES = (("type Int32", "type Integer (32-bit signed)"), ("Int32", "Integer"),
+              ("Float64", "Real"))
 
 
 @pytest.mark.parametrize(

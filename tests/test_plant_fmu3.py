@@ -339,7 +339,6 @@ def test_reset_and_time(plant3: Plant3) -> None:
         ("J_zz", math.nan, r"parameter J_zz = nan is not finite"),
         ("T_a", math.inf, r"parameter T_a = inf is not finite"),
         ("theta_0", math.radians(90.0), r"theta_0 .* singularity"),
-        ("n_substeps", 0, r"n_substeps = 0 must be >= 1"),
     ],
 )
 def test_invalid_parameters_the_same_way(both, name: str, value: float, pattern: str) -> None:
@@ -353,6 +352,18 @@ def test_invalid_parameters_the_same_way(both, name: str, value: float, pattern:
         p.start()
         p.fmu.doStep(0.0, 0.01)
     same_message(messages)
+
+
+@pytest.mark.parametrize("value", [0, 10001, 2**31 - 1])
+def test_n_substeps_outside_its_bounds_is_refused_when_set_the_same_way(both, value: int) -> None:
+    said = {}
+    for version, p in both.items():
+        msg = expect_error(p, lambda p=p: p.set_parameters({"n_substeps": value}),
+                           rf"n_substeps = {value} is outside 1\.\.10000")
+        said[version] = msg.split(": ", 1)[1]  # fmi2SetInteger / fmi3SetInt32
+        p.start()  # the refused value was not taken
+        p.fmu.doStep(0.0, 0.01)
+    assert said[2] == said[3]
 
 
 def test_euler_singularity_the_same_way(both) -> None:
