@@ -211,6 +211,8 @@ def build_parser() -> argparse.ArgumentParser:
                              "plant map")
     inspect.add_argument("fmu", type=Path, metavar="FILE.fmu")
 
+    _add_identify_parser(sub)
+
     build = sub.add_parser("build-plant", help="build the quadrotor plant FMU")
     build.add_argument("--out", type=Path, default=None, metavar="DIR",
                        help="output folder (default plant_fmu/build)")
@@ -395,6 +397,56 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _add_identify_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("identify", help="fit the prediction model (inertias, actuator lag) to a "
+                       "plant FMU; write a controller-file [model] table")
+    p.add_argument("fmu", type=_fmu_file, metavar="PLANT.fmu")
+    p.add_argument("--plant-map", type=Path, default=None, metavar="MAP.toml",
+                   help="plant map of a third-party FMU (see `cosim inspect`)")
+    p.add_argument("--out", type=Path, default=None, metavar="model.toml",
+                   help="write the [model] and [identification] tables here (default: print)")
+    p.add_argument("--amplitude", type=_positive_float, default=0.02, metavar="A",
+                   help="excitation moment [N m] (default 0.02)")
+    p.add_argument("--max-residual", type=_positive_float, default=0.02, metavar="R",
+                   help="largest accepted relative RMS output error (default 0.02)")
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    """``cosim identify PLANT.fmu``: see :mod:`cosim.identify`.
+
+    Exit 0: identified, the TOML written to ``--out`` or printed; 1: refused
+    (the plant is not this kind of vehicle, or it failed in an experiment);
+    2: bad arguments or files.
+    """
+    from cosim.identify import IdentificationError, identify, write_model
+    from cosim.plant import FmuPlant, PlantRuntimeError
+    from cosim.plant_map import PlantMap
+
+    out = args.out
+    if out is not None and (out.is_dir() or not out.parent.is_dir()):
+        raise UsageError(f"--out {out}: " + ("is a folder" if out.is_dir()
+                                             else f"folder {out.parent} does not exist"))
+    pm = None if args.plant_map is None else PlantMap.from_toml(args.plant_map)
+    plant = FmuPlant(args.fmu, pm)
+    try:
+        result = identify(plant, amplitude=args.amplitude, max_residual=args.max_residual,
+                          plant_map_path=None if pm is None else str(args.plant_map))
+    except (IdentificationError, PlantRuntimeError) as exc:
+        print(f"cosim identify: refused: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return EXIT_FAILED
+    if out is None:
+        print(result.to_toml(), end="")
+        print(result.summary(), file=sys.stderr)
+        return EXIT_OK
+    try:
+        write_model(result, out)
+    except OSError as exc:
+        raise UsageError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
+    print(result.summary())
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
 def cmd_campaign(args: argparse.Namespace) -> int:
     """``cosim campaign SPEC.toml``: see :func:`cosim.campaign.campaign_command`."""
     from cosim.campaign import CampaignError, campaign_command
@@ -407,7 +459,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"run": cmd_run, "table": cmd_table, "build-plant": cmd_build_plant,
-            "inspect": cmd_inspect, "campaign": cmd_campaign}
+            "inspect": cmd_inspect, "campaign": cmd_campaign, "identify": cmd_identify}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -636,6 +636,35 @@ class FmuPlant:
         self._time = float(t) + float(dt)
         self._read_outputs(self._time)
 
+    @property
+    def can_save_state(self) -> bool:
+        """True when the FMU declares ``canGetAndSetFMUstate`` (see :meth:`save_state`)."""
+        return bool(self.model_description.coSimulation.canGetAndSetFMUstate)
+
+    def save_state(self) -> tuple[Any, float]:
+        """The running FMU's state (fmi2GetFMUstate) and time [s], for :meth:`restore_state`.
+
+        Only when :attr:`can_save_state`; the state lives until :meth:`free_state`
+        or until the instance is freed.
+        """
+        self._check_running()
+        if not self.can_save_state:
+            raise RuntimeError(f"{self.path}: the FMU does not declare canGetAndSetFMUstate")
+        return self._call("fmi2GetFMUstate", self._time, self._fmu.getFMUstate), self._time
+
+    def restore_state(self, saved: tuple[Any, float]) -> None:
+        """Return the FMU to a state from :meth:`save_state` (fmi2SetFMUstate) and re-read it."""
+        self._check_running()
+        state, time = saved
+        self._call("fmi2SetFMUstate", self._time, self._fmu.setFMUstate, state)
+        self._time = time
+        self._read_outputs(time)
+
+    def free_state(self, saved: tuple[Any, float]) -> None:
+        """Free a state from :meth:`save_state` (fmi2FreeFMUstate)."""
+        self._check_running()
+        self._call("fmi2FreeFMUstate", self._time, self._fmu.freeFMUstate, saved[0])
+
     def _release(self) -> None:
         fmu = self._fmu
         if fmu is None:

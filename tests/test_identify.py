@@ -1,0 +1,216 @@
+"""``cosim identify``: the prediction model fitted to a plant FMU (cosim.identify).
+
+* Our FMU: Table 2 recovered to 1e-4 relative (the experiments restore the
+  saved FMU state, and that gives what fresh instances give).
+* The mismatch plant (pythonfmu, inertias +30 %, T_a = 0.03 s, no state
+  save): its values within 1 %.
+* Our FMU with a negligible lag: ``rigid6``, no T_a written.
+* A plant that is not a quadrotor (decoupled damped axes): refused.
+* The TOML fragment reads back with the values and scalar provenance.
+* The command line: exit 0 / 1 / 2, one line on stderr.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from third_party.fmus import MAPS, build_plant
+
+from cosim.cli import main
+from cosim.identify import (
+    IdentificationError,
+    excitation_experiments,
+    identify,
+    run_experiments,
+)
+from cosim.plant import FmuPlant, PlantRuntimeError
+from cosim.plant_map import PlantMap
+from rmcmpc.models import QuadrotorParams
+
+TABLE2 = QuadrotorParams()
+MISMATCH = {"J_xx": 0.013, "J_yy": 0.0143, "J_zz": 0.0195, "T_a": 0.03}
+
+
+@pytest.fixture(scope="module")
+def plants(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    out = tmp_path_factory.mktemp("identify_fmus")
+    return {name: build_plant(name, out) for name in ("mismatch", "damped", "faulty")}
+
+
+def test_recovers_table2_from_our_fmu(quadrotor_fmu: Path) -> None:
+    r = identify(FmuPlant(quadrotor_fmu))
+    assert r.chosen.model == "lagged9"
+    assert r.state_reuse == "fmu-state"
+    for k in ("J_xx", "J_yy", "J_zz", "T_a"):
+        assert r.chosen.values[k] == pytest.approx(getattr(TABLE2, k), rel=1e-4), k
+        assert r.chosen.rel_std_err[k] < 1e-6
+    assert r.chosen.residual < 1e-9
+    assert r.rigid.residual > 0.05  # without the lag the model misses the plant
+    assert r.channels[-3:] == ("tau_x", "tau_y", "tau_z")
+
+
+def test_restored_state_gives_what_fresh_instances_give(quadrotor_fmu: Path) -> None:
+    exps = excitation_experiments()
+    restored, how = run_experiments(FmuPlant(quadrotor_fmu), exps, 0.002)
+    fresh, how_fresh = run_experiments(FmuPlant(quadrotor_fmu), exps, 0.002, reuse_state=False)
+    assert (how, how_fresh) == ("fmu-state", "fresh-instance")
+    for a, b in zip(restored, fresh, strict=True):
+        np.testing.assert_array_equal(a, b)
+    # every experiment starts from rest, and each moves its axes
+    assert all(np.all(y[0] == 0.0) for y in restored)
+    for axis in range(3):
+        assert np.abs(restored[axis][:, 3 + axis]).max() > 0.05
+        assert np.abs(np.delete(restored[axis][:, 3:6], axis, axis=1)).max() == 0.0
+    assert np.abs(restored[3][:, 3:6]).min(axis=0)[0] == 0.0
+    assert np.all(np.abs(restored[3][-1, 3:6]) > 0.2)
+
+
+def test_recovers_the_mismatch_plant(plants: dict[str, Path]) -> None:
+    pm = PlantMap.from_toml(MAPS["mismatch"])
+    r = identify(FmuPlant(plants["mismatch"], pm), plant_map_path=str(MAPS["mismatch"]))
+    assert r.state_reuse == "fresh-instance"  # pythonfmu declares no state save here
+    assert r.chosen.model == "lagged9"
+    for k, true in MISMATCH.items():
+        assert r.chosen.values[k] == pytest.approx(true, rel=1e-2), k
+    assert r.chosen.residual < 1e-3
+
+
+def test_negligible_lag_gives_rigid6(quadrotor_fmu: Path) -> None:
+    # T_a = 0.1 ms, far below the 2 ms step (the FMU sub-steps it stably)
+    plant = FmuPlant(quadrotor_fmu, start_values={"T_a": 1e-4, "n_substeps": 40})
+    r = identify(plant)
+    assert r.chosen.model == "rigid6"
+    assert r.lagged.residual > 10 * r.rigid.residual  # the 1 ms floor of T_a fits worse
+    for k in ("J_xx", "J_yy", "J_zz"):
+        assert r.chosen.values[k] == pytest.approx(getattr(TABLE2, k), rel=1e-3), k
+    model = tomllib.loads(r.to_toml())["model"]
+    assert set(model) == {"name", "J_xx", "J_yy", "J_zz"}
+    assert r.params.T_a == TABLE2.T_a  # unused by rigid6
+
+
+@pytest.mark.parametrize("damping", [0.05, 0.0])
+def test_refuses_a_plant_that_is_not_a_quadrotor(plants: dict[str, Path], damping: float) -> None:
+    plant = FmuPlant(plants["damped"], PlantMap.from_toml(MAPS["damped"]),
+                     start_values={"c": damping})
+    with pytest.raises(IdentificationError, match="not this kind of vehicle") as info:
+        identify(plant)
+    r = info.value.result
+    assert r is not None and r.chosen.residual > 0.02
+    assert r.channels == ("phi", "theta", "psi", "omega_x", "omega_y", "omega_z")
+    assert "\n" not in str(info.value)
+
+
+def test_refuses_an_excitation_that_turns_the_vehicle_too_far(quadrotor_fmu: Path) -> None:
+    with pytest.raises(IdentificationError, match="too strong.*--amplitude"):
+        identify(FmuPlant(quadrotor_fmu), amplitude=0.5)
+
+
+def test_toml_fragment_reads_back(quadrotor_fmu: Path) -> None:
+    r = identify(FmuPlant(quadrotor_fmu), amplitude=0.01)
+    doc = tomllib.loads(r.to_toml())
+    assert set(doc) == {"model", "identification"}
+    assert doc["model"] == {"name": "lagged9", **r.chosen.values}  # floats exact
+    ident = doc["identification"]
+    assert all(isinstance(v, (str, int, float)) for v in ident.values())
+    assert ident["plant"] == str(quadrotor_fmu)
+    assert ident["plant_guid"] == FmuPlant(quadrotor_fmu).guid
+    assert ident["amplitude"] == 0.01 and ident["state_reuse"] == "fmu-state"
+    assert ident["residual"] == r.chosen.residual
+    assert ident["max_rel_std_err"] == max(r.chosen.rel_std_err.values())
+    assert {f"rel_std_err_{k}" for k in r.chosen.values} <= set(ident)
+    assert "plant_map" not in ident
+
+
+def test_rejects_bad_settings(quadrotor_fmu: Path) -> None:
+    with pytest.raises(ValueError, match="amplitude"):
+        excitation_experiments(-1.0)
+    with pytest.raises(ValueError, match="max_residual"):
+        identify(FmuPlant(quadrotor_fmu), max_residual=math.nan)
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def test_cli_writes_the_model_file(quadrotor_fmu: Path, tmp_path: Path,
+                                   capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "model.toml"
+    assert main(["identify", str(quadrotor_fmu), "--out", str(out)]) == 0
+    model = tomllib.loads(out.read_text())["model"]
+    assert model["name"] == "lagged9"
+    assert model["J_zz"] == pytest.approx(0.015, rel=1e-4)
+    assert f"wrote {out}" in capsys.readouterr().out
+
+
+def test_cli_prints_the_fragment_without_out(plants: dict[str, Path],
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["identify", str(plants["mismatch"]), "--plant-map", str(MAPS["mismatch"])])
+    assert code == 0
+    cap = capsys.readouterr()
+    doc = tomllib.loads(cap.out)  # stdout is the TOML alone; the summary goes to stderr
+    assert doc["model"]["T_a"] == pytest.approx(0.03, rel=1e-2)
+    assert doc["identification"]["plant_map"] == str(MAPS["mismatch"])
+    assert "lagged9" in cap.err
+
+
+def _one_line_error(capsys: pytest.CaptureFixture[str], *needles: str) -> str:
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    err = cap.err.strip()
+    assert "\n" not in err and "Traceback" not in err, err
+    for n in needles:
+        assert n in err, err
+    return err
+
+
+def test_cli_refuses_a_plant_that_is_not_a_quadrotor(plants: dict[str, Path], tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "model.toml"
+    code = main(["identify", str(plants["damped"]), "--plant-map", str(MAPS["damped"]),
+                 "--out", str(out)])
+    assert code == 1
+    _one_line_error(capsys, "refused", "not this kind of vehicle", "residual")
+    assert not out.exists()
+
+
+def test_cli_plant_failing_in_an_experiment(plants: dict[str, Path], tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    pm = tmp_path / "faulty.toml"
+    pm.write_text("[start]\nfail_at = 0.1\n[outputs]\n"
+                  + "".join(f'{n} = "{n}"\n' for n in ("phi", "theta", "psi", "omega_x",
+                                                     "omega_y", "omega_z"))
+                  + "[inputs]\n" + "".join(f'tau_cmd_{a} = "tau_cmd_{a}"\n' for a in "xyz"))
+    assert main(["identify", str(plants["faulty"]), "--plant-map", str(pm)]) == 1
+    _one_line_error(capsys, "refused", "fmi2DoStep")
+    with pytest.raises(PlantRuntimeError):  # the API lets the plant's own error through
+        identify(FmuPlant(plants["faulty"], PlantMap.from_toml(pm)))
+
+
+@pytest.mark.parametrize("case", ["missing", "not-zip", "bad-map", "no-map", "out-folder",
+                                  "out-parent", "amplitude"])
+def test_cli_bad_input_is_one_line_and_exit_2(case: str, quadrotor_fmu: Path,
+                                              plants: dict[str, Path], tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    text = tmp_path / "plant.fmu"
+    text.write_text("not an fmu")
+    bad_map = tmp_path / "map.toml"
+    bad_map.write_text("[outputs]\nphi = 3\n")
+    fmu = str(quadrotor_fmu)
+    args, needle = {
+        "missing": ([str(tmp_path / "none.fmu")], "does not exist"),
+        "not-zip": ([str(text)], "not an FMU"),
+        "bad-map": ([fmu, "--plant-map", str(bad_map)], f"{bad_map}: [outputs] phi"),
+        "no-map": ([str(plants["mismatch"])], "needs a plant map"),
+        "out-folder": ([fmu, "--out", str(tmp_path)], "is a folder"),
+        "out-parent": ([fmu, "--out", str(tmp_path / "no" / "m.toml")], "does not exist"),
+        "amplitude": ([fmu, "--amplitude", "0"], "--amplitude"),
+    }[case]
+    try:
+        code = main(["identify", *args])
+    except SystemExit as exc:  # argparse's own checks
+        code = exc.code
+    assert code == 2
+    _one_line_error(capsys, needle)
