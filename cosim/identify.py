@@ -40,10 +40,14 @@ reproduces the plant exactly, 1 when it does no better than predicting rest.
 Jacobian at the optimum, s^2 (J^T J)^-1 with s^2 = SSR / (m - p) (the
 logarithm's standard error is the value's relative one).
 
-Decision. ``lagged9`` when T_a is identified: above its lower bound and the
-lag at least halves the rigid model's residual; ``rigid6`` otherwise. The
-chosen model's residual must not exceed ``max_residual`` (default 0.02),
-nor a fitted inertia reach its bound: otherwise :class:`IdentificationError`.
+Decision. The lagged fit is chosen when T_a is identified: above its lower
+bound, and the lag at least halves the rigid model's residual; the rigid fit
+otherwise. The chosen fit's residual must not exceed ``max_residual``
+(default 0.02), nor a fitted inertia reach its bound: otherwise
+:class:`IdentificationError`. The model written (:attr:`Identification.name`)
+is ``lagged9`` with the lagged fit when the plant reports its actual moments
+(``tau_x/y/z``, which a 9-state controller measures), else ``rigid6``, with
+the lagged fit's inertias and T_a kept when the lag was identified.
 """
 
 from __future__ import annotations
@@ -203,6 +207,13 @@ class Identification:
     channels: tuple[str, ...] = field(default=())
 
     @property
+    def name(self) -> str:
+        """The prediction model to use: ``lagged9`` when the lag was identified and the
+        plant reports its actual moments (a 9-state controller measures them), else ``rigid6``."""
+        measured = "tau_x" in self.channels
+        return "lagged9" if self.chosen.model == "lagged9" and measured else "rigid6"
+
+    @property
     def params(self) -> QuadrotorParams:
         """The identified parameters (rigid6: T_a is Table 2's, unused by that model)."""
         return QuadrotorParams(**self.chosen.values)
@@ -215,11 +226,14 @@ class Identification:
             "# Prediction model identified from the plant FMU by `cosim identify`",
             "# (a controller-file fragment for --controller-config).",
             "[model]",
-            f"name = {json.dumps(c.model)}",
+            f"name = {json.dumps(self.name)}",
         ]
         lines += [f"{k} = {v!r}  # {units[k]}" for k, v in c.values.items()]
         if c.model == "rigid6":
             lines.append("# T_a not identified (no actuator lag seen); rigid6 does not use it")
+        elif self.name == "rigid6":
+            lines.append("# the plant reports no actual moments (tau_x/y/z), which lagged9 "
+                         "measures: rigid6")
         ident: dict[str, object] = {
             "plant": self.plant,
             "plant_guid": self.plant_guid,
@@ -228,6 +242,7 @@ class Identification:
             ident["plant_map"] = self.plant_map
         ident.update({
             "method": METHOD,
+            "fitted_model": c.model,
             "channels": " ".join(self.channels),
             "amplitude": self.amplitude,
             "dt": self.dt,
@@ -249,7 +264,7 @@ class Identification:
         c = self.chosen
         vals = ", ".join(f"{k} = {v:.6g} (+-{c.rel_std_err[k]:.1e} rel)"
                          for k, v in c.values.items())
-        return (f"{c.model}: {vals}\n"
+        return (f"{self.name}: {vals}\n"
                 f"residual {c.residual:.3g} (limit {self.max_residual:g}; lagged9 "
                 f"{self.lagged.residual:.3g}, rigid6 {self.rigid.residual:.3g}); "
                 f"experiments from {self.state_reuse}")

@@ -92,7 +92,7 @@ def main(out: Path) -> int:
     fitted = ident.params
     ways = {
         "nominal": ("rigid6", QuadrotorParams()),
-        "identified": (ident.chosen.model, fitted),
+        "identified": (ident.name, fitted),
         "true": ("lagged9", TRUE),
         "identified-rigid6": ("rigid6", fitted),
     }

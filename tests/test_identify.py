@@ -4,7 +4,8 @@
   saved FMU state, and that gives what fresh instances give).
 * The mismatch plant (pythonfmu, inertias +30 %, T_a = 0.03 s, no state
   save): its values within 1 %.
-* Our FMU with a negligible lag: ``rigid6``, no T_a written.
+* Our FMU with a negligible lag: ``rigid6``, no T_a written; a plant without
+  moment outputs: ``rigid6`` with its fitted lag.
 * A plant that is not a quadrotor (decoupled damped axes): refused.
 * The TOML fragment reads back with the values and scalar provenance.
 * The command line: exit 0 / 1 / 2, one line on stderr.
@@ -38,7 +39,7 @@ MISMATCH = {"J_xx": 0.013, "J_yy": 0.0143, "J_zz": 0.0195, "T_a": 0.03}
 @pytest.fixture(scope="module")
 def plants(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("identify_fmus")
-    return {name: build_plant(name, out) for name in ("mismatch", "damped", "faulty")}
+    return {name: build_plant(name, out) for name in ("mismatch", "damped", "faulty", "deg")}
 
 
 def test_recovers_table2_from_our_fmu(quadrotor_fmu: Path) -> None:
@@ -79,11 +80,23 @@ def test_recovers_the_mismatch_plant(plants: dict[str, Path]) -> None:
     assert r.chosen.residual < 1e-3
 
 
+def test_plant_without_moment_outputs_gets_rigid6_with_its_lag(plants: dict[str, Path]) -> None:
+    # degrees, other names, no tau outputs: the lag is fitted from angles and rates,
+    # but a lagged9 controller could not measure the moments
+    r = identify(FmuPlant(plants["deg"], PlantMap.from_toml(MAPS["deg"])))
+    assert r.chosen.model == "lagged9" and r.name == "rigid6"
+    model = tomllib.loads(r.to_toml())["model"]
+    assert model["name"] == "rigid6"
+    for k in ("J_xx", "J_yy", "J_zz", "T_a"):
+        assert model[k] == pytest.approx(getattr(TABLE2, k), rel=1e-4), k
+    assert "tau_x" not in r.channels
+
+
 def test_negligible_lag_gives_rigid6(quadrotor_fmu: Path) -> None:
     # T_a = 0.1 ms, far below the 2 ms step (the FMU sub-steps it stably)
     plant = FmuPlant(quadrotor_fmu, start_values={"T_a": 1e-4, "n_substeps": 40})
     r = identify(plant)
-    assert r.chosen.model == "rigid6"
+    assert r.chosen.model == r.name == "rigid6"
     assert r.lagged.residual > 10 * r.rigid.residual  # the 1 ms floor of T_a fits worse
     for k in ("J_xx", "J_yy", "J_zz"):
         assert r.chosen.values[k] == pytest.approx(getattr(TABLE2, k), rel=1e-3), k
