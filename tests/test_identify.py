@@ -54,6 +54,16 @@ def test_recovers_table2_from_our_fmu(quadrotor_fmu: Path) -> None:
     assert r.channels[-3:] == ("tau_x", "tau_y", "tau_z")
 
 
+@pytest.mark.parametrize("vehicle", [
+    {"J_xx": 0.1, "J_yy": 0.12, "J_zz": 0.2, "T_a": 0.005},  # 10x heavier, fast actuator
+    {"J_xx": 0.001, "J_yy": 0.0012, "J_zz": 0.002, "T_a": 0.08},  # 10x lighter, slow
+])
+def test_recovers_vehicles_far_from_table2(quadrotor_fmu: Path, vehicle: dict) -> None:
+    r = identify(FmuPlant(quadrotor_fmu, start_values=vehicle))
+    assert r.name == "lagged9"
+    assert r.chosen.values == pytest.approx(vehicle, rel=1e-6)
+
+
 def test_restored_state_gives_what_fresh_instances_give(quadrotor_fmu: Path) -> None:
     exps = excitation_experiments()
     restored, how = run_experiments(FmuPlant(quadrotor_fmu), exps, 0.002)
