@@ -398,6 +398,8 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def _add_identify_parser(sub: argparse._SubParsersAction) -> None:
+    from cosim.identify import MODEL_CHOICES
+
     p = sub.add_parser("identify", help="fit the prediction model (inertias, actuator lag) to a "
                        "plant FMU; write a controller-file [model] table")
     p.add_argument("fmu", type=_fmu_file, metavar="PLANT.fmu")
@@ -409,6 +411,9 @@ def _add_identify_parser(sub: argparse._SubParsersAction) -> None:
                    help="excitation moment [N m] (default 0.02)")
     p.add_argument("--max-residual", type=_positive_float, default=0.02, metavar="R",
                    help="largest accepted relative RMS output error (default 0.02)")
+    p.add_argument("--model", choices=MODEL_CHOICES, default="auto",
+                   help="prediction model to write (default auto: lagged9 when the lag is "
+                        "identified and the plant reports its actual moments, else rigid6)")
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
@@ -430,7 +435,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     plant = FmuPlant(args.fmu, pm)
     try:
         result = identify(plant, amplitude=args.amplitude, max_residual=args.max_residual,
-                          plant_map_path=None if pm is None else str(args.plant_map))
+                          plant_map_path=None if pm is None else str(args.plant_map),
+                          model=args.model)
     except (IdentificationError, PlantRuntimeError) as exc:
         print(f"cosim identify: refused: {str(exc).splitlines()[0]}", file=sys.stderr)
         return EXIT_FAILED

@@ -47,7 +47,10 @@ otherwise. The chosen fit's residual must not exceed ``max_residual``
 :class:`IdentificationError`. The model written (:attr:`Identification.name`)
 is ``lagged9`` with the lagged fit when the plant reports its actual moments
 (``tau_x/y/z``, which a 9-state controller measures), else ``rigid6``, with
-the lagged fit's inertias and T_a kept when the lag was identified.
+the lagged fit's inertias and T_a kept when the lag was identified. Asked
+for ``rigid6``, it writes ``rigid6`` with the same values (RMCMPC keeps its
+matched disturbance rejection, docs/experiment.md); asked for ``lagged9``,
+it refuses a plant whose lag was not identified or not measured.
 """
 
 from __future__ import annotations
@@ -75,6 +78,9 @@ T_A_MAX = 10.0
 METHOD = ("output-error least squares (scipy.optimize.least_squares, trf, log-parameters) "
           "over 4 experiments from rest: moment doublets on x, y, z and a 3-axis step")
 """One line naming the method, written into the [identification] table."""
+
+MODEL_CHOICES = ("auto", "lagged9", "rigid6")
+"""What :func:`identify` may be asked to write (``auto``: the module doc's rule)."""
 
 _LAGGED = ("J_xx", "J_yy", "J_zz", "T_a")
 _RIGID = ("J_xx", "J_yy", "J_zz")
@@ -205,13 +211,16 @@ class Identification:
     state_reuse: str
     max_residual: float
     channels: tuple[str, ...] = field(default=())
+    requested: str = "auto"
 
     @property
     def name(self) -> str:
         """The prediction model to use: ``lagged9`` when the lag was identified and the
-        plant reports its actual moments (a 9-state controller measures them), else ``rigid6``."""
+        plant reports its actual moments (a 9-state controller measures them), unless
+        ``rigid6`` was requested; else ``rigid6``."""
         measured = "tau_x" in self.channels
-        return "lagged9" if self.chosen.model == "lagged9" and measured else "rigid6"
+        lagged = self.chosen.model == "lagged9" and measured and self.requested != "rigid6"
+        return "lagged9" if lagged else "rigid6"
 
     @property
     def params(self) -> QuadrotorParams:
@@ -231,6 +240,8 @@ class Identification:
         lines += [f"{k} = {v!r}  # {units[k]}" for k, v in c.values.items()]
         if c.model == "rigid6":
             lines.append("# T_a not identified (no actuator lag seen); rigid6 does not use it")
+        elif self.requested == "rigid6":
+            lines.append("# rigid6 as requested (--model rigid6); T_a is not used by it")
         elif self.name == "rigid6":
             lines.append("# the plant reports no actual moments (tau_x/y/z), which lagged9 "
                          "measures: rigid6")
@@ -243,6 +254,7 @@ class Identification:
         ident.update({
             "method": METHOD,
             "fitted_model": c.model,
+            "requested_model": self.requested,
             "channels": " ".join(self.channels),
             "amplitude": self.amplitude,
             "dt": self.dt,
@@ -336,16 +348,20 @@ def identify(
     max_residual: float = MAX_RESIDUAL,
     reuse_state: bool = True,
     plant_map_path: str | None = None,
+    model: str = "auto",
 ) -> Identification:
     """Identify the prediction model of ``plant`` (module doc); the plant is closed after.
 
     ``dt``: step of the experiments and of the model [s] (the control
     period); ``amplitude`` [N m]; ``max_residual``: the largest accepted
-    residual; ``plant_map_path``: recorded as provenance only. Raises
+    residual; ``plant_map_path``: recorded as provenance only; ``model``: one
+    of :data:`MODEL_CHOICES`, the model to write (module doc). Raises
     :class:`IdentificationError` when the plant does not respond, turns too
     far, or no model fits; the plant's own load and run-time errors pass
     through.
     """
+    if model not in MODEL_CHOICES:
+        raise ValueError(f"model must be one of {MODEL_CHOICES}, got {model!r}")
     if not (math.isfinite(max_residual) and max_residual > 0):
         raise ValueError(f"max_residual must be a positive number, got {max_residual!r}")
     experiments = excitation_experiments(amplitude, dt)
@@ -383,7 +399,7 @@ def identify(
     result = Identification(
         chosen=chosen, lagged=lagged, rigid=rigid, plant=where, plant_guid=plant.guid,
         plant_map=plant_map_path, amplitude=float(amplitude), dt=float(dt), state_reuse=how,
-        max_residual=float(max_residual), channels=tuple(names[:n_channels]),
+        max_residual=float(max_residual), channels=tuple(names[:n_channels]), requested=model,
     )
     if chosen.residual > max_residual:
         raise IdentificationError(
@@ -391,6 +407,10 @@ def identify(
             f"leaves a residual of {chosen.residual:.3g} (limit {max_residual:g}; lagged9 "
             f"{lagged.residual:.3g}, rigid6 {rigid.residual:.3g}): the controllers' prediction "
             "model cannot represent it", result)
+    if model == "lagged9" and result.name != "lagged9":
+        why = ("no actuator lag was identified" if chosen.model == "rigid6"
+               else "the plant reports no actual moments tau_x/y/z, which lagged9 measures")
+        raise IdentificationError(f"{where}: cannot write lagged9: {why}", result)
     bound = [k for k in chosen.at_bound if k != "T_a"]
     if bound:
         raise IdentificationError(

@@ -102,6 +102,22 @@ def test_plant_without_moment_outputs_gets_rigid6_with_its_lag(plants: dict[str,
     assert "tau_x" not in r.channels
 
 
+def test_rigid6_on_request_keeps_the_lagged_fit(quadrotor_fmu: Path,
+                                                plants: dict[str, Path]) -> None:
+    r = identify(FmuPlant(quadrotor_fmu), model="rigid6")
+    assert r.chosen.model == "lagged9" and r.name == "rigid6"
+    doc = tomllib.loads(r.to_toml())
+    assert doc["model"]["name"] == "rigid6"
+    assert doc["model"]["T_a"] == pytest.approx(0.02, rel=1e-4)
+    assert doc["model"]["J_xx"] == pytest.approx(0.010, rel=1e-4)  # not the rigid fit's
+    assert doc["identification"]["requested_model"] == "rigid6"
+    # lagged9 asked of a plant that cannot measure its moments: refused
+    with pytest.raises(IdentificationError, match="cannot write lagged9.*no actual moments"):
+        identify(FmuPlant(plants["deg"], PlantMap.from_toml(MAPS["deg"])), model="lagged9")
+    with pytest.raises(ValueError, match="model must be one of"):
+        identify(FmuPlant(quadrotor_fmu), model="rigid9")
+
+
 def test_negligible_lag_gives_rigid6(quadrotor_fmu: Path) -> None:
     # T_a = 0.1 ms, far below the 2 ms step (the FMU sub-steps it stably)
     plant = FmuPlant(quadrotor_fmu, start_values={"T_a": 1e-4, "n_substeps": 40})
@@ -213,7 +229,7 @@ def test_cli_plant_failing_in_an_experiment(plants: dict[str, Path], tmp_path: P
 
 
 @pytest.mark.parametrize("case", ["missing", "not-zip", "bad-map", "no-map", "out-folder",
-                                  "out-parent", "amplitude"])
+                                  "out-parent", "amplitude", "model"])
 def test_cli_bad_input_is_one_line_and_exit_2(case: str, quadrotor_fmu: Path,
                                               plants: dict[str, Path], tmp_path: Path,
                                               capsys: pytest.CaptureFixture[str]) -> None:
@@ -230,6 +246,7 @@ def test_cli_bad_input_is_one_line_and_exit_2(case: str, quadrotor_fmu: Path,
         "out-folder": ([fmu, "--out", str(tmp_path)], "is a folder"),
         "out-parent": ([fmu, "--out", str(tmp_path / "no" / "m.toml")], "does not exist"),
         "amplitude": ([fmu, "--amplitude", "0"], "--amplitude"),
+        "model": ([fmu, "--model", "rigid9"], "--model"),
     }[case]
     try:
         code = main(["identify", *args])
