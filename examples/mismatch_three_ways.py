@@ -12,7 +12,8 @@ sigma 0.01 N m, 3 iterations, P = 500, H = 100), with the controllers' model
   with the fitted J_xx, J_yy, J_zz, T_a; ISMC takes the fitted inertias);
 * ``true``: the plant's own values, ``lagged9``;
 * ``identified-rigid6`` (last, separates model structure from values): the
-  fitted inertias in the default ``rigid6`` model.
+  fitted inertias in the default ``rigid6`` model (``cosim identify --model
+  rigid6``).
 
 Each run is saved under ``OUT/runs/<way>-<controller>-c<condition>/`` and
 skipped when it is already there, so the script can be stopped and resumed;
