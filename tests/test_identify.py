@@ -254,3 +254,25 @@ def test_cli_bad_input_is_one_line_and_exit_2(case: str, quadrotor_fmu: Path,
         code = exc.code
     assert code == 2
     _one_line_error(capsys, needle)
+
+
+def test_mismatch_example_builds_the_controllers_it_says() -> None:
+    import importlib.util
+
+    from cosim.controllers import make_controller
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "mismatch_three_ways.py"
+    spec = importlib.util.spec_from_file_location("mismatch_three_ways", path)
+    ex = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ex)
+    # nominal: exactly the controllers `cosim run` builds by default
+    for name in ("rmcmpc", "mcmpc"):
+        assert ex.make(name, "rigid6", TABLE2).config == make_controller(name).config
+    assert ex.make("ismc", "rigid6", TABLE2).describe() == make_controller("ismc").describe()
+    # the other ways: the given model and values reach the controller
+    true = ex.make("rmcmpc", "lagged9", ex.TRUE)
+    assert true.config.model == "lagged9" and true.config.params == ex.TRUE
+    assert true.n_measured == 9
+    ismc = ex.make("ismc", "lagged9", ex.TRUE).describe()
+    assert ismc["params"]["J_xx"] == 0.013
+    assert ismc["K_lqr"] != make_controller("ismc").describe()["K_lqr"]
