@@ -641,29 +641,31 @@ class FmuPlant:
         """True when the FMU declares ``canGetAndSetFMUstate`` (see :meth:`save_state`)."""
         return bool(self.model_description.coSimulation.canGetAndSetFMUstate)
 
+    def _fmu_state_call(self, op: str, *args: Any) -> Any:
+        """fmpy's ``getFMUstate``, ``setFMUstate``, ``freeFMUstate`` (FMI 3.0: ``FMUState``)."""
+        self._check_running()
+        fn = getattr(self._fmu, f"{op}FMUstate", None) or getattr(self._fmu, f"{op}FMUState")
+        return self._call(f"{op}FMUstate", self._time, fn, *args)
+
     def save_state(self) -> tuple[Any, float]:
         """The running FMU's state (fmi2GetFMUstate) and time [s], for :meth:`restore_state`.
 
         Only when :attr:`can_save_state`; the state lives until :meth:`free_state`
         or until the instance is freed.
         """
-        self._check_running()
         if not self.can_save_state:
             raise RuntimeError(f"{self.path}: the FMU does not declare canGetAndSetFMUstate")
-        return self._call("fmi2GetFMUstate", self._time, self._fmu.getFMUstate), self._time
+        return self._fmu_state_call("get"), self._time
 
     def restore_state(self, saved: tuple[Any, float]) -> None:
         """Return the FMU to a state from :meth:`save_state` (fmi2SetFMUstate) and re-read it."""
-        self._check_running()
-        state, time = saved
-        self._call("fmi2SetFMUstate", self._time, self._fmu.setFMUstate, state)
-        self._time = time
-        self._read_outputs(time)
+        self._fmu_state_call("set", saved[0])
+        self._time = saved[1]
+        self._read_outputs(self._time)
 
     def free_state(self, saved: tuple[Any, float]) -> None:
         """Free a state from :meth:`save_state` (fmi2FreeFMUstate)."""
-        self._check_running()
-        self._call("fmi2FreeFMUstate", self._time, self._fmu.freeFMUstate, saved[0])
+        self._fmu_state_call("free", saved[0])
 
     def _release(self) -> None:
         fmu = self._fmu

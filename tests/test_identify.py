@@ -84,6 +84,11 @@ def test_recovers_the_mismatch_plant(plants: dict[str, Path]) -> None:
     pm = PlantMap.from_toml(MAPS["mismatch"])
     r = identify(FmuPlant(plants["mismatch"], pm), plant_map_path=str(MAPS["mismatch"]))
     assert r.state_reuse == "fresh-instance"  # pythonfmu declares no state save here
+    plant = FmuPlant(plants["mismatch"], pm)
+    plant.start(np.zeros(6))
+    with pytest.raises(RuntimeError, match="does not declare canGetAndSetFMUstate"):
+        plant.save_state()
+    plant.close()
     assert r.chosen.model == "lagged9"
     for k, true in MISMATCH.items():
         assert r.chosen.values[k] == pytest.approx(true, rel=1e-2), k
