@@ -387,13 +387,9 @@ def identify(
     weights = np.zeros(9)
     weights[:n_channels] = 1.0 / np.where(rms > 0, rms, np.inf)
 
-    def fit(model: str) -> Fit:
-        return _fit(model, commands, measured, weights, start, dt)
-
     start = _start_values(experiments, outputs, dt)
-    rigid = fit("rigid6")
-    start = {**rigid.values, "T_a": start["T_a"]}
-    lagged = fit("lagged9")
+    rigid = _fit("rigid6", commands, measured, weights, start, dt)
+    lagged = _fit("lagged9", commands, measured, weights, {**start, **rigid.values}, dt)
     lag_seen = "T_a" not in lagged.at_bound and lagged.residual <= 0.5 * rigid.residual
     chosen = lagged if lag_seen else rigid
     result = Identification(
