@@ -3,8 +3,9 @@
 * :mod:`cosim.plant`: the plant FMU, loaded and stepped through fmpy.
 * :mod:`cosim.scenario`: disturbances, targets, initial states and the
   paper's conditions 1-8.
-* :mod:`cosim.master`: the co-simulation master (``run_closed_loop``) and one
-  picklable experiment run (``run_one``).
+* :mod:`cosim.master`: the co-simulation master (``run_closed_loop``).
+* :mod:`cosim.experiment`: one picklable experiment run (``RunSpec``,
+  ``run_spec``, ``run_one``).
 * :mod:`cosim.indices`: ISE, ITAE, IAE and peak inputs.
 * :mod:`cosim.results`: run results on disk, the paper's Table 4.
 * :mod:`cosim.figures`: attitude and moment plots.

@@ -92,8 +92,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from cosim.experiment import RunSpec, run_one
 from cosim.indices import ANGLES, AXES, INDEX_NAMES, Indices
-from cosim.master import RunSpec, run_one
 from cosim.preflight import PreflightError, check_out_dir, check_run_memory
 from cosim.results import (
     RESULT_CSV,

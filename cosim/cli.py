@@ -430,8 +430,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     """``cosim run``: one run, indices printed, files written."""
     from tqdm import tqdm
 
+    from cosim.experiment import RunSpec, run_spec
     from cosim.indices import format_indices
-    from cosim.master import RunSpec, run_spec
 
     config = _controller_config(args, [args.controller])
     _preflight(args, config)
@@ -500,8 +500,8 @@ def cmd_table(args: argparse.Namespace) -> int:
     """``cosim table``: conditions x controllers x seeds, then table and figures."""
     from tqdm import tqdm
 
+    from cosim.experiment import RunSpec
     from cosim.figures import plot_comparison
-    from cosim.master import RunSpec
     from cosim.results import build_table, format_table_md, load_result, write_table
 
     config = _controller_config(args, args.controllers)

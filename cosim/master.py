@@ -24,10 +24,8 @@ cannot be interrupted, the Ctrl-C takes effect when it returns (an isolated
 plant, :mod:`cosim.plant_process`, is interrupted at once). Start values the
 FMU refuses at initialisation are bad input (:func:`cosim.plant.start_refusal`).
 
-:func:`run_one` is one whole experiment run from a picklable
-:class:`RunSpec` (build controller and plant, run, save, plot), returning a
-small picklable :class:`cosim.results.RunRecord`: the unit a campaign (or a
-Dask worker) loops over.
+One whole experiment run (build controller and plant, run, save, plot) is
+:mod:`cosim.experiment`.
 """
 
 from __future__ import annotations
@@ -38,17 +36,14 @@ import signal
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from cosim.controller_config import ControllerConfig, check_period
 from cosim.plant import FmuPlant, PlantRuntimeError, start_refusal
-from cosim.plant_process import DEFAULT_STEP_TIMEOUT, IsolatedPlant, open_plant
+from cosim.plant_process import IsolatedPlant
 from cosim.preflight import check_run_memory
-from cosim.results import RunRecord, RunResult, save_result
-from cosim.scenario import Condition, condition
+from cosim.results import RunResult
+from cosim.scenario import Condition
 from rmcmpc.interface import Controller, ControllerError
 
 #: Steps between two calls of the progress callback.
@@ -256,131 +251,3 @@ def run_closed_loop(
         started_utc=started,
         timing=timing,
     )
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """Everything one experiment run needs, as plain picklable values.
-
-    ``condition``: 1-8; ``duration`` [s]; ``options``: the effective
-    controller configuration (:class:`cosim.controller_config.ControllerConfig`,
-    its ``dt`` the control period); ``step``: the FMU's communication step
-    [s], None for the control period (the control period must be a multiple
-    of it; the command is held over the control period); ``plant``: path of
-    the FMU, run in its own process or in this one by ``plant_process`` (see
-    :func:`cosim.plant_process.open_plant`) with ``step_timeout`` [s];
-    ``out_dir``: where to save ``result.csv``, ``run.json`` and (with
-    ``figure``) ``attitude.png``, or None to save nothing.
-
-    Plant variations (plant mismatch: the controllers keep their configured
-    prediction model): ``start_values``, raw FMU start values as
-    ``(("J_xx", 0.013), ...)`` set before initialisation (recorded in
-    run.json under ``plant``); ``disturbance_scale`` multiplies the
-    condition's disturbance amplitude (1.0: Table 2's 0.05 N m).
-    """
-
-    controller: str
-    condition: int
-    plant: str
-    duration: float = 30.0
-    seed: int = 0
-    options: ControllerConfig = field(default_factory=ControllerConfig)
-    step: float | None = None
-    out_dir: str | None = None
-    figure: bool = True
-    plant_map: str | None = None  # plant map (TOML) of a third-party FMU; None: our FMU
-    start_values: tuple[tuple[str, float], ...] = ()
-    disturbance_scale: float = 1.0
-    controller_map: str | None = None  # map of a controller FMU (controller "fmu:PATH.fmu")
-    plant_process: str | None = None  # isolated | inprocess; None: see plant_process.open_plant
-    step_timeout: float = DEFAULT_STEP_TIMEOUT  # [s] per plant step (isolated plants)
-
-    @property
-    def dt(self) -> float:
-        """The control period [s] (``options.dt``)."""
-        return self.options.dt
-
-
-class _HeldCommand:
-    """A plant stepped ``n`` communication steps of ``step`` [s] per control period.
-
-    The master's command and disturbance are held over the control period.
-    Everything but ``require``, ``start`` and ``do_step`` goes to the plant.
-    """
-
-    def __init__(self, plant: FmuPlant, step: float, n: int) -> None:
-        self._plant, self._step, self._n = plant, step, n
-
-    def __getattr__(self, name: str) -> object:
-        return getattr(self._plant, name)
-
-    def require(self, **kwargs: object) -> None:
-        self._plant.require(**{**kwargs, "dt": self._step})
-
-    def start(self, x0: np.ndarray, t0: float = 0.0, dt: float = 0.002) -> None:
-        self._plant.start(x0, t0, self._step)
-
-    def do_step(self, t: float, dt: float) -> None:
-        for i in range(self._n):
-            self._plant.do_step(t + i * self._step, self._step)
-
-
-def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> RunResult:
-    """Build the controller and plant of ``spec``, run, and save into ``spec.out_dir``.
-
-    ``run.json`` records the effective controller configuration and the
-    controller file (path and SHA-256) under ``controller_config.options``.
-    """
-    from cosim.controllers import make_controller
-
-    step = spec.dt if spec.step is None else spec.step
-    n_sub = check_period(spec.dt, step)
-    cond = condition(spec.condition)
-    if spec.disturbance_scale != 1.0:
-        cond = _scale_disturbance(cond, spec.disturbance_scale)
-    from cosim.controller_fmu import is_fmu_controller, load_fmu_controller
-
-    if is_fmu_controller(spec.controller):  # fmu:PATH.fmu, see cosim.controller_fmu
-        ctrl: Controller = load_fmu_controller(spec.controller, spec.controller_map, dt=spec.dt,
-                                               seed=spec.seed)
-    else:
-        ctrl = make_controller(spec.controller, spec.options, spec.seed)
-    plant = open_plant(spec.plant, spec.plant_map, start_values=dict(spec.start_values),
-                       mode=spec.plant_process, step_timeout=spec.step_timeout)
-    stepped = plant if n_sub == 1 else _HeldCommand(plant, step, n_sub)
-    result = run_closed_loop(stepped, ctrl, cond, duration=spec.duration,  # type: ignore[arg-type]
-                             dt=spec.dt, seed=spec.seed, progress=progress)
-    if is_fmu_controller(spec.controller):
-        ctrl.close()  # type: ignore[attr-defined]
-    result.plant["plant_map"] = spec.plant_map
-    result.plant["communication_step"] = step
-    if spec.start_values:
-        result.plant["start_values"] = dict(spec.start_values)
-    result.controller_config["options"] = spec.options.to_dict()
-    if spec.out_dir is not None:
-        save_result(result, spec.out_dir)
-        if spec.figure:
-            from cosim.figures import plot_run
-
-            plot_run(result, Path(spec.out_dir) / "attitude.png")
-    return result
-
-
-def _scale_disturbance(cond: Condition, scale: float) -> Condition:
-    """``cond`` with its disturbance amplitude [N m] times ``scale`` (no disturbance: unchanged)."""
-    import dataclasses
-
-    if not (math.isfinite(scale) and scale >= 0):
-        raise ValueError(f"disturbance_scale must be a finite number >= 0, got {scale!r}")
-    dist = cond.disturbance
-    if not hasattr(dist, "amplitude"):
-        return cond
-    amp = tuple(scale * a for a in dist.amplitude)  # type: ignore[attr-defined]
-    return dataclasses.replace(cond, name=f"{cond.name} (disturbance x {scale:g})",
-                               disturbance=dataclasses.replace(dist, amplitude=amp))
-
-
-def run_one(spec: RunSpec, progress: Callable[[int], None] | None = None) -> RunRecord:
-    """One campaign run: :func:`run_spec`, reduced to a picklable :class:`RunRecord`."""
-    result = run_spec(spec, progress)
-    return RunRecord.from_result(result, spec.condition, spec.out_dir)

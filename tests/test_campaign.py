@@ -33,7 +33,7 @@ from cosim.campaign import (
     run_campaign,
 )
 from cosim.controller_config import ControllerConfig
-from cosim.master import run_spec
+from cosim.experiment import run_spec
 from cosim.results import RESULT_CSV, RUN_JSON
 
 TINY = {"samples": 32, "horizon": 8}

@@ -375,7 +375,7 @@ def test_cosim_table_refuses_a_flag_no_controller_takes(quadrotor_fmu: Path) -> 
 
 def test_control_period_of_several_communication_steps(quadrotor_fmu: Path) -> None:
     """dt = 4 ms over a 2 ms FMU step: two FMU steps per command, 100 rows for 0.4 s."""
-    from cosim.master import RunSpec, run_spec
+    from cosim.experiment import RunSpec, run_spec
 
     options = build_config({"dt": 0.004})
     sub = run_spec(RunSpec("lqr", 1, str(quadrotor_fmu), duration=0.4, options=options,

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from cosim.campaign import CampaignRun, RunOutcome, execute_runs, run_status
-from cosim.master import RunSpec
+from cosim.experiment import RunSpec
 
 
 @pytest.fixture(scope="module")

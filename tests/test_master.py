@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from cosim.controller_config import build_config, nest
-from cosim.master import RunSpec, run_closed_loop, run_one
+from cosim.experiment import RunSpec, run_one
+from cosim.master import run_closed_loop
 from cosim.plant import FmuPlant
 from cosim.results import RunRecord, load_result, save_result
 from cosim.scenario import Condition, ConstantDisturbance, InitialState, ZeroTarget, condition
