@@ -575,7 +575,7 @@ def cmd_build_plant(args: argparse.Namespace) -> int:
 
 def cmd_inspect(args: argparse.Namespace) -> int:
     """``cosim inspect FILE.fmu``: identity, variables and a suggested plant map."""
-    from cosim.inspect import inspect_fmu
+    from cosim.fmu_inspect import inspect_fmu
     from cosim.plant import PlantLoadError
 
     try:

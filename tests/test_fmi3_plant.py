@@ -1,4 +1,4 @@
-"""FMI 3.0 Co-Simulation plants in the master (cosim.plant, cosim.inspect, the CLI).
+"""FMI 3.0 Co-Simulation plants in the master (cosim.plant, cosim.fmu_inspect, the CLI).
 
 The FMI 3.0 build of our plant (``quadrotor_fmu3``) against the FMI 2.0 build
 (``quadrotor_fmu``): the closed loop gives the same result to the last bit
@@ -19,7 +19,7 @@ from third_party.fmus import broken_copy, sub
 
 from cosim.cli import main
 from cosim.controllers import make_controller
-from cosim.inspect import SUGGESTION_HEADER, inspect_fmu
+from cosim.fmu_inspect import SUGGESTION_HEADER, inspect_fmu
 from cosim.master import run_closed_loop
 from cosim.plant import FmuPlant, PlantLoadError, PlantRuntimeError
 from cosim.plant_map import PlantMap
@@ -108,7 +108,7 @@ def test_table_and_campaign_take_an_fmi3_plant(
     fmus: dict[int, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from cosim.campaign import expand, parse_campaign, run_campaign
-    from cosim.master import run_spec
+    from cosim.experiment import run_spec
 
     tables = {}
     for version, fmu in fmus.items():

@@ -1,4 +1,4 @@
-"""``cosim inspect``: the FMU report and the suggested plant map (cosim.inspect)."""
+"""``cosim inspect``: the FMU report and the suggested plant map (cosim.fmu_inspect)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from third_party.fmus import MAPS, broken_copy, build_all, sub
 
-from cosim.inspect import SUGGESTION_HEADER, inspect_fmu
+from cosim.fmu_inspect import SUGGESTION_HEADER, inspect_fmu
 from cosim.plant import FmuPlant, PlantLoadError
 from cosim.plant_map import PlantMap
 
