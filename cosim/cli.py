@@ -525,7 +525,10 @@ def cmd_table(args: argparse.Namespace) -> int:
                 **_isolation_kwargs(args))  # type: ignore[arg-type]
         for c in args.conditions for ctrl in args.controllers for s in seeds
     ]
-    from cosim.campaign import CampaignError, CampaignRun, RunOutcome, execute_runs
+    from cosim.campaign_file import CampaignError
+    from cosim.campaign_grid import CampaignRun
+    from cosim.executor import execute_runs
+    from cosim.run_store import RunOutcome
 
     def show(o: RunOutcome) -> None:
         line = (_record_line(o.record, o.resumed) if o.record is not None
@@ -660,7 +663,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 def cmd_campaign(args: argparse.Namespace) -> int:
     """``cosim campaign SPEC.toml``: see :func:`cosim.campaign.campaign_command`."""
-    from cosim.campaign import CampaignError, campaign_command
+    from cosim.campaign import campaign_command
+    from cosim.campaign_file import CampaignError
 
     try:
         return campaign_command(args.spec, scheduler=args.scheduler, workers=args.workers,

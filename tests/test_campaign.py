@@ -19,22 +19,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.campaign import (
-    FAILED_JSON,
-    SPEC_JSON,
-    SUMMARY_CSV,
-    SUMMARY_MD,
-    CampaignError,
-    cluster_size,
-    execute_runs,
-    expand,
-    load_campaign,
-    parse_campaign,
-    run_campaign,
-)
+from cosim.campaign import run_campaign
+from cosim.campaign_file import CampaignError, load_campaign, parse_campaign
+from cosim.campaign_grid import expand
+from cosim.campaign_summary import SUMMARY_CSV, SUMMARY_MD
 from cosim.controller_config import ControllerConfig
+from cosim.executor import cluster_size, execute_runs
 from cosim.experiment import run_spec
 from cosim.results import RESULT_CSV, RUN_JSON
+from cosim.run_store import FAILED_JSON, SPEC_JSON
 
 TINY = {"samples": 32, "horizon": 8}
 
@@ -130,7 +123,7 @@ def test_campaign_file_errors_are_one_clear_line(doc: dict, needle: str) -> None
 
 
 def test_controller_file_inline_tables_and_matrices(tmp_path: Path, quadrotor_fmu: Path) -> None:
-    from cosim.campaign import _check_existing, spec_document
+    from cosim.run_store import check_existing, spec_document
 
     vehicle = tmp_path / "vehicle.toml"
     vehicle.write_text("[model]\nJ_xx = 0.013\n[sampling]\nsamples = 64\n")
@@ -156,12 +149,12 @@ def test_controller_file_inline_tables_and_matrices(tmp_path: Path, quadrotor_fm
     stored = spec_document(run)
     stored["spec"]["options"]["file_sha256"] = "0" * 64
     (folder / SPEC_JSON).write_text(json.dumps(stored))
-    _check_existing(run, folder)
+    check_existing(run, folder)
     stored["spec"]["options"]["sampling"]["samples"] = 500
     (folder / SPEC_JSON).write_text(json.dumps(stored))
     with pytest.raises(CampaignError, match=r"other settings \(options.sampling.samples: 500 "
                                             r"there, 64 now\)"):
-        _check_existing(run, folder)
+        check_existing(run, folder)
     # a bad controller file is named by the campaign, the key and the file
     vehicle.write_text("[sampling]\nelite = 600\n")
     with pytest.raises(CampaignError, match=r"grid.toml: \[controller\] controller_config: .*"
@@ -396,7 +389,7 @@ def compile_in_worker():
 if __name__ == "__main__":
     import os
     from dask.distributed import Client
-    from cosim.campaign import local_cluster
+    from cosim.executor import local_cluster
 
     before = os.environ.get("NUMBA_NUM_THREADS")
     cluster = local_cluster(1, 1)

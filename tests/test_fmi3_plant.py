@@ -107,7 +107,9 @@ def test_closed_loop_equals_fmi2_with_start_values(
 def test_table_and_campaign_take_an_fmi3_plant(
     fmus: dict[int, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from cosim.campaign import expand, parse_campaign, run_campaign
+    from cosim.campaign import run_campaign
+    from cosim.campaign_file import parse_campaign
+    from cosim.campaign_grid import expand
     from cosim.experiment import run_spec
 
     tables = {}

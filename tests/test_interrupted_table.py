@@ -8,8 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from cosim.campaign import CampaignRun, RunOutcome, execute_runs, run_status
+from cosim.campaign_grid import CampaignRun
+from cosim.executor import execute_runs
 from cosim.experiment import RunSpec
+from cosim.run_store import RunOutcome, run_status
 
 
 @pytest.fixture(scope="module")

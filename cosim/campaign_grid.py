@@ -1,0 +1,90 @@
+"""Grid expansion: a :class:`cosim.campaign_file.Campaign` as its runs, each with a stable id.
+
+:func:`expand` multiplies plant variations, controller settings,
+conditions, controllers and seeds into :class:`CampaignRun` values; the id
+(``c2-rmcmpc-noise_held-J_scale_1.3-s4``) names the condition, the
+controller, every grid axis that applies to it and the seed.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from cosim.campaign_file import Campaign, CampaignError, run_config, setting_combos
+from cosim.experiment import RunSpec
+
+
+@dataclass(frozen=True)
+class CampaignRun:
+    """One run of a campaign: a stable id, what to run, and its grid coordinates.
+
+    ``spec.out_dir`` is ignored (the executor decides where the run goes);
+    ``variant`` holds the axis values other than condition, controller and
+    seed, as ``(("noise", "held"), ...)`` (empty for the nominal grid).
+    """
+
+    run_id: str
+    spec: RunSpec
+    variant: tuple[tuple[str, object], ...] = ()
+
+
+def id_value(v: object) -> str:
+    """A grid value as it appears in run ids and summaries (floats by ``repr``: ``1.0``)."""
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def _start_values(variant: Mapping[str, float]) -> tuple[tuple[str, float], ...]:
+    from rmcmpc.models import QuadrotorParams
+
+    nominal = QuadrotorParams()
+    out: list[tuple[str, float]] = []
+    if "J_scale" in variant:
+        s = float(variant["J_scale"])
+        out += [("J_xx", s * nominal.J_xx), ("J_yy", s * nominal.J_yy),
+                ("J_zz", s * nominal.J_zz)]
+    if "T_a" in variant:
+        out.append(("T_a", float(variant["T_a"])))
+    return tuple(out)
+
+
+def expand(campaign: Campaign, plant: str | Path | None = None) -> list[CampaignRun]:
+    """The campaign's runs in a stable order (variations, settings, condition, controller, seed).
+
+    ``plant``: the FMU to use when the campaign file names none. Runs of
+    controllers that take no setting are not multiplied by setting axes.
+    """
+    plant_path = campaign.plant or (None if plant is None else str(plant))
+    if plant_path is None:
+        raise CampaignError(f"{campaign.source}: no plant: give [campaign] plant or a plant FMU")
+    runs: list[CampaignRun] = []
+    seen: set[str] = set()
+    var_names = [v.name for v in campaign.variations]
+    axis_settings = {s.name for s in campaign.settings if s.axis}
+    for var_combo in itertools.product(*(v.values for v in campaign.variations)):
+        variation = dict(zip(var_names, var_combo, strict=True))
+        start = _start_values(variation)
+        dscale = float(variation.get("disturbance_scale", 1.0))
+        for c in campaign.conditions:
+            for ctrl in campaign.controllers:
+                for combo in setting_combos(campaign, ctrl):
+                    options = run_config(campaign, combo)
+                    variant = tuple((k, v) for k, v in combo.items() if k in axis_settings)
+                    variant += tuple(variation.items())
+                    tags = "".join(f"-{k}_{id_value(v)}" for k, v in variant)
+                    for seed in campaign.seeds:
+                        run_id = f"c{c}-{ctrl}{tags}-s{seed}"
+                        if run_id in seen:
+                            continue
+                        seen.add(run_id)
+                        spec = RunSpec(
+                            controller=ctrl, condition=c, plant=plant_path,
+                            duration=campaign.duration, seed=seed, options=options,
+                            step=campaign.dt, out_dir=None, figure=campaign.figures,
+                            plant_map=campaign.plant_map, start_values=start,
+                            disturbance_scale=dscale,
+                        )
+                        runs.append(CampaignRun(run_id, spec, variant))
+    return runs

@@ -1,0 +1,269 @@
+"""Many runs as Dask tasks (:func:`execute_runs`), for ``cosim campaign`` and ``cosim table``.
+
+Each run is one task (:func:`cosim.run_store.execute_run`) on a
+``LocalCluster`` of worker processes, one Dask thread each, sized so that
+workers x compiled-kernel threads does not exceed the cores
+(:func:`cluster_size`, :func:`local_cluster`), or on an existing cluster
+given by its scheduler address. Runs found done are loaded, failed ones
+retried; Ctrl-C returns what finished.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import threading
+import time
+import uuid
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from cosim.campaign_file import CampaignError
+from cosim.results import RunRecord
+from cosim.run_store import (
+    RunOutcome,
+    check_existing,
+    execute_run,
+    finished_on_disk,
+    load_record,
+    record_failure,
+    remove_half_written,
+    run_status,
+)
+
+if TYPE_CHECKING:
+    from dask.distributed import LocalCluster
+
+    from cosim.campaign_grid import CampaignRun
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """Outcome of :func:`execute_runs`: one :class:`RunOutcome` per run that got one.
+
+    ``wall_time`` [s] of this session; ``workers`` x ``threads`` the
+    cluster used (threads None on an external cluster); ``interrupted``:
+    stopped by Ctrl-C before every run finished.
+    """
+
+    runs: tuple[CampaignRun, ...]
+    outcomes: tuple[RunOutcome, ...]
+    wall_time: float
+    workers: int
+    threads: int | None
+    scheduler: str
+    interrupted: bool = False
+    made: int = 0
+    resumed: int = 0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def records(self) -> list[RunRecord]:
+        """Records of the runs that produced a result, in run order."""
+        return [o.record for o in self.outcomes if o.record is not None]
+
+    @property
+    def failures(self) -> list[RunOutcome]:
+        """Runs that raised."""
+        return [o for o in self.outcomes if o.failed]
+
+
+def cluster_size(workers: int | None = None, cores: int | None = None) -> tuple[int, int]:
+    """(worker processes, compiled-kernel threads per worker) for a local cluster.
+
+    Default: one worker per core, one thread each; with ``workers`` given,
+    threads = cores // workers (at least 1), so workers x threads <= cores
+    whenever workers <= cores.
+    """
+    if cores is None:
+        try:
+            cores = len(os.sched_getaffinity(0))
+        except AttributeError:  # not on Linux
+            cores = os.cpu_count() or 1
+    if workers is None:
+        workers = cores
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise CampaignError(f"workers must be an integer >= 1, got {workers!r}")
+    return workers, max(1, cores // workers)
+
+
+@contextlib.contextmanager
+def _workers_ignore_ctrl_c() -> Iterator[None]:
+    """Ignore SIGINT while worker processes are started, so that they inherit it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def local_cluster(n_workers: int, threads: int) -> LocalCluster:
+    """A Dask ``LocalCluster`` of ``n_workers`` processes, one Dask thread each, whose
+    compiled kernels run ``threads`` numba threads.
+
+    The thread count must be in a worker's environment before its process starts
+    (it may import numba while it starts, e.g. by re-importing the ``cosim`` script,
+    and numba refuses a changed NUMBA_NUM_THREADS at its first compile), so it goes
+    through ``distributed.nanny.pre-spawn-environ``, not ``env=`` (applied after the
+    start). The nanny writes those variables into this process's environment too;
+    they are put back.
+    """
+    import dask
+    from dask.distributed import LocalCluster
+
+    spawn_env = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}),
+                 "NUMBA_NUM_THREADS": str(threads)}
+    saved = os.environ.get("NUMBA_NUM_THREADS")
+    try:
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": spawn_env}):
+            return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                                dashboard_address=None, silence_logs=40)
+    finally:
+        if saved is None:
+            os.environ.pop("NUMBA_NUM_THREADS", None)
+        else:
+            os.environ["NUMBA_NUM_THREADS"] = saved
+
+
+def execute_runs(
+    runs: Sequence[CampaignRun],
+    runs_dir: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+    desc: str = "campaign",
+    redo_changed: bool = False,
+    resume: bool = True,
+    log: Callable[[str], None] | None = None,
+    on_outcome: Callable[[RunOutcome], None] | None = None,
+) -> CampaignResult:
+    """Run ``runs`` as Dask tasks into ``runs_dir/<run_id>/``, skipping those already done.
+
+    ``scheduler``: address of a running Dask scheduler (``tcp://host:8786``);
+    None starts a ``LocalCluster`` of ``workers`` processes (see
+    :func:`cluster_size`) with one Dask thread each and the compiled
+    kernel's threads set per worker. Runs found done are loaded, not made
+    again; failed ones are retried. A done run folder made with other
+    settings raises :class:`CampaignError`, or is made again when
+    ``redo_changed``; with ``resume=False`` every run is made again.
+    ``progress``: a progress bar with ETA on stderr; ``log``: where the
+    one-line notes go (default stderr); ``on_outcome``: called with each
+    :class:`RunOutcome` as it arrives (resumed ones first). Ctrl-C stops the
+    campaign and returns what finished (``interrupted``), including runs
+    that a worker finished on disk while the session shut down.
+    """
+    from tqdm import tqdm
+
+    say = log or (lambda text: print(text, file=sys.stderr))
+    t0 = time.perf_counter()
+    session_start = time.time()
+    root = Path(runs_dir)
+    root.mkdir(parents=True, exist_ok=True)
+    ids = [r.run_id for r in runs]
+    if len(set(ids)) != len(ids):
+        raise CampaignError("two runs of the campaign have the same run id")
+    remove_half_written(root)
+    done: dict[str, RunOutcome] = {}
+    todo: list[CampaignRun] = []
+    retried = 0
+    for run in runs:
+        run_dir = root / run.run_id
+        status = run_status(run_dir)
+        if status == "done" and resume:
+            try:
+                check_existing(run, run_dir)
+            except CampaignError:
+                if not redo_changed:
+                    raise
+                todo.append(run)
+                continue
+            done[run.run_id] = RunOutcome(run.run_id, load_record(run_dir, run.spec.condition),
+                                          resumed=True, variant=run.variant)
+        else:
+            retried += status == "failed"
+            todo.append(run)
+    outcomes: dict[str, RunOutcome] = dict(done)
+    if on_outcome is not None:
+        for o in done.values():
+            on_outcome(o)
+    interrupted = False
+    if not todo:
+        n_workers, threads = 0, None
+        where = "nothing to run"
+    elif scheduler is None:
+        n_workers, threads = cluster_size(workers, None)
+        n_workers = max(1, min(n_workers, len(todo))) if workers is None else n_workers
+        where = f"LocalCluster of {n_workers} worker process(es) x {threads} kernel thread(s)"
+    else:
+        n_workers, threads = 0, None
+        where = f"Dask scheduler {scheduler}"
+    if done or retried:
+        say(f"{desc}: {len(runs)} runs; {len(done)} already done (skipped), {retried} failed "
+            f"before (retried), {len(todo)} to run")
+    if todo:
+        say(f"{desc}: {len(todo)} run(s) on {where}")
+        cluster = client = None
+        bar = tqdm(total=len(todo), unit="run", desc=desc, file=sys.stderr, disable=not progress,
+                   smoothing=0.0)
+        try:
+            from dask.distributed import Client, as_completed
+
+            if scheduler is None:
+                with _workers_ignore_ctrl_c():  # Ctrl-C stops the client, which closes them
+                    cluster = local_cluster(n_workers, threads)
+                client = Client(cluster)
+            else:
+                try:
+                    client = Client(scheduler, timeout=30)
+                except (OSError, TimeoutError) as exc:
+                    raise CampaignError(f"cannot connect to the Dask scheduler {scheduler}: "
+                                        f"{exc}") from None
+                n_workers = len(client.scheduler_info().get("workers", {}))
+            futures = {
+                client.submit(execute_run, run, str(root), threads, pure=False,
+                              key=f"{run.run_id}-{uuid.uuid4().hex[:8]}"): run
+                for run in todo
+            }
+            failed = 0
+            for fut in as_completed(futures):
+                run = futures[fut]
+                try:
+                    out = fut.result()
+                except Exception as exc:  # the worker died (crash in the FMU, killed, ...)
+                    message = f"worker lost: {type(exc).__name__}: {exc}"
+                    record_failure(run, root, message)
+                    out = RunOutcome(run.run_id, None, message, variant=run.variant)
+                outcomes[run.run_id] = out
+                failed += out.failed
+                if on_outcome is not None:
+                    on_outcome(out)
+                bar.set_postfix_str(f"last {run.run_id}" + (f", {failed} failed" if failed
+                                                            else ""), refresh=False)
+                bar.update(1)
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            bar.close()
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
+    if interrupted:  # runs that finished while the session shut down are on disk
+        for run in todo:
+            if run.run_id not in outcomes:
+                found = finished_on_disk(run, root / run.run_id, session_start)
+                if found is not None:
+                    outcomes[run.run_id] = found
+    ordered = tuple(outcomes[r.run_id] for r in runs if r.run_id in outcomes)
+    return CampaignResult(
+        runs=tuple(runs), outcomes=ordered, wall_time=time.perf_counter() - t0,
+        workers=n_workers, threads=threads, scheduler=scheduler or "LocalCluster",
+        interrupted=interrupted, made=len(ordered) - len(done), resumed=len(done),
+    )

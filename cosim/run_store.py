@@ -1,0 +1,195 @@
+"""The run folder protocol: one run made into ``runs/<id>/``, its status, record and settings.
+
+:func:`execute_run` (a Dask task) makes a run in ``runs/.tmp-<id>-<random>/``
+and renames it to ``runs/<id>/`` when complete (``result.csv``, ``run.json``,
+``spec.json``), so a half-written run is never taken as done; a run that
+raises is recorded as ``runs/<id>/failed.json`` (:func:`record_failure`).
+:func:`run_status` and :func:`load_record` read a folder back;
+:func:`check_existing` refuses a folder made with other settings.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import shutil
+import time
+import traceback
+import uuid
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from cosim.campaign_file import CampaignError
+from cosim.experiment import run_one
+from cosim.indices import ANGLES, Indices
+from cosim.results import RESULT_CSV, RUN_JSON, RunRecord, write_json
+
+if TYPE_CHECKING:
+    from cosim.campaign_grid import CampaignRun
+
+SPEC_JSON = "spec.json"
+FAILED_JSON = "failed.json"
+TMP_PREFIX = ".tmp-"
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What became of one run: a record (done) or an error message (failed).
+
+    ``resumed``: the run was found done on disk and not made again.
+    """
+
+    run_id: str
+    record: RunRecord | None
+    error: str | None = None
+    resumed: bool = False
+    variant: tuple[tuple[str, object], ...] = ()
+
+    @property
+    def failed(self) -> bool:
+        """True when the run raised instead of producing a result."""
+        return self.record is None
+
+
+def spec_document(run: CampaignRun) -> dict[str, object]:
+    """The JSON document ``spec.json`` of a run (its id, variant and RunSpec without out_dir)."""
+    spec = dataclasses.asdict(run.spec)
+    spec.pop("out_dir")
+    spec["start_values"] = [list(p) for p in run.spec.start_values]
+    return json.loads(json.dumps({"format": "cosim-campaign-run/1", "run_id": run.run_id,
+                                  "variant": [list(p) for p in run.variant], "spec": spec}))
+
+
+def _set_numba_threads(n: int | None) -> None:
+    if n is None:
+        return
+    import numba
+
+    numba.set_num_threads(max(1, min(int(n), int(numba.config.NUMBA_NUM_THREADS))))
+
+
+def _publish(tmp: Path, final: Path) -> None:
+    """Move a finished run folder into place (replacing a failed or stale one)."""
+    if final.exists():
+        shutil.rmtree(final)
+    os.rename(tmp, final)
+
+
+def execute_run(run: CampaignRun, runs_dir: str, numba_threads: int | None = None) -> RunOutcome:
+    """Make one run into ``runs_dir/<run_id>/`` (the Dask task); never raises for a run error.
+
+    The run is written into a temporary folder and renamed when complete.
+    When the run raises, ``runs_dir/<run_id>/failed.json`` records the
+    message and traceback instead. ``numba_threads``: compiled-kernel
+    threads in this worker (None: leave as is).
+    """
+    _set_numba_threads(numba_threads)
+    root = Path(runs_dir)
+    root.mkdir(parents=True, exist_ok=True)
+    final = root / run.run_id
+    tmp = root / f"{TMP_PREFIX}{run.run_id}-{uuid.uuid4().hex[:10]}"
+    tmp.mkdir()
+    try:
+        record = run_one(dataclasses.replace(run.spec, out_dir=str(tmp)))
+        if record.interrupted:
+            raise RuntimeError(record.error or "interrupted")
+        write_json(tmp / SPEC_JSON, spec_document(run))
+        _publish(tmp, final)
+        return RunOutcome(run.run_id, dataclasses.replace(record, out_dir=str(final)),
+                          variant=run.variant)
+    except Exception as exc:  # a failing run is recorded, the others go on
+        message = f"{type(exc).__name__}: {exc}"
+        shutil.rmtree(tmp, ignore_errors=True)
+        record_failure(run, root, message, traceback.format_exc())
+        return RunOutcome(run.run_id, None, message, variant=run.variant)
+
+
+def record_failure(run: CampaignRun, runs_dir: Path, message: str, trace: str = "") -> None:
+    """Write ``runs_dir/<run_id>/failed.json`` (atomically) with the run's error message."""
+    tmp = Path(runs_dir) / f"{TMP_PREFIX}{run.run_id}-{uuid.uuid4().hex[:10]}"
+    tmp.mkdir(parents=True)
+    doc = spec_document(run)
+    doc.update({"error": message, "traceback": trace,
+                "failed_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+    write_json(tmp / FAILED_JSON, doc)
+    _publish(tmp, Path(runs_dir) / run.run_id)
+
+
+def run_status(run_dir: Path) -> str | None:
+    """``"done"``, ``"failed"`` or None (not made) for a run folder."""
+    if all((run_dir / f).is_file() for f in (RESULT_CSV, RUN_JSON, SPEC_JSON)):
+        return "done"
+    if (run_dir / FAILED_JSON).is_file():
+        return "failed"
+    return None
+
+
+def load_record(run_dir: Path, condition: int) -> RunRecord:
+    """The :class:`RunRecord` of a finished run folder, from its ``run.json``."""
+    meta = json.loads((run_dir / RUN_JSON).read_text())
+    n_steps = int(meta["rows"]["n_steps"])
+    peak = meta.get("max_abs_angle_deg") or {}
+    return RunRecord(
+        controller=meta["controller"], condition=condition, seed=int(meta["seed"] or 0),
+        complete=bool(meta["complete"]), interrupted=bool(meta["interrupted"]),
+        error=meta["error"],
+        indices=Indices.from_dict(meta["indices"]) if n_steps > 0 else None,
+        max_abs_angle_deg=tuple(math.nan if peak.get(a) is None else float(peak[a])
+                                for a in ANGLES),  # type: ignore[arg-type]
+        own_divergence=meta["divergence"],
+        wall_time=math.nan if meta.get("wall_time_s") is None else float(meta["wall_time_s"]),
+        out_dir=str(run_dir),
+    )
+
+
+def remove_half_written(runs_dir: Path) -> None:
+    """Delete the temporary run folders an interrupted session left in ``runs_dir``."""
+    for stale in Path(runs_dir).glob(f"{TMP_PREFIX}*"):
+        shutil.rmtree(stale, ignore_errors=True)
+
+
+def check_existing(run: CampaignRun, run_dir: Path) -> None:
+    """Raise :class:`CampaignError` when the done folder ``run_dir`` was made with other
+    settings than ``run`` (what does not change the result is not compared)."""
+    stored = json.loads((run_dir / SPEC_JSON).read_text())
+    old = dict(stored.get("spec") or {})
+    new = dict(spec_document(run)["spec"])  # type: ignore[call-overload]
+    for doc in (old, new):  # what does not change the result
+        for loose in ("figure", "plant_process", "step_timeout"):
+            doc.pop(loose, None)
+        for key in ("file", "file_sha256", "identification"):  # provenance, not options
+            doc.get("options", {}).pop(key, None)
+    old, new = _leaves(old), _leaves(new)
+    if old != new:
+        diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
+        k = diff[0] if diff else "?"
+        raise CampaignError(
+            f"{run_dir}: this run was made with other settings ({k}: {old.get(k)!r} there, "
+            f"{new.get(k)!r} now); use another --out folder or delete the old one")
+
+
+def _leaves(doc: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested dict flattened to dotted keys (``options.sampling.samples``)."""
+    out: dict[str, Any] = {}
+    for k, val in doc.items():
+        if isinstance(val, Mapping):
+            out.update(_leaves(val, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = val
+    return out
+
+
+def finished_on_disk(run: CampaignRun, run_dir: Path, since: float) -> RunOutcome | None:
+    """The outcome of ``run`` when its folder holds a run with its settings finished
+    after ``since`` (``time.time()``)."""
+    if run_status(run_dir) != "done" or (run_dir / RUN_JSON).stat().st_mtime < since:
+        return None
+    try:
+        check_existing(run, run_dir)
+    except CampaignError:
+        return None
+    return RunOutcome(run.run_id, load_record(run_dir, run.spec.condition), variant=run.variant)
