@@ -153,20 +153,22 @@ def _parse_seeds(value: object, base: object, src: str) -> tuple[int, ...]:
 
 def _flat_settings(table: Mapping[str, object], src: str) -> dict[str, object]:
     """``[controller]`` as flat option names: its keys and those of its sub-tables."""
-    from cosim.controller_config import FLAGS, TABLES, _suggest
+    from cosim.controller_config import FLAGS
+    from cosim.controller_config import TABLES as CONFIG_TABLES
+    from cosim.names import did_you_mean
 
     flat: dict[str, object] = {}
     by_path = {(o.table, o.key): o.flag for o in FLAGS.values()}
     for key, raw in table.items():
         if key == "controller_config":
             continue
-        if isinstance(raw, dict) and key in TABLES and key != "identification":
+        if isinstance(raw, dict) and key in CONFIG_TABLES and key != "identification":
             items = [(by_path.get((key, k)), k, val) for k, val in raw.items()]
             for name, k, val in items:
                 if name is None:
                     known = [o.key for o in FLAGS.values() if o.table == key]
-                    _fail(src, f"[controller.{key}] {k}", f"unknown key; {_suggest(k, known)}",
-                          show=False)
+                    _fail(src, f"[controller.{key}] {k}",
+                          f"unknown key{did_you_mean(k, known, list_all=True)}", show=False)
                 if name in flat:
                     _fail(src, f"[controller.{key}] {k}", f"is given twice (also as {name})",
                           show=False)
@@ -176,8 +178,10 @@ def _flat_settings(table: Mapping[str, object], src: str) -> dict[str, object]:
                 _fail(src, f"[controller] {key}", "is given twice", show=False)
             flat[key] = raw
         else:
-            known = ["controller_config", *FLAGS, *(t for t in TABLES if t != "identification")]
-            _fail(src, f"[controller] {key}", f"unknown key; {_suggest(key, known)}", show=False)
+            known = ["controller_config", *FLAGS,
+                     *(t for t in CONFIG_TABLES if t != "identification")]
+            _fail(src, f"[controller] {key}",
+                  f"unknown key{did_you_mean(key, known, list_all=True)}", show=False)
     return flat
 
 

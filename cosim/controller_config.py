@@ -37,7 +37,6 @@ Public API: :class:`ControllerConfig` (with :meth:`~ControllerConfig.to_toml`,
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import hashlib
 import math
 import tomllib
@@ -49,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from cosim.names import did_you_mean
 from cosim.scenario import PAPER_DISTURBANCE
 from rmcmpc import validate as v
 from rmcmpc.baseline_tools import check_sliding_matrix, lqr_q_default, lqr_r_default
@@ -408,13 +408,6 @@ def check_period(dt: float, step: float) -> int:
 # --------------------------------------------------------------------------- building
 
 
-def _suggest(name: str, known: Sequence[str]) -> str:
-    close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
-    if close:
-        return f"did you mean {close[0]!r}?"
-    return "known: " + ", ".join(known)
-
-
 def nest(flat: Mapping[str, object], where: str = "") -> dict[str, Any]:
     """Flat names (``samples``, ``J_xx``, ``dt``) to the file's nested layout.
 
@@ -424,7 +417,8 @@ def nest(flat: Mapping[str, object], where: str = "") -> dict[str, Any]:
     for name, value in flat.items():
         opt = FLAGS.get(name)
         if opt is None:
-            raise ConfigError(f"{where}{name}: unknown option; {_suggest(name, list(FLAGS))}")
+            raise ConfigError(f"{where}{name}: unknown option"
+                              f"{did_you_mean(name, FLAGS, list_all=True)}")
         if opt.table:
             raw.setdefault(opt.table, {})[opt.key] = value
         else:
@@ -448,7 +442,7 @@ def _check_layout(raw: Mapping[str, Any]) -> None:
             continue
         if key not in TABLES:
             what = f"[{key}]: unknown table" if isinstance(val, Mapping) else f"{key}: unknown key"
-            raise ConfigError(f"{what}; {_suggest(key, ['dt', *TABLES])}")
+            raise ConfigError(f"{what}{did_you_mean(key, ['dt', *TABLES], list_all=True)}")
         if not isinstance(val, Mapping):
             raise ConfigError(f"{key}: must be a table [{key}], got {val!r}")
         if key == "identification":
@@ -456,7 +450,8 @@ def _check_layout(raw: Mapping[str, Any]) -> None:
         known = [f.name for f in dataclasses.fields(_TABLE_TYPES[key])]
         for k in val:
             if k not in known:
-                raise ConfigError(f"[{key}] {k}: unknown key; {_suggest(k, known)}")
+                raise ConfigError(f"[{key}] {k}: unknown key"
+                                  f"{did_you_mean(k, known, list_all=True)}")
 
 
 def _from_raw(raw: Mapping[str, Any]) -> ControllerConfig:

@@ -96,7 +96,7 @@ def _without_compute_time(run_dir: Path) -> np.ndarray:
         ({**_doc(controllers=["mcmpc"]), "controller": {"samples": 5}},
          "must not exceed samples"),
         ({**_doc(), "controller": {"sampling": {"sample": 3}}},
-         "[controller.sampling] sample: unknown key; did you mean 'samples'?"),
+         "[controller.sampling] sample: unknown key (did you mean samples?)"),
         ({**_doc(), "controller": {"sampling": {"samples": 64}, "samples": 32}},
          "[controller] samples: is given twice"),
         ({**_doc(), "controller": {"samples": 32, "sampling": {"samples": 64}}},

@@ -168,18 +168,18 @@ def test_cosim_config_print(tmp_path: Path) -> None:
     p = _cosim("config", str(f))
     assert p.returncode == 2
     assert p.stderr.strip().splitlines() == [
-        f"cosim config: error: {f}: [sampling] sample: unknown key; did you mean 'samples'?"]
+        f"cosim config: error: {f}: [sampling] sample: unknown key (did you mean samples?)"]
 
 
 # --------------------------------------------------------------------------- validation
 
 
 BAD = [
-    ({"smapling": {}}, "[smapling]: unknown table; did you mean 'sampling'?"),
-    ({"dtt": 0.002}, "dtt: unknown key; did you mean 'dt'?"),
-    ({"zzz": 1}, "zzz: unknown key; known: dt, model"),
+    ({"smapling": {}}, "[smapling]: unknown table (did you mean sampling"),
+    ({"dtt": 0.002}, "dtt: unknown key (did you mean dt?)"),
+    ({"zzz": 1}, "zzz: unknown key (expected one of dt, model"),
     ({"model": 3}, "model: must be a table [model], got 3"),
-    ({"sampling": {"sample": 3}}, "[sampling] sample: unknown key; did you mean 'samples'?"),
+    ({"sampling": {"sample": 3}}, "[sampling] sample: unknown key (did you mean samples?)"),
     ({"weights": {"Q_n": [1.0, 2.0]}}, "[weights] Q_n: must have shape (6, 6) (or a list of 6"),
     ({"weights": {"S_n": [1.0, 2.0, 3.0]}}, "[weights] S_n: must have shape (3, 6), got"),
     ({"weights": {"R_n": "big"}}, "[weights] R_n: must be a 3x3 matrix of numbers or a list"),
@@ -248,7 +248,7 @@ def test_file_errors_name_the_file(tmp_path: Path) -> None:
 
 
 def test_unknown_flat_option_and_wrong_table_type() -> None:
-    with pytest.raises(ConfigError, match="sample: unknown option; did you mean 'samples'"):
+    with pytest.raises(ConfigError, match=r"sample: unknown option \(did you mean samples\?\)"):
         nest({"sample": 3})
     with pytest.raises(ConfigError, match=r"\[model\] must be a ModelTable"):
         ControllerConfig(model={"J_xx": 1.0})  # type: ignore[arg-type]
