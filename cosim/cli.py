@@ -14,10 +14,10 @@ import sys
 import zipfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from cosim.controller_config import AUTO, ConfigError, Option, options
-from cosim.controller_fmu import check_controller_map_use, controller_label
+from cosim.controller_fmu import controller_label, is_fmu_controller
 from cosim.controllers import controller_names
 from cosim.scenario import CONDITION_NUMBERS, parse_condition_list
 
@@ -43,50 +43,36 @@ class _Parser(argparse.ArgumentParser):
 # --------------------------------------------------------------------------- argument types
 
 
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(v) or v <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
-    return v
+def _arg_type(kind: Callable[[str], Any], what: str,
+              *checks: tuple[Callable[[Any], bool], str]) -> Callable[[str], Any]:
+    """An argparse type: ``kind(text)``, else "'x' is not {what}"; then each
+    (test, message) of ``checks`` in turn, the message formatted with ``text`` and ``v``."""
 
+    def parse(text: str) -> Any:
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        for ok, message in checks:
+            if not ok(v):
+                raise argparse.ArgumentTypeError(message.format(text=text, v=v))
+        return v
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
-    return v
+    return parse
 
 
 SEED_LIMIT = 2**63
 """Seeds are integers in [0, 2**63) for every controller (the samplers' hash is 64-bit)."""
 
-
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}")
-    if v >= SEED_LIMIT:
-        raise argparse.ArgumentTypeError(f"must be below 2**63, got {text!r}")
-    return v
-
-
-def _condition(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a condition number (1-8)") from None
-    if v not in CONDITION_NUMBERS:
-        raise argparse.ArgumentTypeError(f"condition must be 1-8, got {v}")
-    return v
+_positive_float = _arg_type(float, "a number", (lambda v: math.isfinite(v) and v > 0,
+                                                "must be a positive number, got {text!r}"))
+_positive_int = _arg_type(int, "an integer", (lambda v: v > 0,
+                                              "must be a positive integer, got {text!r}"))
+_seed = _arg_type(int, "an integer", (lambda v: v >= 0, "must be a non-negative integer, got "
+                                      "{text!r}"),
+                  (lambda v: v < SEED_LIMIT, "must be below 2**63, got {text!r}"))
+_condition = _arg_type(int, "a condition number (1-8)",
+                       (lambda v: v in CONDITION_NUMBERS, "condition must be 1-8, got {v}"))
 
 
 def parse_conditions(text: str) -> list[int]:
@@ -99,8 +85,6 @@ def parse_conditions(text: str) -> list[int]:
 
 def parse_controllers(text: str) -> list[str]:
     """Parse a comma-separated controller list such as ``rmcmpc,mcmpc``."""
-    from cosim.controller_fmu import is_fmu_controller
-
     names = [s.strip() for s in text.split(",") if s.strip()]
     known = controller_names()
     for n in names:
@@ -310,10 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
     config.add_argument("--print", action="store_true", dest="print_toml",
                         help="print the effective configuration as a controller file")
 
-    from cosim import controller_export, fmi_system
-
-    controller_export.add_parser(sub)
-    fmi_system.add_parser(sub)
+    _add_export_parsers(sub)
     _add_identify_parser(sub)
 
     build = sub.add_parser("build-plant", help="build the quadrotor plant FMU")
@@ -347,7 +328,6 @@ def _controller_config(args: argparse.Namespace, names: Sequence[str]) -> Contro
     A flag that none of ``names`` uses is refused.
     """
     from cosim.controller_config import build_config, load_controller_config, nest
-    from cosim.controller_fmu import is_fmu_controller
     from cosim.controllers import unused_options
 
     flat = _flag_values(args)
@@ -379,11 +359,15 @@ def _controller_name(text: str) -> str:
 def _check_controller(name: str, config: ControllerConfig, seed: int,
                       step: float | None, controller_map: Path | None = None) -> None:
     from cosim.controller_config import check_period
-    from cosim.controller_fmu import check_fmu_controller, is_fmu_controller
+    from cosim.controller_fmu import load_fmu_controller
     from cosim.controllers import make_controller
+    from cosim.plant import PlantLoadError
 
-    if is_fmu_controller(name):
-        check_fmu_controller(name, controller_map, config.dt, seed)
+    if is_fmu_controller(name):  # a controller FMU takes no options but dt (see [start])
+        try:
+            load_fmu_controller(name, controller_map, dt=config.dt, seed=seed).close()
+        except PlantLoadError as exc:
+            raise UsageError(str(exc).splitlines()[0]) from None
         return
     try:
         make_controller(name, config, seed)
@@ -398,7 +382,7 @@ def _check_plant(plant: Path, plant_map: Path | None = None,
                  config: ControllerConfig | None = None, step: float | None = None,
                  controller_map: Path | None = None) -> None:
     """Load the plant (and its map) and check it serves every controller x condition."""
-    from cosim.controller_fmu import is_fmu_controller, load_fmu_controller
+    from cosim.controller_fmu import load_fmu_controller
     from cosim.controllers import make_controller
     from cosim.plant import FmuPlant, PlantLoadError, unsafe_zip_entries
     from cosim.plant_map import PlantMap
@@ -436,7 +420,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     config = _controller_config(args, [args.controller])
     _preflight(args, config)
     _check_controller(args.controller, config, args.seed, args.step, args.controller_map)
-    check_controller_map_use([args.controller], args.controller_map)
+    _check_controller_map_use([args.controller], args.controller_map)
     plant = _resolve_plant(args)
     _check_plant(plant, args.plant_map, [args.condition], [args.controller], config, args.step,
                  args.controller_map)
@@ -509,7 +493,7 @@ def cmd_table(args: argparse.Namespace) -> int:
     _preflight(args, config)
     for name in args.controllers:
         _check_controller(name, config, args.seed, args.step, args.controller_map)
-    check_controller_map_use(args.controllers, args.controller_map)
+    _check_controller_map_use(args.controllers, args.controller_map)
     plant = _resolve_plant(args)
     _check_plant(plant, args.plant_map, args.conditions, args.controllers, config, args.step,
                  args.controller_map)
@@ -673,18 +657,70 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
 
 
-def cmd_export_controller(args: argparse.Namespace) -> int:
-    """``cosim export-controller``: see :mod:`cosim.controller_export`."""
-    from cosim.controller_export import cmd_export_controller
+def _add_export_parsers(sub: argparse._SubParsersAction) -> None:
+    """``cosim export-controller`` and ``cosim export-system``."""
+    from cosim.controller_export import MODEL_NAMES
 
-    return cmd_export_controller(args)
+    p = sub.add_parser("export-controller", help="a controller as an FMI 2.0 Co-Simulation "
+                       "FMU (pythonfmu; needs Python with this package where it runs)")
+    p.add_argument("--controller", required=True, choices=tuple(MODEL_NAMES))
+    p.add_argument("--seed", type=_seed, default=0, metavar="K",
+                   help="random seed, the FMU's default (default 0)")
+    _add_controller_options(p)
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="output folder; the FMU is DIR/<Name>.fmu")
+
+    p = sub.add_parser("export-system", help="our plant FMU and an exported controller FMU, "
+                       "connected, with a condition's start values, as an SSP package")
+    p.add_argument("--controller-fmu", required=True, type=Path, metavar="FILE.fmu",
+                   help="a controller FMU from cosim export-controller")
+    p.add_argument("--condition", required=True, type=_condition, metavar="N",
+                   help="condition 1 or 2 (constant disturbance and target)")
+    p.add_argument("--seed", type=_seed, default=None, metavar="K",
+                   help="the controller's seed parameter (default: the FMU's own)")
+    p.add_argument("--plant", type=Path, default=None, metavar="FILE.fmu",
+                   help="plant FMU (default: the project's quadrotor FMU, built on first use)")
+    p.add_argument("--out", required=True, type=Path, metavar="FILE.ssp")
+
+
+def cmd_export_controller(args: argparse.Namespace) -> int:
+    """``cosim export-controller``: write the FMU (:mod:`cosim.controller_export`), print
+    its path."""
+    from cosim.controller_export import ExportError, export_controller
+
+    _controller_config(args, [args.controller])  # flags and file checked: one line, exit 2
+    try:
+        path = export_controller(args.controller, args.out, seed=args.seed,
+                                 config_path=args.controller_config,
+                                 options=_flag_values(args))
+    except ExportError as exc:
+        raise UsageError(str(exc)) from None
+    print(path)
+    return EXIT_OK
 
 
 def cmd_export_system(args: argparse.Namespace) -> int:
-    """``cosim export-system``: see :mod:`cosim.fmi_system`."""
-    from cosim.fmi_system import cmd_export_system
+    """``cosim export-system``: write the SSP package (:mod:`cosim.fmi_system`), print its
+    path."""
+    from cosim.fmi_system import PairError, export_system, system_pair
+    from cosim.plant import PlantLoadError
+    from cosim.scenario import condition
+    from plant_fmu.build import ensure_fmu
 
-    return cmd_export_system(args)
+    plant = args.plant if args.plant is not None else ensure_fmu()
+    try:
+        pair = system_pair(plant, args.controller_fmu, condition(args.condition), seed=args.seed)
+        print(export_system(pair, args.out))
+    except (PairError, PlantLoadError) as exc:
+        raise UsageError(str(exc).splitlines()[0]) from None
+    return EXIT_OK
+
+
+def _check_controller_map_use(names: list[str], controller_map: Path | None) -> None:
+    """Refuse ``--controller-map`` when none of ``names`` is a controller FMU (exit 2)."""
+    if controller_map is not None and not any(is_fmu_controller(n) for n in names):
+        raise UsageError(f"--controller-map {controller_map}: applies to controller FMUs "
+                         "(--controller fmu:PATH.fmu) only")
 
 
 COMMANDS = {"run": cmd_run, "table": cmd_table, "build-plant": cmd_build_plant,

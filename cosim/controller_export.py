@@ -247,32 +247,3 @@ def export_controller(name: str, out_dir: str | Path, *, seed: int = 0,
             sys.path[:] = saved_path
             sys.modules.pop(script.stem, None)
     return target
-
-
-def add_parser(sub: Any) -> None:
-    """Register ``cosim export-controller`` on the ``cosim`` subparsers ``sub``."""
-    from cosim import cli
-
-    p = sub.add_parser("export-controller", help="a controller as an FMI 2.0 Co-Simulation "
-                       "FMU (pythonfmu; needs Python with this package where it runs)")
-    p.add_argument("--controller", required=True, choices=tuple(MODEL_NAMES))
-    p.add_argument("--seed", type=cli._seed, default=0, metavar="K",
-                   help="random seed, the FMU's default (default 0)")
-    cli._add_controller_options(p)
-    p.add_argument("--out", type=Path, required=True, metavar="DIR",
-                   help="output folder; the FMU is DIR/<Name>.fmu")
-
-
-def cmd_export_controller(args: Any) -> int:
-    """``cosim export-controller``: write the FMU and print its path (exit 2 on bad input)."""
-    from cosim.cli import UsageError, _controller_config, _flag_values
-
-    _controller_config(args, [args.controller])  # flags and file checked: one line, exit 2
-    try:
-        path = export_controller(args.controller, args.out, seed=args.seed,
-                                 config_path=args.controller_config,
-                                 options=_flag_values(args))
-    except ExportError as exc:
-        raise UsageError(str(exc)) from None
-    print(path)
-    return 0

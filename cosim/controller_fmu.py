@@ -303,7 +303,7 @@ class FmuController(Controller):
         check_measurement(x0, self.n_measured)
         self._release()
         self.log.clear()
-        if self._unzipdir is None:
+        if self._unzipdir is None:  # as FmuPlant.start: each instance owns its extracted copy
             self._unzipdir = tempfile.mkdtemp(prefix="cosim_controller_")
             self._cleanup = weakref.finalize(self, shutil.rmtree, self._unzipdir, True)
             extract(str(self.path), self._unzipdir)
@@ -402,28 +402,3 @@ def controller_label(name: str, controller_map: str | Path | None = None) -> str
     if not is_fmu_controller(name):
         return name
     return load_fmu_controller(name, controller_map).name
-
-
-def check_controller_map_use(names: list[str], controller_map: Path | None) -> None:
-    """Refuse ``--controller-map`` when none of ``names`` is a controller FMU (exit 2)."""
-    from cosim.cli import UsageError
-
-    if controller_map is not None and not any(is_fmu_controller(n) for n in names):
-        raise UsageError(f"--controller-map {controller_map}: applies to controller FMUs "
-                         "(--controller fmu:PATH.fmu) only")
-
-
-def check_fmu_controller(name: str, controller_map: str | Path | None, dt: float,
-                         seed: int | None = None) -> None:
-    """The command line's load-time check of ``--controller fmu:PATH.fmu`` at ``dt`` [s].
-
-    Raises :class:`cosim.cli.UsageError` (exit 2) with a one-line message. (Controller
-    options are refused earlier: a controller FMU takes none but ``dt``; its parameters
-    are set with ``[start]`` in the controller map.)
-    """
-    from cosim.cli import UsageError
-
-    try:
-        load_fmu_controller(name, controller_map, dt=dt, seed=seed).close()
-    except PlantLoadError as exc:
-        raise UsageError(str(exc).splitlines()[0]) from None

@@ -344,7 +344,7 @@ class OneStepDelay(Controller):
         self.name = inner.name
         self._held = np.zeros(3)
 
-    @property
+    @property  # forwarding properties (the Controller interface), like IsolatedPlant's
     def n_measured(self) -> int:
         return self.inner.n_measured
 
@@ -362,36 +362,3 @@ class OneStepDelay(Controller):
 
     def describe(self) -> dict[str, object]:
         return {**self.inner.describe(), "exchange": "one step of delay (Jacobi, as libcosim)"}
-
-
-def add_parser(sub: Any) -> None:
-    """Register ``cosim export-system`` on the ``cosim`` subparsers ``sub``."""
-    from cosim import cli
-
-    p = sub.add_parser("export-system", help="our plant FMU and an exported controller FMU, "
-                       "connected, with a condition's start values, as an SSP package")
-    p.add_argument("--controller-fmu", required=True, type=Path, metavar="FILE.fmu",
-                   help="a controller FMU from cosim export-controller")
-    p.add_argument("--condition", required=True, type=cli._condition, metavar="N",
-                   help="condition 1 or 2 (constant disturbance and target)")
-    p.add_argument("--seed", type=cli._seed, default=None, metavar="K",
-                   help="the controller's seed parameter (default: the FMU's own)")
-    p.add_argument("--plant", type=Path, default=None, metavar="FILE.fmu",
-                   help="plant FMU (default: the project's quadrotor FMU, built on first use)")
-    p.add_argument("--out", required=True, type=Path, metavar="FILE.ssp")
-
-
-def cmd_export_system(args: Any) -> int:
-    """``cosim export-system``: write the SSP package and print its path (exit 2 on bad input)."""
-    from cosim.cli import UsageError
-    from cosim.plant import PlantLoadError
-    from cosim.scenario import condition
-    from plant_fmu.build import ensure_fmu
-
-    plant = args.plant if args.plant is not None else ensure_fmu()
-    try:
-        pair = system_pair(plant, args.controller_fmu, condition(args.condition), seed=args.seed)
-        print(export_system(pair, args.out))
-    except (PairError, PlantLoadError) as exc:
-        raise UsageError(str(exc).splitlines()[0]) from None
-    return 0
