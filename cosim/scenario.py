@@ -122,74 +122,67 @@ class NoDisturbance(Disturbance):
 
 
 @dataclass(frozen=True)
-class ConstantDisturbance(Disturbance):
-    """h_c = (d_x, d_y, d_z) [N m] (Eq. 43)."""
+class _AmplitudeDisturbance(Disturbance):
+    """A disturbance scaled by ``amplitude`` (d_x, d_y, d_z) [N m]; zero when all are zero."""
 
     amplitude: tuple[float, float, float] = PAPER_DISTURBANCE
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", _vector3(self.amplitude, "disturbance amplitude"))
 
-    def values(self, t: np.ndarray) -> np.ndarray:
-        return np.tile(np.asarray(self.amplitude), (_times(t).size, 1))
-
     @property
     def is_zero(self) -> bool:
         return not any(self.amplitude)
+
+
+@dataclass(frozen=True)
+class _WaveDisturbance(_AmplitudeDisturbance):
+    """An amplitude disturbance that varies at the angular frequency ``omega`` [rad/s]."""
+
+    omega: float = PAPER_OMEGA_D
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not math.isfinite(self.omega):
+            raise ValueError(f"disturbance frequency must be finite, got {self.omega!r}")
+
+
+@dataclass(frozen=True)
+class ConstantDisturbance(_AmplitudeDisturbance):
+    """h_c = (d_x, d_y, d_z) [N m] (Eq. 43)."""
+
+    def values(self, t: np.ndarray) -> np.ndarray:
+        return np.tile(np.asarray(self.amplitude), (_times(t).size, 1))
 
     def describe(self) -> dict[str, object]:
         return {"kind": "constant", "amplitude_Nm": list(self.amplitude)}
 
 
 @dataclass(frozen=True)
-class PeriodicDisturbance(Disturbance):
+class PeriodicDisturbance(_WaveDisturbance):
     """h_p(t) = (d_x sin(w_d t), d_y cos(w_d t), d_z cos(w_d t)) [N m] (Eq. 44)."""
-
-    amplitude: tuple[float, float, float] = PAPER_DISTURBANCE
-    omega: float = PAPER_OMEGA_D
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "amplitude", _vector3(self.amplitude, "disturbance amplitude"))
-        if not math.isfinite(self.omega):
-            raise ValueError(f"disturbance frequency must be finite, got {self.omega!r}")
 
     def values(self, t: np.ndarray) -> np.ndarray:
         wt = self.omega * _times(t)
         d = np.asarray(self.amplitude)
         return np.stack([d[0] * np.sin(wt), d[1] * np.cos(wt), d[2] * np.cos(wt)], axis=1)
 
-    @property
-    def is_zero(self) -> bool:
-        return not any(self.amplitude)
-
     def describe(self) -> dict[str, object]:
         return {"kind": "periodic", "amplitude_Nm": list(self.amplitude), "omega_rad_s": self.omega}
 
 
 @dataclass(frozen=True)
-class SquareDisturbance(Disturbance):
+class SquareDisturbance(_WaveDisturbance):
     """h_s(t) = (d_x sgn(sin(w_d t)), d_y sgn(cos(w_d t)), d_z sgn(cos(w_d t))) [N m] (Eq. 45).
 
     sgn(0) = 0 at the exact zero crossings (see the module docstring).
     """
-
-    amplitude: tuple[float, float, float] = PAPER_DISTURBANCE
-    omega: float = PAPER_OMEGA_D
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "amplitude", _vector3(self.amplitude, "disturbance amplitude"))
-        if not math.isfinite(self.omega):
-            raise ValueError(f"disturbance frequency must be finite, got {self.omega!r}")
 
     def values(self, t: np.ndarray) -> np.ndarray:
         p = self.omega * _times(t) / math.pi
         d = np.asarray(self.amplitude)
         c = _sgn_cos(p)
         return np.stack([d[0] * _sgn_sin(p), d[1] * c, d[2] * c], axis=1)
-
-    @property
-    def is_zero(self) -> bool:
-        return not any(self.amplitude)
 
     def describe(self) -> dict[str, object]:
         return {"kind": "square", "amplitude_Nm": list(self.amplitude), "omega_rad_s": self.omega,
@@ -215,6 +208,7 @@ class TargetShape(ABC):
         """JSON-serialisable description, for results."""
 
 
+# The same form as Disturbance / NoDisturbance on purpose: two interfaces, one per plant input.
 @dataclass(frozen=True)
 class ZeroTarget(TargetShape):
     """x_c(t) = 0 (hover, level)."""
