@@ -18,14 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from cosim.names import (
-    ACTUATOR_OUTPUTS,
-    COMMAND_INPUTS,
-    DISTURBANCE_INPUTS,
-    INITIAL_STATE,
-    STATE_OUTPUTS,
-    PlantLoadError,
-)
+from cosim import names
 from cosim.plant import START_TYPES, read_description, settable_problem, unsafe_zip_entries
 
 if TYPE_CHECKING:
@@ -113,16 +106,16 @@ def _feature(var: ModelVariable) -> _Feature:
 
 def _wanted(ours: str) -> tuple[str, str, str]:
     """(group, quantity, axis) of one of our names."""
-    if ours in STATE_OUTPUTS:
-        i = STATE_OUTPUTS.index(ours)
+    if ours in names.STATE_OUTPUTS:
+        i = names.STATE_OUTPUTS.index(ours)
         return "output", ("angle" if i < 3 else "rate"), "xyz"[i % 3]
-    if ours in ACTUATOR_OUTPUTS:
+    if ours in names.ACTUATOR_OUTPUTS:
         return "output", "moment", ours[-1]
-    if ours in COMMAND_INPUTS:
+    if ours in names.COMMAND_INPUTS:
         return "command", "moment", ours[-1]
-    if ours in DISTURBANCE_INPUTS:
+    if ours in names.DISTURBANCE_INPUTS:
         return "disturbance", "moment", ours[-1]
-    i = INITIAL_STATE.index(ours)
+    i = names.INITIAL_STATE.index(ours)
     return "initial", ("angle" if i < 3 else "rate"), "xyz"[i % 3]
 
 
@@ -161,8 +154,9 @@ def suggest(md: ModelDescription) -> dict[str, Suggestion]:
     by_name = {v.name: v for v in md.modelVariables}
     taken: set[str] = set()
     out: dict[str, Suggestion] = {}
-    everything = STATE_OUTPUTS + ACTUATOR_OUTPUTS + COMMAND_INPUTS + DISTURBANCE_INPUTS
-    for ours in everything + INITIAL_STATE:
+    everything = (names.STATE_OUTPUTS + names.ACTUATOR_OUTPUTS + names.COMMAND_INPUTS
+                  + names.DISTURBANCE_INPUTS)
+    for ours in everything + names.INITIAL_STATE:
         group, quantity, axis = _wanted(ours)
         exact = by_name.get(ours)
         if exact is not None and _group(exact, feats[ours]) == group:
@@ -213,11 +207,11 @@ def suggested_map_text(md: ModelDescription) -> str:
         SUGGESTION_HEADER + " (check every line; scale turns the FMU's value into SI)",
         "[outputs]",
     ]
-    lines += [_toml_entry(sug[k]) for k in STATE_OUTPUTS + ACTUATOR_OUTPUTS]
+    lines += [_toml_entry(sug[k]) for k in names.STATE_OUTPUTS + names.ACTUATOR_OUTPUTS]
     lines += ["", "[inputs]"]
-    lines += [_toml_entry(sug[k]) for k in COMMAND_INPUTS + DISTURBANCE_INPUTS]
+    lines += [_toml_entry(sug[k]) for k in names.COMMAND_INPUTS + names.DISTURBANCE_INPUTS]
     lines += ["", "[initial]"]
-    lines += [_toml_entry(sug[k]) for k in INITIAL_STATE]
+    lines += [_toml_entry(sug[k]) for k in names.INITIAL_STATE]
     used = {s.name for s in sug.values() if s.name}
     params = [
         v
@@ -266,7 +260,7 @@ def inspect_fmu(path: str | Path) -> str:
     problem = None
     try:
         md = read_description(p)
-    except PlantLoadError as exc:
+    except names.PlantLoadError as exc:
         text = str(exc)
         if not any(w in text for w in ("no Co-Simulation interface", "no binary for this platform",
                                        "has an absolute path")):

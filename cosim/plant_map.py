@@ -38,38 +38,30 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from cosim.names import (
-    ACTUATOR_OUTPUTS,
-    COMMAND_INPUTS,
-    DISTURBANCE_INPUTS,
-    INITIAL_STATE,
-    STATE_OUTPUTS,
-    PlantLoadError,
-    did_you_mean,
-)
+from cosim import names
 
 TABLES = ("outputs", "inputs", "initial", "start")
 """The tables a plant map may have."""
 
 _ALLOWED: dict[str, tuple[str, ...]] = {
-    "outputs": STATE_OUTPUTS + ACTUATOR_OUTPUTS,
-    "inputs": COMMAND_INPUTS + DISTURBANCE_INPUTS,
-    "initial": INITIAL_STATE,
+    "outputs": names.STATE_OUTPUTS + names.ACTUATOR_OUTPUTS,
+    "inputs": names.COMMAND_INPUTS + names.DISTURBANCE_INPUTS,
+    "initial": names.INITIAL_STATE,
 }
 _REQUIRED: dict[str, tuple[str, ...]] = {
-    "outputs": STATE_OUTPUTS,
-    "inputs": COMMAND_INPUTS,
+    "outputs": names.STATE_OUTPUTS,
+    "inputs": names.COMMAND_INPUTS,
     "initial": (),
 }
 # Groups that are mapped all together or not at all.
 _ALL_OR_NONE: dict[str, tuple[tuple[str, ...], ...]] = {
-    "outputs": (ACTUATOR_OUTPUTS,),
-    "inputs": (DISTURBANCE_INPUTS,),
+    "outputs": (names.ACTUATOR_OUTPUTS,),
+    "inputs": (names.DISTURBANCE_INPUTS,),
     "initial": (),
 }
 
 
-class PlantMapError(PlantLoadError):
+class PlantMapError(names.PlantLoadError):
     """A plant map file is malformed; the message names the file and the key."""
 
 
@@ -129,7 +121,7 @@ class PlantMap:
                 if key not in _ALLOWED[table]:
                     raise PlantMapError(
                         f"{where}: [{table}] {key}: unknown name"
-                        f"{did_you_mean(key, _ALLOWED[table], list_all=True)}"
+                        f"{names.did_you_mean(key, _ALLOWED[table], list_all=True)}"
                     )
                 if not isinstance(value, Mapped):
                     raise PlantMapError(
@@ -171,20 +163,20 @@ class PlantMap:
     @property
     def has_disturbance(self) -> bool:
         """True when the disturbance inputs ``d_x/y/z`` are mapped."""
-        return all(k in self.inputs for k in DISTURBANCE_INPUTS)
+        return all(k in self.inputs for k in names.DISTURBANCE_INPUTS)
 
     @property
     def has_actuator_outputs(self) -> bool:
         """True when the actual moments ``tau_x/y/z`` are mapped."""
-        return all(k in self.outputs for k in ACTUATOR_OUTPUTS)
+        return all(k in self.outputs for k in names.ACTUATOR_OUTPUTS)
 
     @classmethod
     def identity(cls) -> PlantMap:
         """The map of our own plant FMU: every name stands for itself, scale 1."""
         return cls(
-            outputs={k: Mapped(k) for k in STATE_OUTPUTS + ACTUATOR_OUTPUTS},
-            inputs={k: Mapped(k) for k in COMMAND_INPUTS + DISTURBANCE_INPUTS},
-            initial={k: Mapped(k) for k in INITIAL_STATE},
+            outputs={k: Mapped(k) for k in names.STATE_OUTPUTS + names.ACTUATOR_OUTPUTS},
+            inputs={k: Mapped(k) for k in names.COMMAND_INPUTS + names.DISTURBANCE_INPUTS},
+            initial={k: Mapped(k) for k in names.INITIAL_STATE},
             start={},
             source="identity map of our plant FMU",
         )
@@ -219,7 +211,8 @@ class PlantMap:
         for table in data:
             if table not in TABLES:
                 raise PlantMapError(
-                    f"{source}: unknown table [{table}]{did_you_mean(table, TABLES, list_all=True)}"
+                    f"{source}: unknown table [{table}]"
+                    f"{names.did_you_mean(table, TABLES, list_all=True)}"
                 )
         parsed: dict[str, dict[str, Mapped]] = {}
         for table in ("outputs", "inputs", "initial"):
@@ -233,7 +226,7 @@ class PlantMap:
                 if key not in _ALLOWED[table]:
                     raise PlantMapError(
                         f"{source}: [{table}] {key}: unknown name"
-                        f"{did_you_mean(key, _ALLOWED[table], list_all=True)}"
+                        f"{names.did_you_mean(key, _ALLOWED[table], list_all=True)}"
                     )
                 entries[key] = _parse_entry(source, table, key, value)
             parsed[table] = entries
