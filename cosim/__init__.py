@@ -13,5 +13,9 @@
   file (TOML) and its validation.
 * :mod:`cosim.controllers`: the registry of controller names and
   ``make_controller(name, config, seed)``.
+* :mod:`cosim.campaign`: campaigns on Dask; the file, the grid, the run
+  folders, the executor and the summaries are :mod:`cosim.campaign_file`,
+  :mod:`cosim.campaign_grid`, :mod:`cosim.run_store`, :mod:`cosim.executor`
+  and :mod:`cosim.campaign_summary`.
 * :mod:`cosim.cli`: the ``cosim`` command line.
 """
