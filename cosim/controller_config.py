@@ -51,11 +51,11 @@ import numpy as np
 
 from cosim.scenario import PAPER_DISTURBANCE
 from rmcmpc import validate as v
-from rmcmpc.baseline_tools import check_sliding_matrix, lqr_q_default, lqr_r_default
+from rmcmpc.baselines.common import check_sliding_matrix, lqr_q_default, lqr_r_default
+from rmcmpc.baselines.smc import SWITCHING_MARGIN
 from rmcmpc.config import DTYPES, PRESETS, RMCMPCConfig
 from rmcmpc.models import MODELS, QuadrotorParams
 from rmcmpc.sampling import NOISE_KINDS
-from rmcmpc.smc import SWITCHING_MARGIN
 from rmcmpc.validate import ConfigError, Matrix
 
 __all__ = ["ALL", "AUTO", "FLAGS", "TABLES", "BaselineTable", "ConfigError", "ControllerConfig",

@@ -11,8 +11,8 @@ rather than ignored.
 Every controller is designed for the configured vehicle (``[model]``):
 MCMPC and RMCMPC predict with its inertias and actuator lag; LQR, SMC and
 ISMC linearise its rigid-body model with python-control
-(:func:`rmcmpc.linearize.linearize`) and design their gains from it, the
-switching gain and boundary layer by the rules of :mod:`rmcmpc.smc` when
+(:func:`rmcmpc.baselines.linearize.linearize`) and design their gains from it, the
+switching gain and boundary layer by the rules of :mod:`rmcmpc.baselines.smc` when
 ``[baselines]`` leaves them ``"auto"``.
 
 To register another controller, add an entry to :data:`CONTROLLERS`: a
@@ -67,11 +67,11 @@ def switching_design(config: ControllerConfig) -> tuple[tuple[float, ...], tuple
 
     ``"auto"``: K from the disturbance bound through S_n B, with B of the
     python-control linearisation of the configured rigid-body model at hover
-    (:func:`rmcmpc.smc.auto_switching_gain`); phi_b = 2 K T_a
-    (:func:`rmcmpc.smc.auto_boundary_layer`).
+    (:func:`rmcmpc.baselines.smc.auto_switching_gain`); phi_b = 2 K T_a
+    (:func:`rmcmpc.baselines.smc.auto_boundary_layer`).
     """
-    from rmcmpc.linearize import linearize
-    from rmcmpc.smc import auto_boundary_layer, auto_switching_gain
+    from rmcmpc.baselines.linearize import linearize
+    from rmcmpc.baselines.smc import auto_boundary_layer, auto_switching_gain
 
     b = config.baselines
     K = b.switching_gain
@@ -99,14 +99,14 @@ def _make_rmcmpc(config: ControllerConfig, seed: int) -> Controller:
 
 
 def _make_lqr(config: ControllerConfig, seed: int) -> Controller:
-    from rmcmpc.lqr import LQR, LQRConfig
+    from rmcmpc.baselines.lqr import LQR, LQRConfig
 
     b = config.baselines
     return LQR(LQRConfig(dt=config.dt, params=config.params(), Q=b.Q_lqr, R=b.R_lqr))
 
 
 def _make_smc(config: ControllerConfig, seed: int) -> Controller:
-    from rmcmpc.smc import SMC, SMCConfig
+    from rmcmpc.baselines.smc import SMC, SMCConfig
 
     K, phi_b = switching_design(config)
     return SMC(SMCConfig(dt=config.dt, params=config.params(), S_n=config.weights.S_n, K=K,
@@ -114,7 +114,7 @@ def _make_smc(config: ControllerConfig, seed: int) -> Controller:
 
 
 def _make_ismc(config: ControllerConfig, seed: int) -> Controller:
-    from rmcmpc.ismc import ISMC, ISMCConfig
+    from rmcmpc.baselines.ismc import ISMC, ISMCConfig
 
     K, phi_b = switching_design(config)
     b = config.baselines

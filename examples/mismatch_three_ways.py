@@ -44,8 +44,8 @@ from cosim.plant import FmuPlant  # noqa: E402
 from cosim.plant_map import PlantMap  # noqa: E402
 from cosim.results import save_result  # noqa: E402
 from cosim.scenario import condition  # noqa: E402
+from rmcmpc.baselines.ismc import ISMC, ISMCConfig  # noqa: E402
 from rmcmpc.config import MCMPCConfig, RMCMPCConfig, apply_preset  # noqa: E402
-from rmcmpc.ismc import ISMC, ISMCConfig  # noqa: E402
 from rmcmpc.mcmpc import MCMPC  # noqa: E402
 from rmcmpc.models import QuadrotorParams  # noqa: E402
 from rmcmpc.rmcmpc import RMCMPC  # noqa: E402

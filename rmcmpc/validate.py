@@ -1,8 +1,8 @@
 """Validation of configuration values, shared by every controller configuration.
 
 The sampling controllers (:mod:`rmcmpc.config`), the baselines
-(:mod:`rmcmpc.lqr`, :mod:`rmcmpc.smc`, :mod:`rmcmpc.ismc`) and the controller
-file (:mod:`cosim.controller_config`) all check their values here, with one
+(:mod:`rmcmpc.baselines`: LQR, SMC, ISMC) and the controller file
+(:mod:`cosim.controller_config`) all check their values here, with one
 tolerance rule. Each function takes ``label``, the name shown in the message
 (``"MCMPCConfig.sigma"``, ``"[sampling] sigma"``), and raises
 :class:`ConfigError`, one line naming the label, what is expected and the

@@ -11,12 +11,12 @@ import control as ct
 import numpy as np
 import pytest
 
+from rmcmpc.baselines.ismc import ISMC, ISMCConfig
+from rmcmpc.baselines.linearize import linearize, rigid_body_system
+from rmcmpc.baselines.lqr import LQR, LQRConfig, design_lqr
+from rmcmpc.baselines.smc import SMC, SMCConfig
 from rmcmpc.interface import ControllerError, zero_target
-from rmcmpc.ismc import ISMC, ISMCConfig
-from rmcmpc.linearize import linearize, rigid_body_system
-from rmcmpc.lqr import LQR, LQRConfig, design_lqr
 from rmcmpc.models import QuadrotorParams, rigid_body_rhs, rk4_step
-from rmcmpc.smc import SMC, SMCConfig
 
 DEG = np.pi / 180.0
 X0_COND1 = np.array([40 * DEG, -30 * DEG, 20 * DEG, 0.0, 0.0, 0.0])
@@ -137,7 +137,7 @@ def test_lqr_closed_loop_is_stable_and_poles_are_the_documented_ones() -> None:
     eig = np.linalg.eigvals(lin.A - lin.B @ ctrl.K)
     assert np.all(eig.real < 0)
     np.testing.assert_allclose(np.sort_complex(eig), np.sort_complex(ctrl.poles), atol=1e-8)
-    # the poles stated in rmcmpc/lqr.py's docstring
+    # the poles stated in rmcmpc/baselines/lqr.py's docstring
     documented = np.array([-3.558 + 3.513j, -3.390 + 3.352j, -2.899 + 2.875j])
     upper = np.sort_complex(eig[eig.imag > 0])
     np.testing.assert_allclose(upper, np.sort_complex(documented), atol=2e-3)

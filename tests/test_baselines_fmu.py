@@ -14,9 +14,9 @@ import pytest
 from cosim.master import run_closed_loop
 from cosim.plant import FmuPlant
 from cosim.scenario import condition
-from rmcmpc.ismc import ISMC
-from rmcmpc.lqr import LQR
-from rmcmpc.smc import SMC
+from rmcmpc.baselines.ismc import ISMC
+from rmcmpc.baselines.lqr import LQR
+from rmcmpc.baselines.smc import SMC
 
 DT = 0.002
 DURATION = 4.0

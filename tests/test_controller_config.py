@@ -31,8 +31,8 @@ from cosim.controller_config import (
     options,
 )
 from cosim.controllers import make_controller, switching_design
+from rmcmpc.baselines.lqr import LQRConfig
 from rmcmpc.config import RMCMPCConfig
-from rmcmpc.lqr import LQRConfig
 from rmcmpc.models import QuadrotorParams
 
 ROOT = Path(__file__).resolve().parents[1]

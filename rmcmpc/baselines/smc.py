@@ -5,7 +5,7 @@ Surface, on the wrapped tracking error e = x - x_c (six rigid-body states):
     s = S_n e,                   S_n = [10 I3, 8 I3] (Table 2),  s in rad
 
 Control, from the control-affine rigid-body model x' = f(x) + g u
-(g = [[0], [diag(1/J)]], :mod:`rmcmpc.baseline_tools`):
+(g = [[0], [diag(1/J)]], :mod:`rmcmpc.baselines.common`):
 
     u_eq = -(S_n g)^-1 S_n (f(x) - x_c')          equivalent control (s' = 0)
     u_sw = -(S_n g)^-1 K sat(s / phi_b)           switching term, boundary layer phi_b
@@ -46,7 +46,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from rmcmpc.baseline_tools import (
+from rmcmpc.baselines.common import (
     Matrix,
     RigidBodyBaseline,
     Vector3,

@@ -1,6 +1,6 @@
 """LQR baseline (SPEC section 7): state feedback on the model linearised at hover.
 
-Design: :func:`rmcmpc.linearize.linearize` (python-control's linearisation of
+Design: :func:`rmcmpc.baselines.linearize.linearize` (python-control's linearisation of
 the rigid-body ``NonlinearIOSystem``) at x = 0, u = 0, then ``control.lqr``
 with the weights Q (6x6) and R (3x3). Law, tracking the target:
 
@@ -35,7 +35,7 @@ from dataclasses import asdict, dataclass, field
 import control as ct
 import numpy as np
 
-from rmcmpc.baseline_tools import (
+from rmcmpc.baselines.common import (
     Matrix,
     RigidBodyBaseline,
     check_lqr_weights,
@@ -45,8 +45,8 @@ from rmcmpc.baseline_tools import (
     to_jsonable,
     tracking_error,
 )
+from rmcmpc.baselines.linearize import linearize
 from rmcmpc.interface import Target, check_measurement, zero_target
-from rmcmpc.linearize import linearize
 from rmcmpc.models import QuadrotorParams
 from rmcmpc.validate import positive_float
 

@@ -1,7 +1,7 @@
 """Integral sliding-mode controller (SPEC section 7, the paper's Eqs. 5-9).
 
     u   = u_n + u_s
-    u_n = -K_lqr e                   the LQR law of :mod:`rmcmpc.lqr`, e = x - x_c wrapped
+    u_n = -K_lqr e                   the LQR law (:mod:`rmcmpc.baselines.lqr`), e = x - x_c wrapped
     s   = S_n e - z                  integral sliding surface, S_n = [10 I3, 8 I3]
     z'  = S_n (f(x) + g u_n - x_c'), z(0) = S_n e(0)   so s(0) = 0
     u_s = -(S_n g)^-1 K sat(s / phi_b)
@@ -22,10 +22,10 @@ prediction error of the nominal model, which u_s drives back to zero.
 
 Default gains and why
 ---------------------
-Q, R: those of the LQR baseline (:mod:`rmcmpc.lqr`; poles at
+Q, R: those of the LQR baseline (:mod:`rmcmpc.baselines.lqr`; poles at
 -3.56 +- 3.51j, -3.39 +- 3.35j, -2.90 +- 2.87j rad/s, zeta 0.71), so that
 ISMC = LQR + disturbance rejection and the two are directly comparable.
-K = 60 rad/s and phi_b = 2.4 (as in :mod:`rmcmpc.smc`): K dominates the
+K = 60 rad/s and phi_b = 2.4 (as in :mod:`rmcmpc.baselines.smc`): K dominates the
 disturbance bound 0.05 N m through S_n g (8 d / J = 40, 36.4, 26.7 rad/s,
 margins 1.50, 1.65, 2.25), and K / phi_b = 25 rad/s is the bandwidth of the
 s-loop inside the layer, which with the plant's 0.02 s actuator lag is
@@ -46,7 +46,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from rmcmpc.baseline_tools import (
+from rmcmpc.baselines.common import (
     Matrix,
     RigidBodyBaseline,
     Vector3,
@@ -56,16 +56,16 @@ from rmcmpc.baseline_tools import (
     to_jsonable,
     tracking_error,
 )
-from rmcmpc.config import sliding_matrix_default
-from rmcmpc.interface import ControllerError, Target, zero_target
-from rmcmpc.lqr import design_lqr, lqr_q_default, lqr_r_default
-from rmcmpc.models import QuadrotorParams, rk4_step
-from rmcmpc.smc import (
+from rmcmpc.baselines.lqr import design_lqr, lqr_q_default, lqr_r_default
+from rmcmpc.baselines.smc import (
     BOUNDARY_LAYER_DEFAULT,
     SWITCHING_GAIN_DEFAULT,
     SwitchingLaw,
     dominated_disturbance,
 )
+from rmcmpc.config import sliding_matrix_default
+from rmcmpc.interface import ControllerError, Target, zero_target
+from rmcmpc.models import QuadrotorParams, rk4_step
 from rmcmpc.validate import positive_float
 
 

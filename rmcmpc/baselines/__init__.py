@@ -1,0 +1,15 @@
+"""The classic baselines MCMPC and RMCMPC are compared with (SPEC section 7).
+
+Deterministic attitude controllers on the 6-state rigid-body model, each a
+:class:`rmcmpc.interface.Controller` with ``n_measured = 6``:
+
+* :mod:`rmcmpc.baselines.lqr`: LQR state feedback on the hover linearisation;
+* :mod:`rmcmpc.baselines.smc`: conventional sliding-mode control with a boundary layer;
+* :mod:`rmcmpc.baselines.ismc`: integral sliding-mode control around the LQR law;
+* :mod:`rmcmpc.baselines.linearize`: the rigid-body model as a python-control system;
+* :mod:`rmcmpc.baselines.common`: what the three share (gain checks, the
+  control-affine split of the model, the target sampler, the base class).
+
+Their configuration values are checked by :mod:`rmcmpc.validate`, as the
+sampling controllers' are.
+"""
