@@ -2,8 +2,8 @@
 
 Validation of gains (with :mod:`rmcmpc.validate`, the helper the sampling
 configurations use too: one clear ``ConfigError`` naming the field, the
-expected shape and the value), the wrapped tracking error, the target sampler and the
-control-affine split ``x' = f(x) + g(x) u`` of the rigid-body model.
+expected shape and the value), the wrapped state error x - x_c, the target
+sampler and the control-affine split ``x' = f(x) + g(x) u`` of the rigid-body model.
 """
 
 from __future__ import annotations
@@ -75,8 +75,12 @@ def drift(x: np.ndarray, params: QuadrotorParams) -> np.ndarray:
     return rigid_body_rhs(x, np.zeros(3), params)
 
 
-def tracking_error(x: np.ndarray, x_c: np.ndarray) -> np.ndarray:
-    """x - x_c on the six rigid-body states, angle errors wrapped to (-pi, pi]."""
+def state_error(x: np.ndarray, x_c: np.ndarray) -> np.ndarray:
+    """x - x_c on the six rigid-body states [rad, rad/s], angle errors wrapped to (-pi, pi].
+
+    The baselines' error, state minus target; not :func:`cosim.indices.tracking_error`
+    (target minus attitude, the indices' sign).
+    """
     e = np.asarray(x, dtype=float) - np.asarray(x_c, dtype=float)
     e[:3] = wrap_angle(e[:3])
     return e
@@ -123,7 +127,7 @@ class TargetSampler:
             raise ControllerError(
                 f"{self._owner}: target at t = {t} s is not finite: {xc.tolist()}"
             )
-        rate = tracking_error(xc[1], xc[0]) / self._dt
+        rate = state_error(xc[1], xc[0]) / self._dt
         return xc[0].copy(), rate
 
 

@@ -53,8 +53,8 @@ from rmcmpc.baselines.common import (
     check_lqr_weights,
     check_params,
     check_switching,
+    state_error,
     to_jsonable,
-    tracking_error,
 )
 from rmcmpc.baselines.lqr import design_lqr, lqr_q_default, lqr_r_default
 from rmcmpc.baselines.smc import (
@@ -118,7 +118,7 @@ class ISMC(RigidBodyBaseline):
 
     def reset(self, x0: np.ndarray, t0: float = 0.0, target: Target = zero_target) -> None:
         xm, x_c = self._start(x0, t0, target)
-        self._z = self.law.S @ tracking_error(xm, x_c)  # z(0) = S_n e(0): s(0) = 0
+        self._z = self.law.S @ state_error(xm, x_c)  # z(0) = S_n e(0): s(0) = 0
 
     def step(self, t: float, x: np.ndarray) -> np.ndarray:
         if self._z is None:
@@ -126,7 +126,7 @@ class ISMC(RigidBodyBaseline):
         xm = self._measure(x)
         c = self.config
         x_c, x_c_rate = self._sampler.at(t)
-        e = tracking_error(xm, x_c)
+        e = state_error(xm, x_c)
         s = self.law.S @ e - self._z
         u_n = -self.K_lqr @ e
         u_s = self.law.switching(s)

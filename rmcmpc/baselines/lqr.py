@@ -42,8 +42,8 @@ from rmcmpc.baselines.common import (
     check_params,
     lqr_q_default,
     lqr_r_default,
+    state_error,
     to_jsonable,
-    tracking_error,
 )
 from rmcmpc.baselines.linearize import linearize
 from rmcmpc.interface import Target, check_measurement, zero_target
@@ -114,7 +114,7 @@ class LQR(RigidBodyBaseline):
     def step(self, t: float, x: np.ndarray) -> np.ndarray:
         xm = check_measurement(x, 6)  # u = -K e has no singularity of its own
         x_c, _ = self._sampler.at(t)
-        e = tracking_error(xm, x_c)
+        e = state_error(xm, x_c)
         u = -self.K @ e
         self._last = {"e": e}
         return u

@@ -55,8 +55,8 @@ from rmcmpc.baselines.common import (
     drift,
     input_matrix,
     sat,
+    state_error,
     to_jsonable,
-    tracking_error,
 )
 from rmcmpc.config import sliding_matrix_default
 from rmcmpc.interface import Target, zero_target
@@ -183,7 +183,7 @@ class SMC(RigidBodyBaseline):
     def step(self, t: float, x: np.ndarray) -> np.ndarray:
         xm = self._measure(x)
         x_c, x_c_dot = self._sampler.at(t)
-        s = self.law.S @ tracking_error(xm, x_c)
+        s = self.law.S @ state_error(xm, x_c)
         u_eq = -self.law.Sg_inv @ (self.law.S @ (drift(xm, self.config.params) - x_c_dot))
         u_sw = self.law.switching(s)
         u = u_eq + u_sw
