@@ -1,24 +1,79 @@
 """Shared pieces of the classic baselines (LQR, SMC, ISMC; SPEC section 7).
 
-Validation of gains (with :mod:`rmcmpc.validate`, the helper the sampling
-configurations use too: one clear ``ConfigError`` naming the field, the
-expected shape and the value), the wrapped state error x - x_c, the target
-sampler and the control-affine split ``x' = f(x) + g(x) u`` of the rigid-body model.
+* Validation of their configurations (:class:`BaselineConfig`, with
+  :mod:`rmcmpc.validate`, the helper the sampling configurations use too: one
+  clear ``ConfigError`` naming the field, the expected shape and the value)
+  and the default gains LQR, SMC and ISMC have in common;
+* the control-affine split ``x' = f(x) + g u`` of the rigid-body model and
+  the wrapped state error x - x_c;
+* the switching law of SMC and ISMC (:class:`SwitchingLaw`);
+* the target sampler and :class:`RigidBodyBaseline`, the base class of the three.
 """
 
 from __future__ import annotations
+
+import dataclasses
+from typing import Any
 
 import numpy as np
 
 from rmcmpc.interface import Controller, ControllerError, Target, check_measurement, zero_target
 from rmcmpc.models import QuadrotorParams, rigid_body_rhs, wrap_angle
-from rmcmpc.validate import Matrix, Vector3, diag_matrix, matrix, positive_vector3
+from rmcmpc.validate import (
+    ConfigError,
+    Matrix,
+    Vector3,
+    diag_matrix,
+    matrix,
+    positive_float,
+    positive_vector3,
+)
+
+SWITCHING_GAIN_DEFAULT: Vector3 = (60.0, 60.0, 60.0)
+"""Default switching gain K [rad/s] of SMC and ISMC (dominates 0.05 N m, see the SMC's doc)."""
+
+BOUNDARY_LAYER_DEFAULT: Vector3 = (2.4, 2.4, 2.4)
+"""Default boundary-layer width phi_b [rad, units of s] of SMC and ISMC (K/phi_b = 25 rad/s)."""
+
+
+class BaselineConfig:
+    """Base of the baselines' frozen configuration dataclasses: validated on construction.
+
+    Every configuration has ``dt`` [s] > 0 and ``params``; those with ``Q``
+    and ``R`` have them checked as LQR weights (:func:`check_lqr_weights`),
+    those with ``S_n`` have ``S_n``, ``K`` and ``phi_b`` checked as a switching
+    law (:func:`check_switching`). The canonical values (floats, nested tuples)
+    replace the given ones; a bad value raises ``ConfigError`` naming
+    ``<ConfigClass>.<field>``.
+    """
+
+    def __post_init__(self) -> None:
+        c: Any = self
+        owner = type(self).__name__
+        names = {f.name for f in dataclasses.fields(c)}
+        values: dict[str, object] = {"dt": positive_float(f"{owner}.dt", c.dt, "s"),
+                                     "params": check_params(owner, c.params)}
+        if "Q" in names:
+            values["Q"], values["R"] = check_lqr_weights(owner, c.Q, c.R)
+        if "S_n" in names:
+            values["S_n"], values["K"], values["phi_b"] = check_switching(
+                owner, c.S_n, c.K, c.phi_b, c.params)
+        for name, value in values.items():
+            object.__setattr__(self, name, value)
+
+
+class SwitchingConfig(BaselineConfig):
+    """Base of the SMC's and the ISMC's configurations (fields ``S_n``, ``K``, ``phi_b``)."""
+
+    def dominated_disturbance(self) -> np.ndarray:
+        """Largest constant matched disturbance [N m] per axis that K dominates."""
+        return dominated_disturbance(self.S_n, self.K, self.params)  # type: ignore[attr-defined]
 
 
 def check_params(owner: str, params: object) -> QuadrotorParams:
     """The physical parameters must be a :class:`QuadrotorParams`."""
     if not isinstance(params, QuadrotorParams):
-        raise ValueError(f"{owner}.params must be a QuadrotorParams, got {type(params).__name__}")
+        raise ConfigError(f"{owner}.params must be a QuadrotorParams, got {type(params).__name__}")
     return params
 
 
@@ -52,7 +107,7 @@ def check_sliding_matrix(owner: str, S: Matrix, params: QuadrotorParams) -> None
     Sg = np.asarray(S) @ input_matrix(params)
     cond = np.linalg.cond(Sg)
     if not np.isfinite(cond) or cond > 1e8:
-        raise ValueError(
+        raise ConfigError(
             f"{owner}.S_n gives a singular S_n g (condition number {cond:.3g}); its rate block "
             f"S_n[:, 3:] must be invertible, got {np.asarray(S).tolist()}"
         )
@@ -89,6 +144,61 @@ def state_error(x: np.ndarray, x_c: np.ndarray) -> np.ndarray:
 def sat(v: np.ndarray) -> np.ndarray:
     """Unit saturation, the boundary-layer replacement of sign()."""
     return np.clip(v, -1.0, 1.0)
+
+
+def dominated_disturbance(S_n: Matrix, K: Vector3, params: QuadrotorParams) -> np.ndarray:
+    """The constant matched disturbance moment [N m] per axis a switching gain K dominates.
+
+    |(S_n g)^-1 K| on each axis: the switching term's largest moment. A
+    disturbance d is dominated on an axis when |d_i| is below this value.
+    """
+    Sg = np.asarray(S_n) @ input_matrix(params)
+    return np.abs(np.linalg.solve(Sg, np.asarray(K)))
+
+
+class SwitchingLaw:
+    """The pieces SMC and ISMC share: S_n, (S_n g)^-1 and the saturated switching term."""
+
+    def __init__(self, S_n: Matrix, K: Vector3, phi_b: Vector3, params: QuadrotorParams) -> None:
+        self.S = np.asarray(S_n, dtype=float)
+        self.K = np.asarray(K, dtype=float)
+        self.phi_b = np.asarray(phi_b, dtype=float)
+        self.params = params
+        self.g = input_matrix(params)
+        self.Sg_inv = np.linalg.inv(self.S @ self.g)
+
+    def surface_poles(self) -> np.ndarray:
+        """Poles [rad/s] of the angle error on s = 0 (linearised at hover): eig(-S_rate^-1 S_angle).
+
+        Table 2's S_n = [10 I3, 8 I3] gives -1.25 on every axis (time constant 0.8 s).
+        """
+        return np.linalg.eigvals(-np.linalg.solve(self.S[:, 3:], self.S[:, :3]))
+
+    def switching(self, s: np.ndarray) -> np.ndarray:
+        """u_sw = -(S_n g)^-1 K sat(s / phi_b) [N m], shape (3,)."""
+        return -self.Sg_inv @ (self.K * sat(s / self.phi_b))
+
+    def describe(self) -> dict[str, object]:
+        """The law for ``describe()``: ``S_n``, ``K`` [rad/s], ``phi_b``, the surface poles
+        [rad/s] and the dominated disturbance [N m]."""
+        poles = self.surface_poles()
+        dominated = dominated_disturbance(self.S, self.K, self.params)
+        return {
+            "S_n": to_jsonable(self.S),
+            "K": to_jsonable(self.K),
+            "phi_b": to_jsonable(self.phi_b),
+            "surface_poles_re": to_jsonable(poles.real),
+            "surface_poles_im": to_jsonable(poles.imag),
+            "dominated_disturbance": to_jsonable(dominated),
+        }
+
+
+def describe_lqr(Q: Matrix, R: Matrix, K: np.ndarray, poles: np.ndarray,
+                 gain: str = "K") -> dict[str, object]:
+    """An LQR law for ``describe()``: the weights, the gain (under the key ``gain``,
+    [N m per rad, rad/s]) and the closed-loop poles [rad/s]."""
+    return {"Q": to_jsonable(Q), "R": to_jsonable(R), gain: to_jsonable(K),
+            "poles_re": to_jsonable(poles.real), "poles_im": to_jsonable(poles.imag)}
 
 
 class TargetSampler:
@@ -135,11 +245,16 @@ class RigidBodyBaseline(Controller):
     """What LQR, SMC and ISMC share: the six rigid-body states at ``config.dt``,
     the checked target sampler and the diagnostics of the last step."""
 
-    def __init__(self, config: object, config_type: type) -> None:
-        if not isinstance(config, config_type):
-            raise TypeError(f"{type(self).__name__} needs an {config_type.__name__}, "
+    #: The configuration dataclass of the subclass (its default when none is given).
+    config_type: type = BaselineConfig
+
+    def __init__(self, config: object | None = None) -> None:
+        if config is None:
+            config = self.config_type()
+        if not isinstance(config, self.config_type):
+            raise TypeError(f"{type(self).__name__} needs an {self.config_type.__name__}, "
                             f"got {type(config).__name__}")
-        self.config = config
+        self.config: Any = config
         self._owner = type(self).__name__
         self._sampler = TargetSampler(zero_target, self.dt, self._owner)
         self._last: dict[str, np.ndarray] = {}
@@ -151,6 +266,9 @@ class RigidBodyBaseline(Controller):
     @property
     def dt(self) -> float:
         return self.config.dt  # type: ignore[attr-defined]
+
+    def reset(self, x0: np.ndarray, t0: float = 0.0, target: Target = zero_target) -> None:
+        self._start(x0, t0, target)
 
     def _start(self, x0: np.ndarray, t0: float, target: Target) -> tuple[np.ndarray, np.ndarray]:
         """Common part of ``reset``: checks x0 and the target now (not at the first step).
@@ -174,6 +292,11 @@ class RigidBodyBaseline(Controller):
 
     def diagnostics(self) -> dict[str, float | np.ndarray]:
         return {k: v.copy() for k, v in self._last.items()}
+
+    def describe(self) -> dict[str, object]:
+        """``name``, ``dt`` [s] and ``params``; each baseline adds its gains."""
+        return {**super().describe(), "dt": self.dt,
+                "params": dataclasses.asdict(self.config.params)}  # type: ignore[attr-defined]
 
 
 def to_jsonable(m: object) -> object:

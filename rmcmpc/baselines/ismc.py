@@ -42,35 +42,31 @@ disturbance).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from rmcmpc.baselines.common import (
-    Matrix,
-    RigidBodyBaseline,
-    Vector3,
-    check_lqr_weights,
-    check_params,
-    check_switching,
-    state_error,
-    to_jsonable,
-)
-from rmcmpc.baselines.lqr import design_lqr, lqr_q_default, lqr_r_default
-from rmcmpc.baselines.smc import (
     BOUNDARY_LAYER_DEFAULT,
     SWITCHING_GAIN_DEFAULT,
+    Matrix,
+    RigidBodyBaseline,
+    SwitchingConfig,
     SwitchingLaw,
-    dominated_disturbance,
+    Vector3,
+    describe_lqr,
+    lqr_q_default,
+    lqr_r_default,
+    state_error,
 )
+from rmcmpc.baselines.lqr import design_lqr
 from rmcmpc.config import sliding_matrix_default
 from rmcmpc.interface import ControllerError, Target, zero_target
 from rmcmpc.models import QuadrotorParams, rk4_step
-from rmcmpc.validate import positive_float
 
 
 @dataclass(frozen=True)
-class ISMCConfig:
+class ISMCConfig(SwitchingConfig):
     """Configuration of the ISMC (validated, immutable).
 
     dt: control period [s] (0.002); params: model inertias; Q (6x6, PSD),
@@ -87,30 +83,15 @@ class ISMCConfig:
     K: Vector3 = SWITCHING_GAIN_DEFAULT
     phi_b: Vector3 = BOUNDARY_LAYER_DEFAULT
 
-    def __post_init__(self) -> None:
-        owner = type(self).__name__
-        object.__setattr__(self, "dt", positive_float(f"{owner}.dt", self.dt, "s"))
-        check_params(owner, self.params)
-        q, r = check_lqr_weights(owner, self.Q, self.R)
-        object.__setattr__(self, "Q", q)
-        object.__setattr__(self, "R", r)
-        S, K, phi_b = check_switching(owner, self.S_n, self.K, self.phi_b, self.params)
-        object.__setattr__(self, "S_n", S)
-        object.__setattr__(self, "K", K)
-        object.__setattr__(self, "phi_b", phi_b)
-
-    def dominated_disturbance(self) -> np.ndarray:
-        """Largest constant matched disturbance [N m] per axis that K dominates."""
-        return dominated_disturbance(self.S_n, self.K, self.params)
-
 
 class ISMC(RigidBodyBaseline):
     """Integral SMC around the LQR law: u = u_n + u_s (module docstring)."""
 
     name = "ismc"
+    config_type = ISMCConfig
 
     def __init__(self, config: ISMCConfig | None = None) -> None:
-        super().__init__(config if config is not None else ISMCConfig(), ISMCConfig)
+        super().__init__(config)
         c = self.config
         self.K_lqr, self.poles = design_lqr(c.Q, c.R, c.params, "ISMCConfig")
         self.law = SwitchingLaw(c.S_n, c.K, c.phi_b, c.params)
@@ -145,19 +126,6 @@ class ISMC(RigidBodyBaseline):
 
     def describe(self) -> dict[str, object]:
         c = self.config
-        return {
-            "name": self.name,
-            "dt": c.dt,
-            "params": asdict(c.params),
-            "Q": to_jsonable(c.Q),
-            "R": to_jsonable(c.R),
-            "K_lqr": to_jsonable(self.K_lqr),
-            "poles_re": to_jsonable(self.poles.real),
-            "poles_im": to_jsonable(self.poles.imag),
-            "S_n": to_jsonable(c.S_n),
-            "K": list(c.K),
-            "phi_b": list(c.phi_b),
-            "surface_poles_re": to_jsonable(self.law.surface_poles().real),
-            "surface_poles_im": to_jsonable(self.law.surface_poles().imag),
-            "dominated_disturbance": to_jsonable(c.dominated_disturbance()),
-        }
+        return {**super().describe(),
+                **describe_lqr(c.Q, c.R, self.K_lqr, self.poles, gain="K_lqr"),
+                **self.law.describe()}

@@ -30,29 +30,28 @@ LQR has no integral action, which is what the ISMC adds.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import control as ct
 import numpy as np
 
 from rmcmpc.baselines.common import (
+    BaselineConfig,
     Matrix,
     RigidBodyBaseline,
     check_lqr_weights,
-    check_params,
+    describe_lqr,
     lqr_q_default,
     lqr_r_default,
     state_error,
-    to_jsonable,
 )
 from rmcmpc.baselines.linearize import linearize
-from rmcmpc.interface import Target, check_measurement, zero_target
+from rmcmpc.interface import check_measurement
 from rmcmpc.models import QuadrotorParams
-from rmcmpc.validate import positive_float
 
 
 @dataclass(frozen=True)
-class LQRConfig:
+class LQRConfig(BaselineConfig):
     """Configuration of the LQR baseline (validated, immutable).
 
     dt: control period [s] (Table 2: 0.002); params: the model's inertias;
@@ -65,13 +64,6 @@ class LQRConfig:
     params: QuadrotorParams = field(default_factory=QuadrotorParams)
     Q: Matrix = field(default_factory=lqr_q_default)
     R: Matrix = field(default_factory=lqr_r_default)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "dt", positive_float("LQRConfig.dt", self.dt, "s"))
-        check_params("LQRConfig", self.params)
-        q, r = check_lqr_weights("LQRConfig", self.Q, self.R)
-        object.__setattr__(self, "Q", q)
-        object.__setattr__(self, "R", r)
 
 
 def design_lqr(
@@ -101,15 +93,13 @@ class LQR(RigidBodyBaseline):
     """LQR attitude controller: u = -K (x - x_c), K from :func:`design_lqr`."""
 
     name = "lqr"
+    config_type = LQRConfig
 
     def __init__(self, config: LQRConfig | None = None) -> None:
-        super().__init__(config if config is not None else LQRConfig(), LQRConfig)
+        super().__init__(config)
         self.K, self.poles = design_lqr(
             self.config.Q, self.config.R, self.config.params, "LQRConfig"
         )
-
-    def reset(self, x0: np.ndarray, t0: float = 0.0, target: Target = zero_target) -> None:
-        self._start(x0, t0, target)
 
     def step(self, t: float, x: np.ndarray) -> np.ndarray:
         xm = check_measurement(x, 6)  # u = -K e has no singularity of its own
@@ -124,13 +114,5 @@ class LQR(RigidBodyBaseline):
         return super().diagnostics()
 
     def describe(self) -> dict[str, object]:
-        return {
-            "name": self.name,
-            "dt": self.config.dt,
-            "params": asdict(self.config.params),
-            "Q": to_jsonable(self.config.Q),
-            "R": to_jsonable(self.config.R),
-            "K": to_jsonable(self.K),
-            "poles_re": to_jsonable(self.poles.real),
-            "poles_im": to_jsonable(self.poles.imag),
-        }
+        return {**super().describe(), **describe_lqr(self.config.Q, self.config.R, self.K,
+                                                     self.poles)}

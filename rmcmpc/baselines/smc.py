@@ -42,33 +42,23 @@ Default gains and why
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from rmcmpc.baselines.common import (
+    BOUNDARY_LAYER_DEFAULT,
+    SWITCHING_GAIN_DEFAULT,
     Matrix,
     RigidBodyBaseline,
+    SwitchingConfig,
+    SwitchingLaw,
     Vector3,
-    check_params,
-    check_switching,
     drift,
-    input_matrix,
-    sat,
     state_error,
-    to_jsonable,
 )
 from rmcmpc.config import sliding_matrix_default
-from rmcmpc.interface import Target, zero_target
 from rmcmpc.models import QuadrotorParams
-from rmcmpc.validate import positive_float
-
-SWITCHING_GAIN_DEFAULT: Vector3 = (60.0, 60.0, 60.0)
-"""Default switching gain K [rad/s] of SMC and ISMC (dominates 0.05 N m, see module doc)."""
-
-BOUNDARY_LAYER_DEFAULT: Vector3 = (2.4, 2.4, 2.4)
-"""Default boundary-layer width phi_b [rad, units of s] of SMC and ISMC (a = K/phi_b = 25 rad/s)."""
-
 
 SWITCHING_MARGIN = 1.5
 """Margin of the design rule: K = 1.5 x the largest axis requirement |S_n g| d (Table 2: 60)."""
@@ -103,18 +93,8 @@ def auto_boundary_layer(K: Vector3, T_a: float) -> Vector3:
     return tuple(float(f"{2.0 * k * T_a:.6g}") for k in K)  # type: ignore[return-value]
 
 
-def dominated_disturbance(S_n: Matrix, K: Vector3, params: QuadrotorParams) -> np.ndarray:
-    """The constant matched disturbance moment [N m] per axis a switching gain K dominates.
-
-    |(S_n g)^-1 K| on each axis: the switching term's largest moment. A
-    disturbance d is dominated on an axis when |d_i| is below this value.
-    """
-    Sg = np.asarray(S_n) @ input_matrix(params)
-    return np.abs(np.linalg.solve(Sg, np.asarray(K)))
-
-
 @dataclass(frozen=True)
-class SMCConfig:
+class SMCConfig(SwitchingConfig):
     """Configuration of the conventional SMC (validated, immutable).
 
     dt: control period [s] (0.002); params: model inertias; S_n (3x6): the
@@ -130,55 +110,17 @@ class SMCConfig:
     K: Vector3 = SWITCHING_GAIN_DEFAULT
     phi_b: Vector3 = BOUNDARY_LAYER_DEFAULT
 
-    def __post_init__(self) -> None:
-        owner = type(self).__name__
-        object.__setattr__(self, "dt", positive_float(f"{owner}.dt", self.dt, "s"))
-        check_params(owner, self.params)
-        S, K, phi_b = check_switching(owner, self.S_n, self.K, self.phi_b, self.params)
-        object.__setattr__(self, "S_n", S)
-        object.__setattr__(self, "K", K)
-        object.__setattr__(self, "phi_b", phi_b)
-
-    def dominated_disturbance(self) -> np.ndarray:
-        """Largest constant matched disturbance [N m] per axis that K dominates."""
-        return dominated_disturbance(self.S_n, self.K, self.params)
-
-
-class SwitchingLaw:
-    """The pieces SMC and ISMC share: S_n, (S_n g)^-1 and the saturated switching term."""
-
-    def __init__(self, S_n: Matrix, K: Vector3, phi_b: Vector3, params: QuadrotorParams) -> None:
-        self.S = np.asarray(S_n, dtype=float)
-        self.K = np.asarray(K, dtype=float)
-        self.phi_b = np.asarray(phi_b, dtype=float)
-        self.params = params
-        self.g = input_matrix(params)
-        self.Sg_inv = np.linalg.inv(self.S @ self.g)
-
-    def surface_poles(self) -> np.ndarray:
-        """Poles [rad/s] of the angle error on s = 0 (linearised at hover): eig(-S_rate^-1 S_angle).
-
-        Table 2's S_n = [10 I3, 8 I3] gives -1.25 on every axis (time constant 0.8 s).
-        """
-        return np.linalg.eigvals(-np.linalg.solve(self.S[:, 3:], self.S[:, :3]))
-
-    def switching(self, s: np.ndarray) -> np.ndarray:
-        """u_sw = -(S_n g)^-1 K sat(s / phi_b) [N m], shape (3,)."""
-        return -self.Sg_inv @ (self.K * sat(s / self.phi_b))
-
 
 class SMC(RigidBodyBaseline):
     """Conventional SMC with boundary layer: u = u_eq + u_sw (module docstring)."""
 
     name = "smc"
+    config_type = SMCConfig
 
     def __init__(self, config: SMCConfig | None = None) -> None:
-        super().__init__(config if config is not None else SMCConfig(), SMCConfig)
+        super().__init__(config)
         c = self.config
         self.law = SwitchingLaw(c.S_n, c.K, c.phi_b, c.params)
-
-    def reset(self, x0: np.ndarray, t0: float = 0.0, target: Target = zero_target) -> None:
-        self._start(x0, t0, target)
 
     def step(self, t: float, x: np.ndarray) -> np.ndarray:
         xm = self._measure(x)
@@ -196,15 +138,4 @@ class SMC(RigidBodyBaseline):
         return super().diagnostics()
 
     def describe(self) -> dict[str, object]:
-        c = self.config
-        return {
-            "name": self.name,
-            "dt": c.dt,
-            "params": asdict(c.params),
-            "S_n": to_jsonable(c.S_n),
-            "K": list(c.K),
-            "phi_b": list(c.phi_b),
-            "surface_poles_re": to_jsonable(self.law.surface_poles().real),
-            "surface_poles_im": to_jsonable(self.law.surface_poles().imag),
-            "dominated_disturbance": to_jsonable(c.dominated_disturbance()),
-        }
+        return {**super().describe(), **self.law.describe()}
