@@ -1,7 +1,7 @@
 """Integral sliding-mode controller (SPEC section 7, the paper's Eqs. 5-9).
 
     u   = u_n + u_s
-    u_n = -K_lqr e                   the LQR law of :mod:`rmcmpc.lqr`, e = x - x_c wrapped
+    u_n = -K_lqr e                   the LQR law (:mod:`rmcmpc.baselines.lqr`), e = x - x_c wrapped
     s   = S_n e - z                  integral sliding surface, S_n = [10 I3, 8 I3]
     z'  = S_n (f(x) + g u_n - x_c'), z(0) = S_n e(0)   so s(0) = 0
     u_s = -(S_n g)^-1 K sat(s / phi_b)
@@ -22,10 +22,10 @@ prediction error of the nominal model, which u_s drives back to zero.
 
 Default gains and why
 ---------------------
-Q, R: those of the LQR baseline (:mod:`rmcmpc.lqr`; poles at
+Q, R: those of the LQR baseline (:mod:`rmcmpc.baselines.lqr`; poles at
 -3.56 +- 3.51j, -3.39 +- 3.35j, -2.90 +- 2.87j rad/s, zeta 0.71), so that
 ISMC = LQR + disturbance rejection and the two are directly comparable.
-K = 60 rad/s and phi_b = 2.4 (as in :mod:`rmcmpc.smc`): K dominates the
+K = 60 rad/s and phi_b = 2.4 (as in :mod:`rmcmpc.baselines.smc`): K dominates the
 disturbance bound 0.05 N m through S_n g (8 d / J = 40, 36.4, 26.7 rad/s,
 margins 1.50, 1.65, 2.25), and K / phi_b = 25 rad/s is the bandwidth of the
 s-loop inside the layer, which with the plant's 0.02 s actuator lag is
@@ -42,35 +42,31 @@ disturbance).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from rmcmpc.baseline_tools import (
-    Matrix,
-    RigidBodyBaseline,
-    Vector3,
-    check_lqr_weights,
-    check_params,
-    check_switching,
-    to_jsonable,
-    tracking_error,
-)
-from rmcmpc.config import sliding_matrix_default
-from rmcmpc.interface import ControllerError, Target, zero_target
-from rmcmpc.lqr import design_lqr, lqr_q_default, lqr_r_default
-from rmcmpc.models import QuadrotorParams, rk4_step
-from rmcmpc.smc import (
+from rmcmpc.baselines.common import (
     BOUNDARY_LAYER_DEFAULT,
     SWITCHING_GAIN_DEFAULT,
+    Matrix,
+    RigidBodyBaseline,
+    SwitchingConfig,
     SwitchingLaw,
-    dominated_disturbance,
+    Vector3,
+    describe_lqr,
+    lqr_q_default,
+    lqr_r_default,
+    state_error,
 )
-from rmcmpc.validate import positive_float
+from rmcmpc.baselines.lqr import design_lqr
+from rmcmpc.config import sliding_matrix_default
+from rmcmpc.interface import ControllerError, Target, zero_target
+from rmcmpc.models import QuadrotorParams, rk4_step
 
 
 @dataclass(frozen=True)
-class ISMCConfig:
+class ISMCConfig(SwitchingConfig):
     """Configuration of the ISMC (validated, immutable).
 
     dt: control period [s] (0.002); params: model inertias; Q (6x6, PSD),
@@ -83,34 +79,21 @@ class ISMCConfig:
     params: QuadrotorParams = field(default_factory=QuadrotorParams)
     Q: Matrix = field(default_factory=lqr_q_default)
     R: Matrix = field(default_factory=lqr_r_default)
+    # S_n, K, phi_b declared again as in SMCConfig: a shared dataclass base would move them
+    # before Q and R and change the positional order (dt, params, Q, R, S_n, K, phi_b).
     S_n: Matrix = field(default_factory=sliding_matrix_default)
     K: Vector3 = SWITCHING_GAIN_DEFAULT
     phi_b: Vector3 = BOUNDARY_LAYER_DEFAULT
-
-    def __post_init__(self) -> None:
-        owner = type(self).__name__
-        object.__setattr__(self, "dt", positive_float(f"{owner}.dt", self.dt, "s"))
-        check_params(owner, self.params)
-        q, r = check_lqr_weights(owner, self.Q, self.R)
-        object.__setattr__(self, "Q", q)
-        object.__setattr__(self, "R", r)
-        S, K, phi_b = check_switching(owner, self.S_n, self.K, self.phi_b, self.params)
-        object.__setattr__(self, "S_n", S)
-        object.__setattr__(self, "K", K)
-        object.__setattr__(self, "phi_b", phi_b)
-
-    def dominated_disturbance(self) -> np.ndarray:
-        """Largest constant matched disturbance [N m] per axis that K dominates."""
-        return dominated_disturbance(self.S_n, self.K, self.params)
 
 
 class ISMC(RigidBodyBaseline):
     """Integral SMC around the LQR law: u = u_n + u_s (module docstring)."""
 
     name = "ismc"
+    config_type = ISMCConfig
 
     def __init__(self, config: ISMCConfig | None = None) -> None:
-        super().__init__(config if config is not None else ISMCConfig(), ISMCConfig)
+        super().__init__(config)
         c = self.config
         self.K_lqr, self.poles = design_lqr(c.Q, c.R, c.params, "ISMCConfig")
         self.law = SwitchingLaw(c.S_n, c.K, c.phi_b, c.params)
@@ -118,7 +101,7 @@ class ISMC(RigidBodyBaseline):
 
     def reset(self, x0: np.ndarray, t0: float = 0.0, target: Target = zero_target) -> None:
         xm, x_c = self._start(x0, t0, target)
-        self._z = self.law.S @ tracking_error(xm, x_c)  # z(0) = S_n e(0): s(0) = 0
+        self._z = self.law.S @ state_error(xm, x_c)  # z(0) = S_n e(0): s(0) = 0
 
     def step(self, t: float, x: np.ndarray) -> np.ndarray:
         if self._z is None:
@@ -126,7 +109,7 @@ class ISMC(RigidBodyBaseline):
         xm = self._measure(x)
         c = self.config
         x_c, x_c_rate = self._sampler.at(t)
-        e = tracking_error(xm, x_c)
+        e = state_error(xm, x_c)
         s = self.law.S @ e - self._z
         u_n = -self.K_lqr @ e
         u_s = self.law.switching(s)
@@ -145,19 +128,6 @@ class ISMC(RigidBodyBaseline):
 
     def describe(self) -> dict[str, object]:
         c = self.config
-        return {
-            "name": self.name,
-            "dt": c.dt,
-            "params": asdict(c.params),
-            "Q": to_jsonable(c.Q),
-            "R": to_jsonable(c.R),
-            "K_lqr": to_jsonable(self.K_lqr),
-            "poles_re": to_jsonable(self.poles.real),
-            "poles_im": to_jsonable(self.poles.imag),
-            "S_n": to_jsonable(c.S_n),
-            "K": list(c.K),
-            "phi_b": list(c.phi_b),
-            "surface_poles_re": to_jsonable(self.law.surface_poles().real),
-            "surface_poles_im": to_jsonable(self.law.surface_poles().imag),
-            "dominated_disturbance": to_jsonable(c.dominated_disturbance()),
-        }
+        return {**super().describe(),
+                **describe_lqr(c.Q, c.R, self.K_lqr, self.poles, gain="K_lqr"),
+                **self.law.describe()}
