@@ -9,7 +9,7 @@ or from Python ``build_fmu(out_dir, fmi_version=2)`` / ``ensure_fmu()``.
 
 The binary is compiled with the system C compiler (``$CC``, else ``cc`` or
 ``gcc``) against the FMI 2.0 or 3.0 headers shipped by the installed fmpy
-package: the model file with ``fmi2_glue.c`` or ``fmi3_glue.c``.
+package: the model file with ``glue_core.c`` and ``fmi2_glue.c`` or ``fmi3_glue.c``.
 ``modelDescription.xml`` is generated from the variable table compiled into
 the binary itself (``fmuModelInfo()`` exported by the glue), so the C
 model file is the single source of truth for names, causalities, units,
@@ -43,11 +43,11 @@ SOURCE_DIR = Path(__file__).resolve().parent
 DEFAULT_OUT_DIR = SOURCE_DIR / "build"
 """Default output folder of ``build_fmu`` and ``ensure_fmu``."""
 
-GLUE_SOURCES = ("fmi2_glue.c", "model.h")
-"""The generic FMI 2.0 glue, shared by every model."""
+GLUE_SOURCES = ("fmi2_glue.c", "glue_core.c", "glue_core.h", "model.h")
+"""The generic FMI 2.0 glue (its API around the shared ``glue_core.c``), shared by every model."""
 
-FMI3_GLUE_SOURCES = ("fmi3_glue.c", "model.h")
-"""The generic FMI 3.0 glue, shared by every model."""
+FMI3_GLUE_SOURCES = ("fmi3_glue.c", "glue_core.c", "glue_core.h", "model.h")
+"""The generic FMI 3.0 glue (its API around the shared ``glue_core.c``), shared by every model."""
 
 FMI_VERSIONS = (2, 3)
 """The FMI versions the build writes (``fmi_version`` arguments)."""
@@ -70,7 +70,7 @@ LOG_CATEGORIES = (
     ("logStatusWarning", "Warnings (always reported)"),
     ("logCalls", "Trace of life-cycle calls (debug logging)"),
 )
-"""Log categories; the same list is in fmi2_glue.c."""
+"""Log categories; the same list is in glue_core.c."""
 
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _DEFAULT_EXPERIMENT = '  <DefaultExperiment startTime="0.0" stopTime="1.0" stepSize="0.002"/>'

@@ -1,6 +1,7 @@
 /*
- * model.h -- the interface between the generic Co-Simulation glue (FMI 2.0:
- * fmi2_glue.c, FMI 3.0: fmi3_glue.c) and one model file (e.g. quadrotor.c).
+ * model.h -- the interface between the generic Co-Simulation glue
+ * (glue_core.c, with the API of FMI 2.0 in fmi2_glue.c or of FMI 3.0 in
+ * fmi3_glue.c) and one model file (e.g. quadrotor.c).
  *
  * A model file defines
  *   - its variable table (MODEL_INFO): every variable's name, type,
@@ -50,7 +51,7 @@ typedef struct {
     int n_states;          /* size of the continuous state */
     int vr_substeps;       /* Integer parameter: RK4 sub-steps per communication step, or -1 */
     int max_substeps;      /* its largest admissible value (declared as max in the XML and
-                            * checked by fmi2SetInteger; bounds the work of one fmi2DoStep) */
+                            * checked when it is set; bounds the work of one DoStep) */
 } ModelInfo;
 
 /* The table of the model (defined by the model file). */

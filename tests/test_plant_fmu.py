@@ -237,6 +237,8 @@ def test_fmu_archive_contents(quadrotor_fmu: Path) -> None:
         "modelDescription.xml",
         "binaries/linux64/Quadrotor.so",
         "sources/fmi2_glue.c",
+        "sources/glue_core.c",
+        "sources/glue_core.h",
         "sources/model.h",
         "sources/quadrotor.c",
         "sources/fmu_config.h",

@@ -184,13 +184,15 @@ def test_archive_contents(quadrotor_fmu3: Path) -> None:
         "binaries/x86_64-linux/Quadrotor.so",
         "sources/buildDescription.xml",
         "sources/fmi3_glue.c",
+        "sources/glue_core.c",
+        "sources/glue_core.h",
         "sources/model.h",
         "sources/quadrotor.c",
         "sources/fmu_config.h",
     }  # no FMI headers: they come from fmpy
     build = read_model_description(str(quadrotor_fmu3)).buildConfigurations[0]
     assert build.modelIdentifier == "Quadrotor"
-    assert build.sourceFileSets[0].sourceFiles == ["fmi3_glue.c", "quadrotor.c"]
+    assert build.sourceFileSets[0].sourceFiles == ["fmi3_glue.c", "glue_core.c", "quadrotor.c"]
 
 
 def test_model_description_is_the_fmi2_table_in_fmi3_form(
