@@ -5,7 +5,8 @@ Usage::
     python plant_fmu/build.py [--out DIR]           # writes DIR/Quadrotor.fmu (FMI 2.0)
     python plant_fmu/build.py --fmi 3 [--out DIR]   # writes DIR/Quadrotor-fmi3.fmu (FMI 3.0)
 
-or from Python ``build_fmu(out_dir, fmi_version=2)`` / ``ensure_fmu()``.
+or from Python ``build_fmu(out_dir, fmi_version=2)`` / ``ensure_fmu()`` (both take
+``model=``, an ``FmuModel``: the quadrotor by default).
 
 The binary is compiled with the system C compiler (``$CC``, else ``cc`` or
 ``gcc``) against the FMI 2.0 or 3.0 headers shipped by the installed fmpy
@@ -92,16 +93,6 @@ class FmuModel:
 
     identifier: str
     model_file: str
-
-    @property
-    def sources(self) -> tuple[str, ...]:
-        """All source files of the FMI 2.0 FMU (glue first), as names inside ``plant_fmu/``."""
-        return self.sources_for(2)
-
-    @property
-    def c_files(self) -> tuple[str, ...]:
-        """The C translation units of the FMI 2.0 FMU."""
-        return self.c_files_for(2)
 
     def sources_for(self, fmi_version: int) -> tuple[str, ...]:
         """All source files of the FMU of ``fmi_version`` (2 or 3), glue first."""
@@ -357,7 +348,7 @@ def model_description_xml(model: FmuModel, table: _ModelTable, guid: str) -> str
         '    canGetAndSetFMUstate="true"',
         '    canSerializeFMUstate="true">',
         "    <SourceFiles>",
-        *(f"      <File name={quoteattr(name)}/>" for name in model.c_files),
+        *(f"      <File name={quoteattr(name)}/>" for name in model.c_files_for(2)),
         "    </SourceFiles>",
         "  </CoSimulation>",
         *_units_and_categories(table),
@@ -547,31 +538,38 @@ def build_model(
     return BuildResult(path=target.resolve(), guid=guid, compiler_output=compiler_output)
 
 
-def build_fmu(out_dir: Path | str | None = None, fmi_version: int = 2) -> Path:
-    """Build ``out_dir/Quadrotor.fmu`` (FMI 2.0) or ``out_dir/Quadrotor-fmi3.fmu``
+def build_fmu(
+    out_dir: Path | str | None = None, fmi_version: int = 2, model: FmuModel = QUADROTOR
+) -> Path:
+    """Build the FMU of ``model`` (default the quadrotor): ``out_dir/<identifier>.fmu``
+    (FMI 2.0, e.g. ``Quadrotor.fmu``) or ``out_dir/<identifier>-fmi3.fmu``
     (``fmi_version=3``; default ``out_dir`` ``plant_fmu/build``) and return its path.
+    Compiler messages (warnings) go to stderr.
 
     Raises ``BuildError`` (one-line message) on no compiler, a failed
     compile or missing fmpy.
     """
-    result = build_model(QUADROTOR, out_dir, fmi_version)
+    result = build_model(model, out_dir, fmi_version)
     if result.compiler_output:
         print(f"plant_fmu: compiler messages:\n{result.compiler_output}", file=sys.stderr)
     return result.path
 
 
-def ensure_fmu(out_dir: Path | str | None = None, fmi_version: int = 2) -> Path:
-    """Return ``out_dir/Quadrotor.fmu`` (``Quadrotor-fmi3.fmu`` for ``fmi_version=3``;
-    default ``out_dir`` ``plant_fmu/build``), building it first when it is missing or
+def ensure_fmu(
+    out_dir: Path | str | None = None, fmi_version: int = 2, model: FmuModel = QUADROTOR
+) -> Path:
+    """Return the FMU of ``model`` (default the quadrotor) in ``out_dir``
+    (``Quadrotor.fmu``, ``Quadrotor-fmi3.fmu`` for ``fmi_version=3``; default
+    ``out_dir`` ``plant_fmu/build``), building it first when it is missing or
     older than any of its sources or this build script."""
     out = Path(out_dir) if out_dir is not None else DEFAULT_OUT_DIR
-    target = out / QUADROTOR.fmu_name(fmi_version)
+    target = out / model.fmu_name(fmi_version)
     if target.is_file():
         built = target.stat().st_mtime
-        inputs = [SOURCE_DIR / name for name in (*QUADROTOR.sources_for(fmi_version), "build.py")]
+        inputs = [SOURCE_DIR / name for name in (*model.sources_for(fmi_version), "build.py")]
         if all(p.stat().st_mtime <= built for p in inputs):
             return target.resolve()
-    return build_fmu(out, fmi_version)
+    return build_fmu(out, fmi_version, model)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -44,7 +44,7 @@ from fmpy.logging import addLoggerProxy
 from scipy.integrate import solve_ivp
 
 from plant_fmu import build as plant_build
-from plant_fmu.build import QUADROTOR, BuildError, build_model, ensure_fmu
+from plant_fmu.build import QUADROTOR, BuildError, FmuModel, build_model, ensure_fmu
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -654,7 +654,7 @@ def test_build_error_without_compiler(monkeypatch, tmp_path: Path) -> None:
 def test_build_error_on_failed_compile(monkeypatch, tmp_path: Path) -> None:
     src = tmp_path / "src"
     src.mkdir()
-    for name in (*QUADROTOR.sources, "build.py"):
+    for name in (*QUADROTOR.sources_for(2), "build.py"):
         shutil.copyfile(plant_build.SOURCE_DIR / name, src / name)
     with open(src / "quadrotor.c", "a") as fh:
         fh.write("\nthis is not C;\n")
@@ -692,6 +692,29 @@ def test_command_line_from_another_folder(tmp_path: Path) -> None:
     assert proc.returncode == 1
     assert proc.stderr.strip().startswith("error: no C compiler found")
     assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_ensure_fmu_builds_the_model_it_is_given(
+    monkeypatch, tmp_path: Path, fmi_version: int
+) -> None:
+    """Another model file beside the glue gives its own FMU (name, identifier, sources)."""
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in (*QUADROTOR.sources_for(fmi_version), "build.py"):
+        shutil.copyfile(plant_build.SOURCE_DIR / name, src / name)
+    (src / "quadrotor.c").rename(src / "other.c")
+    monkeypatch.setattr(plant_build, "SOURCE_DIR", src)
+    other = FmuModel(identifier="Other", model_file="other.c")
+    path = ensure_fmu(tmp_path / "out", fmi_version, model=other)
+    assert path == (tmp_path / "out" / other.fmu_name(fmi_version)).resolve()
+    md = read_model_description(str(path))
+    assert md.coSimulation.modelIdentifier == "Other"
+    names = set(zipfile.ZipFile(path).namelist())
+    assert "sources/other.c" in names and "sources/quadrotor.c" not in names
+    mtime = path.stat().st_mtime_ns
+    assert ensure_fmu(tmp_path / "out", fmi_version, model=other) == path
+    assert path.stat().st_mtime_ns == mtime  # up to date: not rebuilt
 
 
 def test_ensure_fmu_builds_only_when_needed(tmp_path: Path) -> None:
