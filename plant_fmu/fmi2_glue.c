@@ -364,13 +364,19 @@ fmi2Status fmi2CancelStep(fmi2Component c)
     return fmi2Error;
 }
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
-{
-    BEGIN("fmi2GetStatus", PH_STATUS);
-    (void)s;
-    (void)value;
-    return fmi2Discard;
-}
+/* The status kinds this FMU has no value for (it never steps asynchronously). */
+#define DISCARD_STATUS(NAME, CTYPE)                                                          \
+    fmi2Status NAME(fmi2Component c, const fmi2StatusKind s, CTYPE *value)                   \
+    {                                                                                        \
+        BEGIN(#NAME, PH_STATUS);                                                             \
+        (void)s;                                                                             \
+        (void)value;                                                                         \
+        return fmi2Discard;                                                                  \
+    }
+
+DISCARD_STATUS(fmi2GetStatus, fmi2Status)
+DISCARD_STATUS(fmi2GetIntegerStatus, fmi2Integer)
+DISCARD_STATUS(fmi2GetStringStatus, fmi2String)
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
@@ -382,14 +388,6 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
     return fmi2Discard;
 }
 
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
-{
-    BEGIN("fmi2GetIntegerStatus", PH_STATUS);
-    (void)s;
-    (void)value;
-    return fmi2Discard;
-}
-
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
     BEGIN("fmi2GetBooleanStatus", PH_STATUS);
@@ -397,14 +395,6 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
         *value = fmi2False;
         return fmi2OK;
     }
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
-{
-    BEGIN("fmi2GetStringStatus", PH_STATUS);
-    (void)s;
-    (void)value;
     return fmi2Discard;
 }
 

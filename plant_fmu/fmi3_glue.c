@@ -313,25 +313,18 @@ static fmi3Status no_variables_of(fmi3Instance instance, const char *function, i
     return STATUS(glue_no_variables(g, function, nValueReferences, type));
 }
 
-#define NO_GET(TYPE, CTYPE)                                                                  \
-    fmi3Status fmi3Get##TYPE(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \
-                             CTYPE values[], size_t nValues)                                 \
+#define NO_ACCESS(NAME, VALUE_TYPE, PHASES, TYPE)                                            \
+    fmi3Status NAME(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,        \
+                    VALUE_TYPE values[], size_t nValues)                                     \
     {                                                                                        \
         (void)vr;                                                                            \
         (void)values;                                                                        \
         (void)nValues;                                                                       \
-        return no_variables_of(instance, "fmi3Get" #TYPE, PH_GET, nvr, #TYPE);               \
+        return no_variables_of(instance, #NAME, PHASES, nvr, TYPE);                          \
     }
-#define NO_SET(TYPE, CTYPE)                                                                  \
-    fmi3Status fmi3Set##TYPE(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \
-                             const CTYPE values[], size_t nValues)                           \
-    {                                                                                        \
-        (void)vr;                                                                            \
-        (void)values;                                                                        \
-        (void)nValues;                                                                       \
-        return no_variables_of(instance, "fmi3Set" #TYPE, PH_SET, nvr, #TYPE);               \
-    }
-#define NO_TYPE(TYPE, CTYPE) NO_GET(TYPE, CTYPE) NO_SET(TYPE, CTYPE)
+#define NO_TYPE(TYPE, CTYPE)                                                                 \
+    NO_ACCESS(fmi3Get##TYPE, CTYPE, PH_GET, #TYPE)                                           \
+    NO_ACCESS(fmi3Set##TYPE, const CTYPE, PH_SET, #TYPE)
 
 NO_TYPE(Float32, fmi3Float32)
 NO_TYPE(Int8, fmi3Int8)
