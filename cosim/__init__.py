@@ -1,4 +1,4 @@
-"""FMI co-simulation of quadrotor attitude control (SPEC sections 5, 6, 8).
+"""FMI co-simulation of quadrotor attitude control (method.md sections 5, 6, 8).
 
 * :mod:`cosim.plant`: the plant FMU, loaded and stepped through fmpy.
 * :mod:`cosim.scenario`: disturbances, targets, initial states and the

@@ -1,7 +1,7 @@
 """Campaigns: conditions x controllers x seeds x settings x plant variations, run on Dask.
 
-A single seeded run says little about a Monte Carlo controller (SPEC section
-8), so a campaign runs a grid of them. It is described by a TOML file::
+A single seeded run says little about a Monte Carlo controller (method.md
+section 8), so a campaign runs a grid of them. It is described by a TOML file::
 
     [campaign]
     name = "paper-10-seeds"        # optional label (default: the file's stem)
@@ -64,7 +64,7 @@ Started again, a campaign skips the runs that are done and retries the
 failed ones. At the end, ``summary.md`` and ``summary.csv``: per variant,
 condition, controller and angle the mean and sample standard deviation of
 every index over the seeds (per-step convention), diverged runs counted and
-kept out of the means (SPEC section 8, :func:`cosim.results.divergence_reasons`),
+kept out of the means (method.md section 8, :func:`cosim.results.divergence_reasons`),
 failed runs counted, and the campaign's wall time (``campaign.json`` keeps
 every session's).
 

@@ -2,7 +2,7 @@
 
 Per variant, condition, controller and angle, the mean and sample standard
 deviation of every index over the seeds (per-step convention), diverged
-runs counted and kept out of the means (SPEC section 8,
+runs counted and kept out of the means (method.md section 8,
 :func:`cosim.results.divergence_reasons`), failed runs counted.
 """
 

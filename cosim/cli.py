@@ -240,7 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--controller", required=True, type=_controller_name,
                      metavar="{" + ",".join(controller_names()) + ",fmu:PATH.fmu}")
     run.add_argument("--condition", required=True, type=_condition, metavar="N",
-                     help="condition 1-8 (SPEC section 5)")
+                     help="condition 1-8 (method.md section 5)")
     run.add_argument("--duration", type=_positive_float, default=30.0, metavar="S",
                      help="simulated time [s] (default 30)")
     run.add_argument("--seed", type=_seed, default=0, metavar="K", help="random seed (default 0)")

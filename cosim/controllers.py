@@ -125,13 +125,14 @@ def _make_ismc(config: ControllerConfig, seed: int) -> Controller:
 #: Controller name -> entry. The CLI's ``--controller`` choices.
 CONTROLLERS: Mapping[str, ControllerEntry] = MappingProxyType({
     "rmcmpc": ControllerEntry(_make_rmcmpc,
-                              "Robust Monte Carlo MPC (the paper's proposal, SPEC section 4)"),
-    "mcmpc": ControllerEntry(_make_mcmpc, "conventional Monte Carlo MPC (SPEC section 3)"),
+                              "Robust Monte Carlo MPC (the paper's proposal, method.md section 4)"),
+    "mcmpc": ControllerEntry(_make_mcmpc, "conventional Monte Carlo MPC (method.md section 3)"),
     "lqr": ControllerEntry(_make_lqr,
-                           "LQR on the hover linearisation (python-control; SPEC section 7)"),
-    "smc": ControllerEntry(_make_smc, "sliding-mode control with boundary layer (SPEC section 7)"),
+                           "LQR on the hover linearisation (python-control; method.md section 7)"),
+    "smc": ControllerEntry(_make_smc,
+                           "sliding-mode control with boundary layer (method.md section 7)"),
     "ismc": ControllerEntry(_make_ismc,
-                            "integral sliding-mode control around the LQR (SPEC section 7)"),
+                            "integral sliding-mode control around the LQR (method.md section 7)"),
 })
 
 

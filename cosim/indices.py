@@ -1,4 +1,4 @@
-"""Performance indices of SPEC section 6 (Eqs. 47-49).
+"""Performance indices of method.md section 6 (Eqs. 47-49).
 
 For each angle l in (phi, theta, psi), ``e_l = wrap(target_l - attitude_l)``
 [rad], wrapped to (-pi, pi]. Over the control steps k = 0..N-1 at t_k [s]:

@@ -9,7 +9,7 @@ control steps. For k = 0..N-1, with t_k = t0 + k dt:
 4. plant.do_step(t_k, dt).
 
 After the last step the outputs at t_N are read and recorded as a final
-state row (no command). The indices of SPEC section 6 are computed over the
+state row (no command). The indices of method.md section 6 are computed over the
 N control rows only (15,000 for the paper's 30 s at 2 ms).
 
 A run that fails (:class:`cosim.plant.PlantRuntimeError`,

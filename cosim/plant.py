@@ -1,6 +1,6 @@
 """The plant: an FMI 2.0 or 3.0 Co-Simulation FMU loaded and stepped through fmpy.
 
-:class:`FmuPlant` speaks the names of our own plant FMU (SPEC section 1)
+:class:`FmuPlant` speaks the names of our own plant FMU (method.md section 1)
 whatever FMU it drives: a :class:`~cosim.plant_map.PlantMap` ties them to a
 third-party FMU's variables and units (``None`` means our FMU, identity).
 

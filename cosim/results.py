@@ -11,12 +11,12 @@ One run (:class:`RunResult`) is saved as two files in its folder:
   (rad, rad/s, N m, s); ``run.json`` lists them.
 * ``run.json``: configuration (controller description with preset, sigma and
   iterations; condition; duration; dt; seed), plant FMU path and GUID,
-  versions, completion status and error, indices of SPEC section 6 over the
+  versions, completion status and error, indices of method.md section 6 over the
   control rows (both conventions, labelled) and peak |u| per axis.
 
 A campaign over conditions, controllers and seeds reduces to
 :class:`RunRecord` rows (small and picklable) and then to the paper's Table 4
-with :func:`build_table` and :func:`write_table`. Divergence (SPEC section 8):
+with :func:`build_table` and :func:`write_table`. Divergence (method.md section 8):
 a run is *diverged* when it ended incomplete, when |phi| or |theta| passed
 90 deg, or when one of its nine indices (ISE, ITAE, IAE per angle, per-step
 convention) exceeds ``outlier_factor`` (default 10) times the median of the
@@ -117,7 +117,7 @@ class RunResult:
         return self.outputs[:, :3]
 
     def indices(self) -> Indices:
-        """Indices of SPEC section 6 over the control rows."""
+        """Indices of method.md section 6 over the control rows."""
         k = self.n_steps
         return compute_indices(
             self.t[:k], self.outputs[:k, :3], self.target[:k, :3], self.command[:k], self.dt

@@ -12,7 +12,7 @@ lines::
         initial_state=InitialState.from_degrees(10.0, 0.0, 0.0),
     )
 
-The paper's eight conditions (SPEC section 5, Table 3) are ``condition(1)``
+The paper's eight conditions (method.md section 5, Table 3) are ``condition(1)``
 to ``condition(8)``.
 
 Units: time [s], moments [N m], angles [rad] (``from_degrees`` helpers take
@@ -382,7 +382,7 @@ def parse_condition_list(text: str) -> list[int]:
 
 
 def condition(n: int) -> Condition:
-    """The paper's condition ``n`` (1-8) of SPEC section 5 / Table 3.
+    """The paper's condition ``n`` (1-8) of method.md section 5 / Table 3.
 
     1-4: zero target from (40, -30, 20) deg with no, constant, periodic and
     square disturbance; 5-8: the same disturbances while tracking x_c(t)

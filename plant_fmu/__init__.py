@@ -1,4 +1,4 @@
-"""The plant of SPEC section 1 as an FMI 2.0 (or 3.0) Co-Simulation FMU built from C source.
+"""The plant of method.md section 1 as an FMI 2.0 (or 3.0) Co-Simulation FMU built from C source.
 
 ``build_fmu(out_dir)`` compiles ``out_dir/Quadrotor.fmu`` (default
 ``plant_fmu/build``; ``fmi_version=3``: ``Quadrotor-fmi3.fmu``);

@@ -111,7 +111,7 @@ class FmuModel:
 
 
 QUADROTOR = FmuModel(identifier="Quadrotor", model_file="quadrotor.c")
-"""The plant of SPEC section 1."""
+"""The plant of method.md section 1."""
 
 
 @dataclass(frozen=True)

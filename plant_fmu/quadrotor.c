@@ -1,5 +1,5 @@
 /*
- * quadrotor.c -- the plant of SPEC section 1: quadrotor rotational dynamics
+ * quadrotor.c -- the plant of method.md section 1: quadrotor rotational dynamics
  * (ZYX Euler angles, body rates) with a first-order actuator lag on the
  * moments (Eqs. 34-42 of Masuda and Uchiyama, Actuators 2024, 13, 443).
  *
@@ -114,7 +114,7 @@ void model_initial_state(const double *v, double *x)
     x[X_WX] = v[VR_OMEGA_X_0];
     x[X_WY] = v[VR_OMEGA_Y_0];
     x[X_WZ] = v[VR_OMEGA_Z_0];
-    /* the actual moments start at rest (SPEC section 5) */
+    /* the actual moments start at rest (method.md section 5) */
     x[X_TX] = 0.0;
     x[X_TY] = 0.0;
     x[X_TZ] = 0.0;

@@ -6,7 +6,7 @@ A co-simulation master drives any controller only through this interface:
 * ``step(t, x)`` once per control step (time in s, measured state in, command out),
 * ``diagnostics()`` after a step, for logging.
 
-State vectors are ordered as the plant's outputs (SPEC section 1):
+State vectors are ordered as the plant's outputs (method.md section 1):
 ``phi, theta, psi`` [rad], ``omega_x, omega_y, omega_z`` [rad/s] and, for
 controllers that need them (``n_measured == 9``), the actual moments
 ``tau_x, tau_y, tau_z`` [N m]. Commands are moments ``tau_cmd`` [N m], shape (3,).

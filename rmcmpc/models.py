@@ -1,4 +1,4 @@
-"""Prediction models of the controllers (SPEC section 2), plain numpy.
+"""Prediction models of the controllers (method.md section 2), plain numpy.
 
 These are the reference implementations: readable, vectorised over leading
 axes, and the ground truth the compiled kernel is tested against.

@@ -1,4 +1,4 @@
-"""Plain numpy reference of one MCMPC / RMCMPC control step (SPEC sections 3-4).
+"""Plain numpy reference of one MCMPC / RMCMPC control step (method.md sections 3-4).
 
 Start here to follow the algorithms in code: this module is the readable
 version, in the paper's order and with its equation numbers, that

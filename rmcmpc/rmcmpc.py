@@ -1,4 +1,4 @@
-"""RMCMPC: robust Monte Carlo MPC with an integral sliding surface (SPEC section 4).
+"""RMCMPC: robust Monte Carlo MPC with an integral sliding surface (method.md section 4).
 
 Step order at control step k with measured x(k):
 

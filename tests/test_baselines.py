@@ -1,7 +1,7 @@
-"""Tests of the classic baselines: linearisation, LQR, SMC, ISMC (SPEC section 7).
+"""Tests of the classic baselines: linearisation, LQR, SMC, ISMC (method.md section 7).
 
 Pure tests run the controllers against a numpy plant: the plant's own 9-state
-model (actuator lag T_a, SPEC section 1) with a matched disturbance moment,
+model (actuator lag T_a, method.md section 1) with a matched disturbance moment,
 integrated with RK4 sub-steps and the command held over each control step.
 """
 

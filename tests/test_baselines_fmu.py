@@ -1,6 +1,6 @@
 """The baselines against the real plant FMU, through the co-simulation master.
 
-Condition 2 of SPEC section 5 (initial 40/-30/20 deg, constant matched
+Condition 2 of method.md section 5 (initial 40/-30/20 deg, constant matched
 disturbance 0.05 N m on every axis, zero target), 4 s instead of 30 s.
 """
 

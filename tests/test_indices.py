@@ -1,4 +1,4 @@
-"""Indices of SPEC section 6 on signals whose sums and integrals are known in closed form."""
+"""Indices of method.md section 6 on signals whose sums and integrals are known in closed form."""
 
 from __future__ import annotations
 

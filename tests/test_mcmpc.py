@@ -162,7 +162,7 @@ def test_describe_records_sampling_parameters() -> None:
 
 
 def _disturbed_plant_step(x: np.ndarray, u: np.ndarray, d: np.ndarray, dt: float) -> np.ndarray:
-    """RK4 of the 9-state plant (SPEC section 1) with a matched disturbance moment d."""
+    """RK4 of the 9-state plant (method.md section 1) with a matched disturbance moment d."""
     p = QuadrotorParams()
     J = np.array([p.J_xx, p.J_yy, p.J_zz])
 

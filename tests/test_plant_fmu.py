@@ -1,10 +1,10 @@
-"""Tests of the plant FMU built from ``plant_fmu/`` (SPEC section 1).
+"""Tests of the plant FMU built from ``plant_fmu/`` (method.md section 1).
 
 The FMU is built once per session (``quadrotor_fmu`` fixture) and run for
 real: under fmpy's low-level ``FMU2Slave`` (so that statuses and log messages
 can be checked) and under libcosimpy (a C++ co-simulation master).
 
-Reference: an independent integration of SPEC section 1 written out here
+Reference: an independent integration of method.md section 1 written out here
 (not ``rmcmpc.models``, not the C code), with scipy's DOP853 at
 rtol = atol = 1e-13, restarted at every communication point with the inputs
 held (zero-order hold, as the FMU holds them).  Measured on the development
@@ -55,7 +55,7 @@ OUTPUTS = (
 INITIAL = ("phi_0", "theta_0", "psi_0", "omega_x_0", "omega_y_0", "omega_z_0")
 FMI2_ERROR = 3
 
-# SPEC section 1 / Table 2 defaults.
+# method.md section 1 / Table 2 defaults.
 SPEC_PARAMETERS = {"J_xx": 0.010, "J_yy": 0.011, "J_zz": 0.015, "T_a": 0.02}
 
 X0 = (0.4, -0.3, 0.2, 0.5, -0.3, 0.2)  # rad, rad/s: a non-trivial initial state
@@ -67,7 +67,7 @@ Inputs = Callable[[float], tuple[np.ndarray, np.ndarray]]
 
 
 def spec_rhs(x: np.ndarray, u: np.ndarray, d: np.ndarray, p: dict[str, float]) -> np.ndarray:
-    """SPEC section 1, written out independently: x (9,), u and d (3,) [N m]."""
+    """method.md section 1, written out independently: x (9,), u and d (3,) [N m]."""
     phi, theta, _, wx, wy, wz, tx, ty, tz = x
     Jxx, Jyy, Jzz, Ta = p["J_xx"], p["J_yy"], p["J_zz"], p["T_a"]
     return np.array(

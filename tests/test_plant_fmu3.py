@@ -285,7 +285,7 @@ def test_trajectories_equal_the_fmi2_build_to_the_last_bit(both) -> None:
     np.testing.assert_array_equal(out[3], out[2])
     assert np.abs(out[3][:, :3] - out[3][0, :3]).max() > 0.1  # it moved
     assert np.abs(out[3][:, 6:]).max() > 1e-3  # the inputs reached the plant
-    # and it is the plant of SPEC section 1
+    # and it is the plant of method.md section 1
     ref = reference_trajectory(np.array([*X0, 0.0, 0.0, 0.0]), times[:101],
                                {**SPEC_PARAMETERS, **{k: params[k] for k in SPEC_PARAMETERS}})
     assert np.abs(out[3][:101, :3] - ref[:, :3]).max() < 1e-6  # fmt: skip

@@ -1,4 +1,4 @@
-"""RMCMPC specifics: the nominal state x_n (SPEC section 4.1) and the step's diagnostics."""
+"""RMCMPC specifics: the nominal state x_n (method.md section 4.1) and the step's diagnostics."""
 
 from __future__ import annotations
 

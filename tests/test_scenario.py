@@ -1,4 +1,4 @@
-"""Scenario pieces against SPEC section 5 (Eqs. 43-46, Table 3)."""
+"""Scenario pieces against method.md section 5 (Eqs. 43-46, Table 3)."""
 
 from __future__ import annotations
 

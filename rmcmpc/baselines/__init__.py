@@ -1,4 +1,4 @@
-"""The classic baselines MCMPC and RMCMPC are compared with (SPEC section 7).
+"""The classic baselines MCMPC and RMCMPC are compared with (method.md section 7).
 
 Deterministic attitude controllers on the 6-state rigid-body model, each a
 :class:`rmcmpc.interface.Controller` with ``n_measured = 6``:

@@ -1,4 +1,4 @@
-"""Shared pieces of the classic baselines (LQR, SMC, ISMC; SPEC section 7).
+"""Shared pieces of the classic baselines (LQR, SMC, ISMC; method.md section 7).
 
 * Validation of their configurations (:class:`BaselineConfig`, with
   :mod:`rmcmpc.validate`, the helper the sampling configurations use too: one

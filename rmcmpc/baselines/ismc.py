@@ -1,4 +1,4 @@
-"""Integral sliding-mode controller (SPEC section 7, the paper's Eqs. 5-9).
+"""Integral sliding-mode controller (method.md section 7, the paper's Eqs. 5-9).
 
     u   = u_n + u_s
     u_n = -K_lqr e                   the LQR law (:mod:`rmcmpc.baselines.lqr`), e = x - x_c wrapped

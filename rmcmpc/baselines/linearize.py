@@ -1,8 +1,8 @@
 """The 6-state rigid-body model as a python-control system, and its linearisation.
 
-The baselines (LQR, SMC, ISMC; SPEC section 7) are designed with
+The baselines (LQR, SMC, ISMC; method.md section 7) are designed with
 python-control: :func:`rigid_body_system` wraps
-:func:`rmcmpc.models.rigid_body_rhs` (SPEC section 2: inputs are the moments
+:func:`rmcmpc.models.rigid_body_rhs` (method.md section 2: inputs are the moments
 ``tau_x, tau_y, tau_z`` [N m], states ``phi, theta, psi`` [rad],
 ``omega_x, omega_y, omega_z`` [rad/s], all states are outputs) in a
 ``control.NonlinearIOSystem``, and :func:`linearize` linearises it with the
@@ -26,7 +26,7 @@ INPUT_NAMES = ("tau_x", "tau_y", "tau_z")
 
 
 def rigid_body_system(params: QuadrotorParams | None = None) -> ct.NonlinearIOSystem:
-    """The rigid-body model of SPEC section 2 (tau = u, d = 0) as a python-control system.
+    """The rigid-body model of method.md section 2 (tau = u, d = 0) as a python-control system.
 
     ``params`` gives the inertias [kg m^2] (default: Table 2). The update
     function is :func:`rmcmpc.models.rigid_body_rhs`; the outputs are the six

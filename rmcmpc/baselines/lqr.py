@@ -1,10 +1,10 @@
-"""LQR baseline (SPEC section 7): state feedback on the model linearised at hover.
+"""LQR baseline (method.md section 7): state feedback on the model linearised at hover.
 
 Design: :func:`rmcmpc.baselines.linearize.linearize` (python-control's linearisation of
 the rigid-body ``NonlinearIOSystem``) at x = 0, u = 0, then ``control.lqr``
 with the weights Q (6x6) and R (3x3). Law, tracking the target:
 
-    u = -K (x - x_c)        (angle errors wrapped; the target rates are zero, SPEC 5)
+    u = -K (x - x_c)        (angle errors wrapped; the target rates are zero, method.md section 5)
 
 Default weights and why
 -----------------------

@@ -1,4 +1,4 @@
-"""Conventional sliding-mode controller (SPEC section 7) with a boundary layer.
+"""Conventional sliding-mode controller (method.md section 7) with a boundary layer.
 
 Surface, on the wrapped tracking error e = x - x_c (six rigid-body states):
 
@@ -17,7 +17,7 @@ gain K [rad/s] must exceed |S_n g d| = 8 |d_i| / J_i on every axis.
 x_c' (the target's derivative) is taken as the forward difference of the
 ``Target`` callable over one control step, (x_c(t + dt) - x_c(t)) / dt: the
 change of the surface over the coming hold interval. The paper writes the
-target rates as zero (SPEC 5), so x_c' has non-zero angle components only
+target rates as zero (method.md section 5), so x_c' has non-zero angle components only
 for the moving target; on s = 0 the angles then follow the target through the
 first-order lag e_angle' = -1.25 e_angle that S_n imposes (time constant 0.8 s).
 
