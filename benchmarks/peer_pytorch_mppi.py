@@ -55,14 +55,10 @@ def torch_rk4_dynamics(params, dt: float):
     return step
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--samples", type=int, default=500)
-    ap.add_argument("--horizon", type=int, default=100)
-    ap.add_argument("--steps", type=int, default=100)
-    ap.add_argument("--warmup", type=int, default=10)
-    args = ap.parse_args(argv)
+def measure(threads: int, samples: int, horizon: int, steps: int, warmup: int,
+            ) -> dict[str, float] | None:
+    """Median step time [s] of pytorch-mppi and of our MCMPC (float64, one pass), same
+    model, P, H, weights, sigma and threads, in this process; None without the extra."""
     import rmcmpc.vector_width  # noqa: F401  (before numba: 512-bit vectors on AVX-512)
 
     try:
@@ -71,16 +67,16 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError as exc:
         print(f"this benchmark needs the 'bench' extra (torch==2.13.0, pytorch-mppi): {exc}",
               file=sys.stderr)
-        return 2
+        return None
     import numba
 
     from rmcmpc.config import MCMPCConfig
     from rmcmpc.mcmpc import MCMPC
     from rmcmpc.models import rk4_step, wrap_angle
 
-    torch.set_num_threads(args.threads)
-    numba.set_num_threads(args.threads)
-    cfg = MCMPCConfig(samples=args.samples, horizon=args.horizon, seed=1)
+    torch.set_num_threads(threads)
+    numba.set_num_threads(threads)
+    cfg = MCMPCConfig(samples=samples, horizon=horizon, seed=1)
     Q = torch.tensor(cfg.array("Q_n"), dtype=torch.float64)
     R = torch.tensor(cfg.array("R_n"), dtype=torch.float64)
     dyn = torch_rk4_dynamics(cfg.params, cfg.dt)
@@ -91,36 +87,49 @@ def main(argv: list[str] | None = None) -> int:
         return torch.einsum("ka,ab,kb->k", e, Q, e) + torch.einsum("ka,ab,kb->k", u, R, u)
 
     mppi = MPPI(dyn, running_cost, 6, cfg.sigma**2 * torch.eye(3, dtype=torch.float64),
-                num_samples=args.samples, horizon=args.horizon, lambda_=1.0,
+                num_samples=samples, horizon=horizon, lambda_=1.0,
                 device="cpu", u_init=torch.zeros(3, dtype=torch.float64))
     ours = MCMPC(cfg)
     x0 = np.zeros(6)
     x0[:3] = np.radians([40.0, -30.0, 20.0])
-    print(f"torch {torch.__version__}, numba {numba.__version__}, threads {args.threads}, "
-          f"load average {os.getloadavg()}")
-
     results = {}
     for name in ("pytorch-mppi", "rmcmpc.MCMPC"):
         x = x0.copy()
         if name == "rmcmpc.MCMPC":
             ours.reset(x)
         times = []
-        for k in range(args.warmup + args.steps):
+        for k in range(warmup + steps):
             t = time.perf_counter()
             if name == "pytorch-mppi":
                 u = mppi.command(torch.tensor(x, dtype=torch.float64)).numpy()
             else:
                 u = ours.step(k * cfg.dt, x)
             dt_step = time.perf_counter() - t
-            if k >= args.warmup:
+            if k >= warmup:
                 times.append(dt_step)
             x = rk4_step("rigid6", x, np.asarray(u, dtype=float), cfg.dt, cfg.params)
             x[:3] = wrap_angle(x[:3])
         results[name] = float(np.median(times))
+    return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--samples", type=int, default=500)
+    ap.add_argument("--horizon", type=int, default=100)
+    ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--warmup", type=int, default=10)
+    args = ap.parse_args(argv)
+    print(f"load average {os.getloadavg()}")
+    results = measure(args.threads, args.samples, args.horizon, args.steps, args.warmup)
+    if results is None:
+        return 2
+    for name, med in results.items():
         print(json.dumps({"controller": name, "model": "rigid6", "dtype": "float64",
                           "samples": args.samples, "horizon": args.horizon,
-                          "threads": args.threads, "ms_per_step": round(results[name] * 1e3, 4),
-                          "rt_factor": round(cfg.dt / results[name], 3)}))
+                          "threads": args.threads, "ms_per_step": round(med * 1e3, 4),
+                          "rt_factor": round(0.002 / med, 3)}))
     ratio = results["pytorch-mppi"] / results["rmcmpc.MCMPC"]
     print(f"pytorch-mppi step time / ours: {ratio:.1f}x  (load average {os.getloadavg()})")
     return 0

@@ -44,8 +44,9 @@ PRESETS: Mapping[str, Mapping[str, float | int]] = {
 ``paper-literal`` is Table 2 as printed (sigma^2 = 0.01, one pass);
 ``paper-fit`` reads 0.01 as the standard deviation with 3 sampling iterations."""
 
-DTYPES = ("float64",)
-"""Floating-point types the compiled kernel is built for."""
+DTYPES = ("float64", "float32")
+"""Precisions of the rollouts (states, RK4, stage costs); each sample's cost is summed
+in float64 (float64) or compensated (float32), the elite update is float64."""
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,7 @@ class MCMPCConfig:
     Q_n (6, 6) and R_n (3, 3): cost weights of Eq. 24 (positive semi-definite);
     model: prediction model, ``rigid6`` (default) or ``lagged9``; params: its
     physical parameters; seed: random seed (int >= 0); noise: ``iid``,
-    ``held`` or ``ar1`` (coefficient ar_coeff in (-1, 1)); dtype: ``float64``;
+    ``held`` or ``ar1`` (coefficient ar_coeff in (-1, 1)); dtype: one of DTYPES;
     preset: name of the preset the sampling parameters came from, if any.
     """
 

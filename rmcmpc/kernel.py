@@ -1,7 +1,7 @@
 """Compiled Monte Carlo rollouts of MCMPC and RMCMPC (numba).
 
 One kernel, :func:`rollout_costs`, serves both phases and both prediction
-models (one compiled specialisation, cached on disk):
+models (one compiled specialisation per precision, cached on disk):
 
 * nominal phase (MCMPC, Eq. 24): input u = M + sigma e, state error
   z = x - x_c (angles wrapped to (-pi, pi]), cost z^T Q_n z + u^T R_n u;
@@ -19,11 +19,12 @@ Layout: samples are processed in blocks of :data:`LANES`, parallel over blocks
 row (component-major, lane-minor) and every inner loop runs over the lanes with
 no library calls (polynomial sin/cos from :mod:`rmcmpc.sampling`), so LLVM
 vectorises it. Each block first draws its i.i.d. normals from counters into its
-row of the float32 noise buffer (:func:`rmcmpc.sampling.fill_normals`, 8 lanes
-of single precision per vector); the elite update reads the elite samples'
-noise back from there. The cost is accumulated in the loop (a short form when W
-couples each angle with its own rate only and R is diagonal, as Table 2's
-weights do); trajectories are never stored.
+row of the float32 noise buffer (:func:`rmcmpc.sampling.fill_normals`); the
+elite update reads the elite samples' noise back from there. On AVX-512 CPUs
+:mod:`rmcmpc.vector_width` makes LLVM use 512-bit vectors (8 float64 lanes).
+The cost is accumulated in the loop (a short form when W couples each angle
+with its own rate only and R is diagonal, as Table 2's weights do);
+trajectories are never stored.
 
 Trigonometry: the rates need sin/cos of phi and theta at the four RK4 stages.
 Each block keeps sin/cos of its current angles; a stage's values are rotated
@@ -32,9 +33,20 @@ polynomials of sin d, cos d - 1, :func:`_rot`, no range reduction), and the
 next step's by the step's increment. The rotation is exact (< 2.5e-17) for
 |d| <= :data:`_ROT_MAX`; each lane sums its squared increments, and a block
 step in which any lane exceeds _ROT_MAX^2 is recomputed with range-reduced
-sin/cos (:func:`_step_exact`, from a copy of the previous states). Which path
-a block takes depends on its own samples only, so the results do not depend
-on the thread count.
+sin/cos (:func:`_step_exact`, from a copy of the previous states). The rates
+also need 1 / cos theta at each stage: instead of a division (4 per step cost
+more than the rest of the step on the development machine), :func:`_recip` refines
+the step's reciprocal by a division-free series, exact while the stage's cosine
+is within 1/16 (relative) of the step's; that residual enters the same check.
+Which path a block takes depends on its own samples only, so the results do not
+depend on the thread count.
+
+Precision (``dtype``): the scratch buffer's type sets the precision of the fast
+path (states, RK4, rotations, stage costs): float64, or float32, where every
+constant and input is converted (:func:`_k`) so that no operation is promoted
+to float64, and each sample's cost is summed with Kahan compensation
+(:func:`_add_cost`). The fallback step runs in float64 in both, and the costs
+handed to the elite update are float64.
 
 Floating point: ``fastmath`` is limited to FMA contraction, reciprocal
 division and signed zeros, so NaN/inf propagate and are detected, and each
@@ -63,7 +75,8 @@ from rmcmpc import vector_width  # noqa: F401  (before numba is imported)
 # isort: split
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import intrinsic
 
 from rmcmpc.sampling import derive_key, fill_normals, pair_count, sincos
 
@@ -80,15 +93,16 @@ _PI = np.pi
 
 # scratch rows of a block (each LANES long): the 9 states, a copy of the previous
 # step's states (for the exact fallback), the five propagated trig values (sin phi,
-# cos phi, sin theta, cos theta, 1 / cos theta), the structured noise e of the step, cost, the
-# per-lane step-size check. Constant row offsets: LLVM needs them to see the
-# lanes are independent and vectorise.
+# cos phi, sin theta, cos theta, 1 / cos theta), the structured noise e of the step, cost
+# and its compensation (float32), the per-lane step-size check. Constant row offsets:
+# LLVM needs them to see the lanes are independent and vectorise.
 _XB = 9
 _T = 18
 _E = 23
 _JR = 26
-_CHK = 27
-NROWS = 28
+_JC = 27
+_CHK = 28
+NROWS = 29
 
 _ROT_MAX = 1.0 / 32.0
 """Largest angle increment |d| [rad] the Taylor rotation :func:`_rot` is exact for
@@ -116,6 +130,31 @@ def _select_threading_layer() -> None:
 _select_threading_layer()
 
 
+@intrinsic
+def _k(typingctx, like, value):
+    """value (a float) in the precision of like (float32 or float64): the fast path's
+    constants and inputs, so that float32 rollouts stay in float32."""
+    if not (isinstance(like, types.Float) and isinstance(value, (types.Float, types.Integer))):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return context.cast(builder, args[1], signature.args[1], like)
+
+    return like(like, value), codegen
+
+
+@intrinsic
+def _single(typingctx, like):
+    """True if like is float32 (a compile-time constant that LLVM folds)."""
+    if not isinstance(like, types.Float):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return context.get_constant(types.boolean, like.bitwidth == 32)
+
+    return types.boolean(like), codegen
+
+
 @njit(inline="always", cache=True)
 def _rates(phi, th, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz):
     sp, cp = sincos(phi)
@@ -140,8 +179,8 @@ def _rot(s, c, d):
     error below 2.5e-17 for |d| <= _ROT_MAX = 1/32, no range reduction.
     """
     d2 = d * d
-    cm1 = d2 * (-0.5 + d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
-    sd = d + (d * d2) * (-1.0 / 6.0 + d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0)))
+    cm1 = d2 * (_k(d, -0.5) + d2 * (_k(d, 1.0 / 24.0) - d2 * _k(d, 1.0 / 720.0)))
+    sd = d + (d * d2) * (_k(d, -1.0 / 6.0) + d2 * (_k(d, 1.0 / 120.0) - d2 * _k(d, 1.0 / 5040.0)))
     return s + (s * cm1 + c * sd), c + (c * cm1 - s * sd)
 
 
@@ -150,7 +189,7 @@ def _recip(c, r):
     """(1 / c, e) from r close to 1 / c, without a division: with e = 1 - c r,
     1 / c = r / (1 - e) = r (1 + e)(1 + e^2)(1 + e^4)(1 + e^8) + O(e^16), relative
     error below 6e-20 for |e| <= :data:`_REC_MAX` (the caller checks e)."""
-    e = 1.0 - c * r
+    e = _k(c, 1.0) - c * r
     e2 = e * e
     e4 = e2 * e2
     q = r + r * e
@@ -195,7 +234,8 @@ def _rk4_rigid_rot(x0, x1, x2, x3, x4, x5, sp, cp, st, ct, ic, u0, u1, u2, dt,
     :func:`_recip`; also returns the rotated sin/cos and 1 / cos theta of the new
     angles and chk = the sum of the squared angle increments and weighted reciprocal
     residuals (the rotations and reciprocals are exact when chk <= _ROT_MAX2)."""
-    h = 0.5 * dt
+    h = _k(dt, 0.5) * dt
+    two = _k(dt, 2.0)
     # the input is held over the step: scale it once, (a w w + u) / J = (a / J) w w + u / J
     bx, by, bz = ax * ijx, ay * ijy, az * ijz
     ex, ey, ez = u0 * ijx, u1 * ijy, u2 * ijz
@@ -206,30 +246,30 @@ def _rk4_rigid_rot(x0, x1, x2, x3, x4, x5, sp, cp, st, ct, ic, u0, u1, u2, dt,
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
     ic_, e = _recip(ct_, ic)
-    chk += _REC_W * (e * e)
+    chk += _k(e, _REC_W) * (e * e)
     k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ic_, x3 + h * k3, x4 + h * k4,
                                        x5 + h * k5, ex, ey, ez, bx, by, bz)
-    s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
-    s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
+    s0, s1, s2 = s0 + two * k0, s1 + two * k1, s2 + two * k2
+    s3, s4, s5 = s3 + two * k3, s4 + two * k4, s5 + two * k5
     d0, d1 = h * k0, h * k1
     chk += d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
     ic_, e = _recip(ct_, ic)
-    chk += _REC_W * (e * e)
+    chk += _k(e, _REC_W) * (e * e)
     k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ic_, x3 + h * k3, x4 + h * k4,
                                        x5 + h * k5, ex, ey, ez, bx, by, bz)
-    s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
-    s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
+    s0, s1, s2 = s0 + two * k0, s1 + two * k1, s2 + two * k2
+    s3, s4, s5 = s3 + two * k3, s4 + two * k4, s5 + two * k5
     d0, d1 = dt * k0, dt * k1
     chk += d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
     ic_, e = _recip(ct_, ic)
-    chk += _REC_W * (e * e)
+    chk += _k(e, _REC_W) * (e * e)
     k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ic_, x3 + dt * k3, x4 + dt * k4,
                                        x5 + dt * k5, ex, ey, ez, bx, by, bz)
-    g = dt / 6.0
+    g = dt / _k(dt, 6.0)
     y0 = x0 + g * (s0 + k0)
     y1 = x1 + g * (s1 + k1)
     d0, d1 = y0 - x0, y1 - x1
@@ -237,7 +277,7 @@ def _rk4_rigid_rot(x0, x1, x2, x3, x4, x5, sp, cp, st, ct, ic, u0, u1, u2, dt,
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
     ic_, e = _recip(ct_, ic)
-    chk += _REC_W * (e * e)
+    chk += _k(e, _REC_W) * (e * e)
     return (
         y0, y1, x2 + g * (s2 + k2), x3 + g * (s3 + k3), x4 + g * (s4 + k4),
         x5 + g * (s5 + k5), sp_, cp_, st_, ct_, ic_, chk,
@@ -247,8 +287,12 @@ def _rk4_rigid_rot(x0, x1, x2, x3, x4, x5, sp, cp, st, ct, ic, u0, u1, u2, dt,
 @njit(inline="always", cache=True)
 def _rk4_lagged_rot(x0, x1, x2, x3, x4, x5, t0, t1, t2, sp, cp, st, ct, ic, u0, u1, u2, dt,
                     ax, ay, az, ijx, ijy, ijz, ita):
-    """:func:`_rk4_lagged` with rotated sin/cos, as :func:`_rk4_rigid_rot`."""
-    h = 0.5 * dt
+    """RK4 step of the lagged model with the stage angles' sin/cos rotated from the
+    step's (sp, cp, st, ct) by :func:`_rot` and 1 / cos theta from the step's ic by
+    :func:`_recip` (as :func:`_rk4_rigid_rot`); also returns the new
+    angles' sin/cos and 1 / cos theta and the check chk (exact when <= _ROT_MAX2)."""
+    h = _k(dt, 0.5) * dt
+    two = _k(dt, 2.0)
     k0, k1, k2, k3, k4, k5 = _rates_sc(sp, cp, st, ic, x3, x4, x5, t0, t1, t2,
                                        ax, ay, az, ijx, ijy, ijz)
     k6, k7, k8 = (u0 - t0) * ita, (u1 - t1) * ita, (u2 - t2) * ita
@@ -259,37 +303,37 @@ def _rk4_lagged_rot(x0, x1, x2, x3, x4, x5, t0, t1, t2, sp, cp, st, ct, ic, u0, 
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
     ic_, e = _recip(ct_, ic)
-    chk += _REC_W * (e * e)
+    chk += _k(e, _REC_W) * (e * e)
     k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ic_, x3 + h * k3, x4 + h * k4,
                                        x5 + h * k5, y6, y7, y8, ax, ay, az, ijx, ijy, ijz)
     k6, k7, k8 = (u0 - y6) * ita, (u1 - y7) * ita, (u2 - y8) * ita
-    s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
-    s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
-    s6, s7, s8 = s6 + 2.0 * k6, s7 + 2.0 * k7, s8 + 2.0 * k8
+    s0, s1, s2 = s0 + two * k0, s1 + two * k1, s2 + two * k2
+    s3, s4, s5 = s3 + two * k3, s4 + two * k4, s5 + two * k5
+    s6, s7, s8 = s6 + two * k6, s7 + two * k7, s8 + two * k8
     y6, y7, y8 = t0 + h * k6, t1 + h * k7, t2 + h * k8
     d0, d1 = h * k0, h * k1
     chk += d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
     ic_, e = _recip(ct_, ic)
-    chk += _REC_W * (e * e)
+    chk += _k(e, _REC_W) * (e * e)
     k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ic_, x3 + h * k3, x4 + h * k4,
                                        x5 + h * k5, y6, y7, y8, ax, ay, az, ijx, ijy, ijz)
     k6, k7, k8 = (u0 - y6) * ita, (u1 - y7) * ita, (u2 - y8) * ita
-    s0, s1, s2 = s0 + 2.0 * k0, s1 + 2.0 * k1, s2 + 2.0 * k2
-    s3, s4, s5 = s3 + 2.0 * k3, s4 + 2.0 * k4, s5 + 2.0 * k5
-    s6, s7, s8 = s6 + 2.0 * k6, s7 + 2.0 * k7, s8 + 2.0 * k8
+    s0, s1, s2 = s0 + two * k0, s1 + two * k1, s2 + two * k2
+    s3, s4, s5 = s3 + two * k3, s4 + two * k4, s5 + two * k5
+    s6, s7, s8 = s6 + two * k6, s7 + two * k7, s8 + two * k8
     y6, y7, y8 = t0 + dt * k6, t1 + dt * k7, t2 + dt * k8
     d0, d1 = dt * k0, dt * k1
     chk += d0 * d0 + d1 * d1
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
     ic_, e = _recip(ct_, ic)
-    chk += _REC_W * (e * e)
+    chk += _k(e, _REC_W) * (e * e)
     k0, k1, k2, k3, k4, k5 = _rates_sc(sp_, cp_, st_, ic_, x3 + dt * k3, x4 + dt * k4,
                                        x5 + dt * k5, y6, y7, y8, ax, ay, az, ijx, ijy, ijz)
     k6, k7, k8 = (u0 - y6) * ita, (u1 - y7) * ita, (u2 - y8) * ita
-    g = dt / 6.0
+    g = dt / _k(dt, 6.0)
     z0 = x0 + g * (s0 + k0)
     z1 = x1 + g * (s1 + k1)
     d0, d1 = z0 - x0, z1 - x1
@@ -297,7 +341,7 @@ def _rk4_lagged_rot(x0, x1, x2, x3, x4, x5, t0, t1, t2, sp, cp, st, ct, ic, u0, 
     sp_, cp_ = _rot(sp, cp, d0)
     st_, ct_ = _rot(st, ct, d1)
     ic_, e = _recip(ct_, ic)
-    chk += _REC_W * (e * e)
+    chk += _k(e, _REC_W) * (e * e)
     return (
         z0, z1, x2 + g * (s2 + k2), x3 + g * (s3 + k3), x4 + g * (s4 + k4),
         x5 + g * (s5 + k5), t0 + g * (s6 + k6), t1 + g * (s7 + k7), t2 + g * (s8 + k8),
@@ -395,9 +439,9 @@ def _stage_cost_full(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
     d1 = x1 - fr[1]
     d2 = x2 - fr[2]
     # wrap to (-pi, pi]: d + 2 pi floor((pi - d) / (2 pi)), as models.wrap_angle
-    d0 = d0 + wrap * _TWO_PI * np.floor((_PI - d0) * _INV_TWO_PI)
-    d1 = d1 + wrap * _TWO_PI * np.floor((_PI - d1) * _INV_TWO_PI)
-    d2 = d2 + wrap * _TWO_PI * np.floor((_PI - d2) * _INV_TWO_PI)
+    d0 = d0 + wrap * _k(d0, _TWO_PI) * np.floor((_k(d0, _PI) - d0) * _k(d0, _INV_TWO_PI))
+    d1 = d1 + wrap * _k(d0, _TWO_PI) * np.floor((_k(d0, _PI) - d1) * _k(d0, _INV_TWO_PI))
+    d2 = d2 + wrap * _k(d0, _TWO_PI) * np.floor((_k(d0, _PI) - d2) * _k(d0, _INV_TWO_PI))
     d3 = x3 - fr[3]
     d4 = x4 - fr[4]
     d5 = x5 - fr[5]
@@ -421,9 +465,9 @@ def _stage_cost_axis(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
     d0 = x0 - fr[0]
     d1 = x1 - fr[1]
     d2 = x2 - fr[2]
-    d0 = d0 + wrap * _TWO_PI * np.floor((_PI - d0) * _INV_TWO_PI)
-    d1 = d1 + wrap * _TWO_PI * np.floor((_PI - d1) * _INV_TWO_PI)
-    d2 = d2 + wrap * _TWO_PI * np.floor((_PI - d2) * _INV_TWO_PI)
+    d0 = d0 + wrap * _k(d0, _TWO_PI) * np.floor((_k(d0, _PI) - d0) * _k(d0, _INV_TWO_PI))
+    d1 = d1 + wrap * _k(d0, _TWO_PI) * np.floor((_k(d0, _PI) - d1) * _k(d0, _INV_TWO_PI))
+    d2 = d2 + wrap * _k(d0, _TWO_PI) * np.floor((_k(d0, _PI) - d2) * _k(d0, _INV_TWO_PI))
     d3 = x3 - fr[3]
     d4 = x4 - fr[4]
     d5 = x5 - fr[5]
@@ -435,26 +479,86 @@ def _stage_cost_axis(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
     )
 
 
+@njit(inline="always", cache=True)
+def _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dtf, axf, ayf, azf,
+                ijxf, ijyf, ijzf):
+    """One horizon step of the rigid model for all lanes of a block, fast path: the stage
+    cost of the current state (mean m, base q, noise rows _E scaled by sg), then
+    :func:`_rk4_rigid_rot`; the previous states go to rows _XB, the check to row _CHK."""
+    L = LANES
+    for ln in range(L):
+        v0 = m0 + sg * b[_E * L + ln]
+        v1 = m1 + sg * b[(_E + 1) * L + ln]
+        v2 = m2 + sg * b[(_E + 2) * L + ln]
+        x0_, x1_, x2_ = b[ln], b[L + ln], b[2 * L + ln]
+        x3_, x4_, x5_ = b[3 * L + ln], b[4 * L + ln], b[5 * L + ln]
+        b[_XB * L + ln] = x0_
+        b[(_XB + 1) * L + ln] = x1_
+        b[(_XB + 2) * L + ln] = x2_
+        b[(_XB + 3) * L + ln] = x3_
+        b[(_XB + 4) * L + ln] = x4_
+        b[(_XB + 5) * L + ln] = x5_
+        _add_cost(b, ln, _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
+                                     fr, wr, wt, rt, axis_w))
+        y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk = _rk4_rigid_rot(
+            x0_, x1_, x2_, x3_, x4_, x5_, b[_T * L + ln], b[(_T + 1) * L + ln],
+            b[(_T + 2) * L + ln], b[(_T + 3) * L + ln], b[(_T + 4) * L + ln],
+            q0 + v0, q1 + v1, q2 + v2, dtf, axf, ayf, azf, ijxf, ijyf, ijzf,
+        )
+        b[ln] = y0
+        b[L + ln] = y1
+        b[2 * L + ln] = y2
+        b[3 * L + ln] = y3
+        b[4 * L + ln] = y4
+        b[5 * L + ln] = y5
+        b[_T * L + ln] = c0
+        b[(_T + 1) * L + ln] = c1
+        b[(_T + 2) * L + ln] = c2
+        b[(_T + 3) * L + ln] = c3
+        b[(_T + 4) * L + ln] = c4
+        b[_CHK * L + ln] = chk
+
+
+@njit(inline="always", cache=True)
+def _add_cost(b, ln, c):
+    """Add stage cost c to lane ln's sum: plain in float64, compensated (Kahan, the
+    compensation in row _JC) in float32, so that float32 sums keep float32 accuracy."""
+    L = LANES
+    if _single(c):
+        y = c - b[_JC * L + ln]
+        t = b[_JR * L + ln] + y
+        b[_JC * L + ln] = (t - b[_JR * L + ln]) - y
+        b[_JR * L + ln] = t
+    else:
+        b[_JR * L + ln] += c
+
+
+@njit(inline="always", cache=True)
+def _prev(b, r, ln):
+    """State r of lane ln before the step (row _XB + r), as float64."""
+    return np.float64(b[(_XB + r) * LANES + ln])
+
+
 @njit(inline="always", fastmath=_FM, cache=True)
 def _step_exact(model, b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, ita):
-    """One horizon step of one block with range-reduced sin/cos (the fast path's fallback):
+    """One horizon step of one block with range-reduced sin/cos, in float64 whatever the
+    buffer's precision (the fast path's fallback):
     from the previous states saved in rows _XB.. to the state rows, and the sin/cos
     of the new angles to rows _T.. (see rollout_costs)."""
     L = LANES
-    xa = _XB * L
     for ln in range(L):
-        u0 = base[i, 0] + (mean[i, 0] + sigma * b[_E * L + ln])
-        u1 = base[i, 1] + (mean[i, 1] + sigma * b[(_E + 1) * L + ln])
-        u2 = base[i, 2] + (mean[i, 2] + sigma * b[(_E + 2) * L + ln])
+        u0 = base[i, 0] + (mean[i, 0] + sigma * np.float64(b[_E * L + ln]))
+        u1 = base[i, 1] + (mean[i, 1] + sigma * np.float64(b[(_E + 1) * L + ln]))
+        u2 = base[i, 2] + (mean[i, 2] + sigma * np.float64(b[(_E + 2) * L + ln]))
         if model == 0:
             y0, y1, y2, y3, y4, y5 = _rk4_rigid(
-                b[xa + ln], b[xa + L + ln], b[xa + 2 * L + ln], b[xa + 3 * L + ln],
-                b[xa + 4 * L + ln], b[xa + 5 * L + ln], u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz)
+                _prev(b, 0, ln), _prev(b, 1, ln), _prev(b, 2, ln), _prev(b, 3, ln),
+                _prev(b, 4, ln), _prev(b, 5, ln), u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz)
         else:
             y0, y1, y2, y3, y4, y5, y6, y7, y8 = _rk4_lagged(
-                b[xa + ln], b[xa + L + ln], b[xa + 2 * L + ln], b[xa + 3 * L + ln],
-                b[xa + 4 * L + ln], b[xa + 5 * L + ln], b[xa + 6 * L + ln], b[xa + 7 * L + ln],
-                b[xa + 8 * L + ln], u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz, ita)
+                _prev(b, 0, ln), _prev(b, 1, ln), _prev(b, 2, ln), _prev(b, 3, ln),
+                _prev(b, 4, ln), _prev(b, 5, ln), _prev(b, 6, ln), _prev(b, 7, ln),
+                _prev(b, 8, ln), u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz, ita)
             b[6 * L + ln] = y6
             b[7 * L + ln] = y7
             b[8 * L + ln] = y8
@@ -498,15 +602,23 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
     ijy = 1.0 / params[1]
     ijz = 1.0 / params[2]
     ita = 1.0 / params[3]
+    # the fast path's constants in the buffer's precision (f: any value of that type)
+    f = buf[0, 0]
+    axf, ayf, azf = _k(f, ax), _k(f, ay), _k(f, az)
+    ijxf, ijyf, ijzf, itaf = _k(f, ijx), _k(f, ijy), _k(f, ijz), _k(f, ita)
+    sg, dtf, wr = _k(f, sigma), _k(f, dt), _k(f, wrap)
     wt = (
-        W[0, 0], 2 * W[0, 1], 2 * W[0, 2], 2 * W[0, 3], 2 * W[0, 4], 2 * W[0, 5],
-        W[1, 1], 2 * W[1, 2], 2 * W[1, 3], 2 * W[1, 4], 2 * W[1, 5],
-        W[2, 2], 2 * W[2, 3], 2 * W[2, 4], 2 * W[2, 5],
-        W[3, 3], 2 * W[3, 4], 2 * W[3, 5],
-        W[4, 4], 2 * W[4, 5],
-        W[5, 5],
+        _k(f, W[0, 0]), _k(f, 2 * W[0, 1]), _k(f, 2 * W[0, 2]), _k(f, 2 * W[0, 3]),
+        _k(f, 2 * W[0, 4]), _k(f, 2 * W[0, 5]),
+        _k(f, W[1, 1]), _k(f, 2 * W[1, 2]), _k(f, 2 * W[1, 3]), _k(f, 2 * W[1, 4]),
+        _k(f, 2 * W[1, 5]),
+        _k(f, W[2, 2]), _k(f, 2 * W[2, 3]), _k(f, 2 * W[2, 4]), _k(f, 2 * W[2, 5]),
+        _k(f, W[3, 3]), _k(f, 2 * W[3, 4]), _k(f, 2 * W[3, 5]),
+        _k(f, W[4, 4]), _k(f, 2 * W[4, 5]),
+        _k(f, W[5, 5]),
     )
-    rt = (R[0, 0], 2 * R[0, 1], 2 * R[0, 2], R[1, 1], 2 * R[1, 2], R[2, 2])
+    rt = (_k(f, R[0, 0]), _k(f, 2 * R[0, 1]), _k(f, 2 * R[0, 2]), _k(f, R[1, 1]),
+          _k(f, 2 * R[1, 2]), _k(f, R[2, 2]))
     # W couples each angle with its own rate only and R is diagonal: the short cost
     axis_w = True
     for r in range(6):
@@ -541,57 +653,29 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
             b[(_E + 1) * L + ln] = 0.0
             b[(_E + 2) * L + ln] = 0.0
             b[_JR * L + ln] = 0.0
+            b[_JC * L + ln] = 0.0
         for i in range(H):
             if kind != 1 or i == 0:  # e = a e + sqrt(1 - a^2) eps (ar1), e = eps (iid, held)
-                ca = ar_coeff if kind == 2 and i > 0 else 0.0
-                cc = cz if kind == 2 and i > 0 else 1.0
+                ca = _k(f, ar_coeff if kind == 2 and i > 0 else 0.0)
+                cc = _k(f, cz if kind == 2 and i > 0 else 1.0)
                 n0 = 3 * i
                 for ln in range(L):
                     b[_E * L + ln] = ca * b[_E * L + ln] + cc * nb[n0, ln]
                     b[(_E + 1) * L + ln] = ca * b[(_E + 1) * L + ln] + cc * nb[n0 + 1, ln]
                     b[(_E + 2) * L + ln] = ca * b[(_E + 2) * L + ln] + cc * nb[n0 + 2, ln]
-            m0, m1, m2 = mean[i, 0], mean[i, 1], mean[i, 2]
-            q0, q1, q2 = base[i, 0], base[i, 1], base[i, 2]
-            fr = (ref[i, 0], ref[i, 1], ref[i, 2], ref[i, 3], ref[i, 4], ref[i, 5])
+            m0, m1, m2 = _k(f, mean[i, 0]), _k(f, mean[i, 1]), _k(f, mean[i, 2])
+            q0, q1, q2 = _k(f, base[i, 0]), _k(f, base[i, 1]), _k(f, base[i, 2])
+            fr = (_k(f, ref[i, 0]), _k(f, ref[i, 1]), _k(f, ref[i, 2]), _k(f, ref[i, 3]),
+                  _k(f, ref[i, 4]), _k(f, ref[i, 5]))
             # fast path: stage and next-step sin/cos rotated by _rot (no range reduction)
             if model == 0:
-                for ln in range(L):
-                    v0 = m0 + sigma * b[_E * L + ln]
-                    v1 = m1 + sigma * b[(_E + 1) * L + ln]
-                    v2 = m2 + sigma * b[(_E + 2) * L + ln]
-                    x0_, x1_, x2_ = b[ln], b[L + ln], b[2 * L + ln]
-                    x3_, x4_, x5_ = b[3 * L + ln], b[4 * L + ln], b[5 * L + ln]
-                    b[_XB * L + ln] = x0_
-                    b[(_XB + 1) * L + ln] = x1_
-                    b[(_XB + 2) * L + ln] = x2_
-                    b[(_XB + 3) * L + ln] = x3_
-                    b[(_XB + 4) * L + ln] = x4_
-                    b[(_XB + 5) * L + ln] = x5_
-                    b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
-                                                   fr, wrap, wt, rt, axis_w)
-                    y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk = _rk4_rigid_rot(
-                        x0_, x1_, x2_, x3_, x4_, x5_, b[_T * L + ln], b[(_T + 1) * L + ln],
-                        b[(_T + 2) * L + ln], b[(_T + 3) * L + ln], b[(_T + 4) * L + ln],
-                        q0 + v0, q1 + v1, q2 + v2,
-                        dt, ax, ay, az, ijx, ijy, ijz,
-                    )
-                    b[ln] = y0
-                    b[L + ln] = y1
-                    b[2 * L + ln] = y2
-                    b[3 * L + ln] = y3
-                    b[4 * L + ln] = y4
-                    b[5 * L + ln] = y5
-                    b[_T * L + ln] = c0
-                    b[(_T + 1) * L + ln] = c1
-                    b[(_T + 2) * L + ln] = c2
-                    b[(_T + 3) * L + ln] = c3
-                    b[(_T + 4) * L + ln] = c4
-                    b[_CHK * L + ln] = chk
+                _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dtf,
+                            axf, ayf, azf, ijxf, ijyf, ijzf)
             else:
                 for ln in range(L):
-                    v0 = m0 + sigma * b[_E * L + ln]
-                    v1 = m1 + sigma * b[(_E + 1) * L + ln]
-                    v2 = m2 + sigma * b[(_E + 2) * L + ln]
+                    v0 = m0 + sg * b[_E * L + ln]
+                    v1 = m1 + sg * b[(_E + 1) * L + ln]
+                    v2 = m2 + sg * b[(_E + 2) * L + ln]
                     x0_, x1_, x2_ = b[ln], b[L + ln], b[2 * L + ln]
                     x3_, x4_, x5_ = b[3 * L + ln], b[4 * L + ln], b[5 * L + ln]
                     t0_, t1_, t2_ = b[6 * L + ln], b[7 * L + ln], b[8 * L + ln]
@@ -604,13 +688,13 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                     b[(_XB + 6) * L + ln] = t0_
                     b[(_XB + 7) * L + ln] = t1_
                     b[(_XB + 8) * L + ln] = t2_
-                    b[_JR * L + ln] += _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
-                                                   fr, wrap, wt, rt, axis_w)
+                    _add_cost(b, ln, _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
+                                                 fr, wr, wt, rt, axis_w))
                     y0, y1, y2, y3, y4, y5, y6, y7, y8, c0, c1, c2, c3, c4, chk = _rk4_lagged_rot(
                         x0_, x1_, x2_, x3_, x4_, x5_, t0_, t1_, t2_, b[_T * L + ln],
                         b[(_T + 1) * L + ln], b[(_T + 2) * L + ln], b[(_T + 3) * L + ln],
                         b[(_T + 4) * L + ln],
-                        q0 + v0, q1 + v1, q2 + v2, dt, ax, ay, az, ijx, ijy, ijz, ita,
+                        q0 + v0, q1 + v1, q2 + v2, dtf, axf, ayf, azf, ijxf, ijyf, ijzf, itaf,
                     )
                     b[ln] = y0
                     b[L + ln] = y1
@@ -637,7 +721,7 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                 _step_exact(model, b, mean, base, sigma, i, dt,
                             ax, ay, az, ijx, ijy, ijz, ita)
         for ln in range(L):
-            costs[p0 + ln] = b[_JR * L + ln]
+            costs[p0 + ln] = np.float64(b[_JR * L + ln]) - np.float64(b[_JC * L + ln])
 
 
 @njit(fastmath=_FM, cache=True)
@@ -771,11 +855,13 @@ def n_blocks(samples: int) -> int:
     return -(-int(samples) // LANES)
 
 
-def buffers(samples: int, horizon: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def buffers(samples: int, horizon: int, dtype: str = "float64",
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(buf, nbuf, costs): the work arrays of :func:`rollout_costs` for P samples and
-    horizon H (nbuf has room for the i.i.d. structure's ceil(3H / 2) pairs)."""
+    horizon H (nbuf has room for the i.i.d. structure's ceil(3H / 2) pairs); the
+    rollouts run in the precision of buf, ``dtype`` (float64 or float32)."""
     nb = n_blocks(samples)
     rows = 2 * pair_count(0, horizon)
-    return (np.empty((nb, NROWS * LANES)), np.empty((nb, rows, LANES), dtype=np.float32),
-            np.empty(nb * LANES))
+    return (np.empty((nb, NROWS * LANES), dtype=np.dtype(dtype)),
+            np.empty((nb, rows, LANES), dtype=np.float32), np.empty(nb * LANES))
 

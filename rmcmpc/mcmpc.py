@@ -26,7 +26,7 @@ class _SamplingPass:
         self.W = np.ascontiguousarray(W, dtype=np.float64)
         self.R = np.ascontiguousarray(R, dtype=np.float64)
         self.wrap = 1.0 if wrap else 0.0
-        self.buf, self.nbuf, self.costs = kernel.buffers(P, H)
+        self.buf, self.nbuf, self.costs = kernel.buffers(P, H, cfg.dtype)
         self.out_mean = np.empty((H, 3))
         self.scratch = np.empty((H, 3))
         self.elite_idx = np.zeros(cfg.elite, dtype=np.int64)

@@ -11,11 +11,11 @@ they are the same whatever the thread count or the order in which samples are
 processed.
 
 Precision: the draws are made in single precision (32-bit integer hashes,
-float32 logarithm, square root, sine and cosine), 8 lanes to an AVX2 vector,
-and handed on as float64. That is what keeps 300,000 draws per RMCMPC step
+float32 logarithm, square root, sine and cosine), 8 lanes to an AVX2 vector or
+16 to an AVX-512 one, and stored as float32. That is what keeps 300,000 draws per RMCMPC step
 from costing as much as the rollouts. The radius uniform has 23 bits, so
 |e| <= 5.77 (a tail mass of 8e-9 is cut off); the angle has 24 bits. The
-rollouts, costs and weights are all float64. The polynomials' FMAs are written
+rollouts run in the configured dtype, the weights in float64. The polynomials' FMAs are written
 out (llvm.fma) and :func:`fill_normals` is compiled without fastmath, so the
 scalar path (:func:`noise`, for references) and the kernel's vector path give
 the same bits.

@@ -162,10 +162,11 @@ def test_held_and_iid_noise_statistics() -> None:
         assert abs(r) < 4 / np.sqrt(iid[:, :-lag].size)
 
 
-def _kernel_costs(model: int, x0, mean, base, ref, wrap, W, R, sigma, kind, a, key, P, dt=0.002):
+def _kernel_costs(model: int, x0, mean, base, ref, wrap, W, R, sigma, kind, a, key, P, dt=0.002,
+                  dtype="float64"):
     params = np.array([0.010, 0.011, 0.015, 0.02])
     H = mean.shape[0]
-    buf, nbuf, costs = kernel.buffers(P, H)
+    buf, nbuf, costs = kernel.buffers(P, H, dtype)
     x9 = np.zeros(kernel.NX)
     x9[: x0.size] = x0
     kernel.rollout_costs(np.int64(model), x9, mean, base, ref, float(wrap), W, R, float(sigma),
@@ -256,13 +257,19 @@ def test_noise_kind_codes() -> None:
         sampling.noise_code("x")
 
 
+FLOAT32_RTOL = 2e-4
+"""Documented agreement of the float32 rollouts' costs with float64 (relative, each
+sample), over H = 12 steps from steep states (theta = 1.2 rad); see the README."""
+
+
+@pytest.mark.parametrize("dtype", ["float64", "float32"])
 @pytest.mark.parametrize("model", ["rigid6", "lagged9"])
 @pytest.mark.parametrize(("rates", "sigma"), [
     ([1.0, -0.5, 0.3], 0.1),  # small angle increments: rotated sin/cos (fast path)
     ([100.0, -80.0, 5.0], 0.1),  # > _ROT_MAX per step in every lane: exact fallback
     ([6.0, -4.0, 1.0], 40.0),  # some blocks' steps fall back, others not
 ])
-def test_kernel_costs_equal_numpy_rollouts_fast_and_fallback(model, rates, sigma) -> None:
+def test_kernel_costs_equal_numpy_rollouts_fast_and_fallback(model, rates, sigma, dtype) -> None:
     from rmcmpc.models import QuadrotorParams, rk4_step, wrap_angle
 
     P, H, dt = 24, 12, 0.002
@@ -279,7 +286,7 @@ def test_kernel_costs_equal_numpy_rollouts_fast_and_fallback(model, rates, sigma
     R = np.diag([1.0, 2.0, 0.5])
     key = derive_key(2, 1, 0, 0)
     J = _kernel_costs(kernel.MODEL_CODES[model], x0, mean, base, ref, 1.0, W, R, sigma, 0, 0.0,
-                      key, P, dt)
+                      key, P, dt, dtype)
     p = QuadrotorParams(J_xx=0.010, J_yy=0.011, J_zz=0.015, T_a=0.02)
     U = mean + sigma * noise(key, P, H)
     X = np.tile(x0, (P, 1))
@@ -291,7 +298,9 @@ def test_kernel_costs_equal_numpy_rollouts_fast_and_fallback(model, rates, sigma
                                                                   U[:, i])
         X = rk4_step(model, X, base[i] + U[:, i], dt, p)
     assert np.all(np.isfinite(expected))
-    np.testing.assert_allclose(J, expected, rtol=1e-11)
+    np.testing.assert_allclose(J, expected, rtol=1e-11 if dtype == "float64" else FLOAT32_RTOL)
+    if dtype == "float32":  # and it did run in single precision
+        assert np.max(np.abs(J / expected - 1.0)) > 1e-9
 
 
 def test_controllers_in_two_python_threads_equal_sequential_runs() -> None:

@@ -1,0 +1,311 @@
+"""Roofline of the compiled kernel on this machine, the breakdown of a control step, and
+the targets table of issue 11, all measured in one run.
+
+Usage::
+
+    python benchmarks/roofline.py [--threads 2] [--samples 500] [--horizon 100]
+                                  [--steps 200] [--warmup 20] [--no-peer]
+
+1. Peak: ``benchmarks/fma_peak.c`` (built here with ``gcc -O2 -march=native``) measures
+   one core's float64 and float32 FMA throughput over 16 independent vector chains, the
+   latency of one dependent FMA chain and the clock (a dependent imul chain), in thread
+   CPU time.
+2. Operations per sample-step, counted in the generated assembly: the rigid6 fast path
+   of one horizon step (:func:`rmcmpc.kernel._rigid_step`: stage cost, four RK4 stages,
+   rotated sin/cos, reciprocals) compiled alone, its vector floating-point instructions
+   (add, sub, mul, FMA, min/max, round) weighted by how often they run, divided by the
+   lanes. Every one of them takes one slot of the FMA units (on these cores adds and
+   multiplies issue to the same two ports), so their rate against the FMA peak is the
+   share of the machine's arithmetic issue rate; the share in flops (FMA = 2) is printed
+   beside it. The noise structure's update (3 FMAs) and the draws are not counted.
+3. One sampling pass on one thread (CPU time, best of 5 x 50): the whole pass, the draws
+   alone; rollouts = pass - draws; achieved rate and share of the peak.
+4. A control step on one thread: draws, rollouts, elite update and weights (per pass,
+   CPU time), and the rest of the step (Python, launch, copies) = step wall - passes.
+5. Targets (P = 500, H = 100, rigid6, ``--threads``, median step after warm-up) for
+   MCMPC and RMCMPC at I = 3 (paper-fit) and I = 1 in each dtype, with pytorch-mppi
+   (same model, P, H, one pass) measured in the same run.
+
+Every figure line carries the CPU model; load average and clock are printed at the start
+and the end (the machine may be shared). JSON lines follow the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import rmcmpc.vector_width  # noqa: F401  (before numba: 512-bit vectors on AVX-512)
+
+# isort: split
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+TARGETS = {("rmcmpc", 3): 2.0, ("mcmpc", 3): 1.0, ("rmcmpc", 1): 1.2, ("mcmpc", 1): 0.6}
+"""Issue 11's targets [ms per step] by (controller, iterations)."""
+
+
+def cpu_model() -> str:
+    """The CPU model name from /proc/cpuinfo ("unknown CPU" elsewhere)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown CPU"
+
+
+def loadavg() -> str:
+    """The 1, 5, 15 min load averages as text."""
+    return " ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
+def fma_peak() -> dict[str, float]:
+    """Run benchmarks/fma_peak.c (built with gcc into a temporary folder)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = Path(tmp) / "fma_peak"
+        subprocess.run(["gcc", "-O2", "-march=native", "-ffp-contract=fast",
+                        str(HERE / "fma_peak.c"), "-o", str(exe)], check=True)
+        out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
+    return {k: float(v) for k, v in (line.split() for line in out.splitlines())}
+
+
+_FP = re.compile(r"^\s*v(fn?m(add|sub)\d+|mul|add|sub|min|max|rndscale|div|sqrt)p[sd]\s")
+_FMA = re.compile(r"^\s*vfn?m(add|sub)\d+p[sd]\s")
+
+
+def count_ops(dtype: str) -> dict[str, float]:
+    """Vector FP instructions and flops per sample-step of the rigid6 fast path, counted
+    in the assembly of :func:`rmcmpc.kernel._rigid_step` compiled alone (see the module
+    docstring). A backward branch marks a loop over the lanes (trip count LANES / vector
+    lanes); instructions outside loops run once per block step."""
+    import numba
+
+    from rmcmpc import kernel
+
+    @numba.njit(fastmath=kernel._FM)
+    def probe(b, m, q, sg, fr, wr, wt, rt, dt, a, ij):
+        kernel._rigid_step(b, m[0], m[1], m[2], q[0], q[1], q[2], sg, fr, wr, wt, rt, True,
+                           dt, a[0], a[1], a[2], ij[0], ij[1], ij[2])
+
+    f = np.dtype(dtype).type
+    b = np.zeros(kernel.NROWS * kernel.LANES, dtype=dtype)
+    v3 = np.ones(3, dtype=dtype)
+    probe(b, v3, v3, f(0.1), tuple(f(0) for _ in range(6)), f(1), tuple(f(1) for _ in range(21)),
+          tuple(f(1) for _ in range(6)), f(0.002), v3, v3)
+    asm = "\n".join(probe.inspect_asm().values()).splitlines()
+    width = 512 if any("zmm" in line for line in asm) else 256
+    lanes = width // (8 * np.dtype(dtype).itemsize)
+    trips = kernel.LANES // lanes
+    labels = {m.group(1): i for i, line in enumerate(asm)
+              if (m := re.match(r"^(\.LBB\S+):", line))}
+    weight = np.ones(len(asm))
+    for i, line in enumerate(asm):
+        m = re.match(r"^\s*j\w+\s+(\.LBB\S+)", line)
+        if m and labels.get(m.group(1), i) < i:
+            weight[labels[m.group(1)]:i + 1] = trips
+    reg = "zmm" if width == 512 else "ymm"
+    ops = fmas = 0.0
+    for w, line in zip(weight, asm, strict=True):
+        if reg in line and _FP.match(line):
+            ops += w
+            fmas += w if _FMA.match(line) else 0.0
+    n = kernel.LANES
+    return {"vector_bits": width, "ops": ops / n, "fmas": fmas / n,
+            "flops": (ops + fmas) / n}
+
+
+def pass_times(dtype: str, samples: int, horizon: int) -> dict[str, float]:
+    """CPU time [s] of one sampling pass and of its draws alone, one thread."""
+    import numba
+
+    from rmcmpc import kernel
+    from rmcmpc.config import RMCMPCConfig
+    from rmcmpc.sampling import derive_key, fill_normals, pair_count
+
+    numba.set_num_threads(1)
+    cfg = RMCMPCConfig(samples=samples, horizon=horizon)
+    rng = np.random.default_rng(0)
+    x9 = np.zeros(kernel.NX)
+    x9[:6] = [*np.radians([40.0, -30.0, 20.0]), 0.3, -0.2, 0.1]
+    p = cfg.params
+    buf, nbuf, costs = kernel.buffers(samples, horizon, dtype)
+    npair = np.int64(pair_count(0, horizon))
+    key = derive_key(1, 0, 0, 0)
+    args = (np.int64(0), x9, 0.01 * rng.standard_normal((horizon, 3)),
+            np.zeros((horizon, 3)), np.zeros((horizon, 6)), 1.0, cfg.array("Q_n"),
+            cfg.array("R_n"), cfg.sigma, np.int64(0), 0.0, key, npair,
+            np.array([p.J_xx, p.J_yy, p.J_zz, p.T_a]), cfg.dt, buf, nbuf, costs)
+
+    @numba.njit
+    def draws(key, nbuf, H, npair):
+        for blk in range(nbuf.shape[0]):
+            fill_normals(key, blk * nbuf.shape[2], nbuf.shape[2], H, npair, nbuf[blk])
+
+    def best(fn) -> float:
+        fn()
+        out = np.inf
+        for _ in range(5):
+            t = time.process_time()
+            for _ in range(50):
+                fn()
+            out = min(out, (time.process_time() - t) / 50)
+        return out
+
+    t_pass = best(lambda: kernel.rollout_costs(*args))
+    t_draw = best(lambda: draws(key, nbuf, np.int64(horizon), npair))
+    return {"pass": t_pass, "draws": t_draw, "rollouts": t_pass - t_draw}
+
+
+def step_times(cls_name: str, dtype: str, iterations: int, samples: int, horizon: int,
+               threads: int, steps: int, warmup: int) -> np.ndarray:
+    """Wall times [s] of control steps in a closed loop with the numpy rigid-body model."""
+    import numba
+
+    from rmcmpc.config import MCMPCConfig, RMCMPCConfig
+    from rmcmpc.mcmpc import MCMPC
+    from rmcmpc.models import rk4_step
+    from rmcmpc.rmcmpc import RMCMPC
+
+    numba.set_num_threads(threads)
+    cls, cfg_cls = (MCMPC, MCMPCConfig) if cls_name == "mcmpc" else (RMCMPC, RMCMPCConfig)
+    cfg = cfg_cls(samples=samples, horizon=horizon, iterations=iterations, dtype=dtype, seed=1,
+                  sigma=0.01)
+    c = cls(cfg)
+    x = np.zeros(6)
+    x[:3] = np.radians([40.0, -30.0, 20.0])
+    c.reset(x)
+    u = c.step(0.0, x)
+    times = []
+    for k in range(1, warmup + steps):
+        x = rk4_step("rigid6", x, u, cfg.dt, cfg.params)
+        t = time.perf_counter()
+        u = c.step(k * cfg.dt, x)
+        if k >= warmup:
+            times.append(time.perf_counter() - t)
+    return np.asarray(times)
+
+
+def elite_time(samples: int, horizon: int) -> float:
+    """CPU time [s] of one elite update and weighted mean (P samples, H steps)."""
+    from rmcmpc import kernel
+
+    rng = np.random.default_rng(1)
+    _, nbuf, _ = kernel.buffers(samples, horizon)
+    nbuf[:] = rng.standard_normal(nbuf.shape)
+    costs = rng.random(samples)
+    m = np.zeros((horizon, 3))
+    out = np.empty((horizon, 3))
+    idx = np.empty(10, dtype=np.int64)
+    ec = np.empty(10)
+    sc = np.empty((horizon, 3))
+    args = (costs, np.int64(samples), np.int64(10), nbuf, np.int64(0), 0.0, 0.01, m, out, idx,
+            ec, sc)
+    kernel.elite_update(*args)
+    t = time.process_time()
+    for _ in range(2000):
+        kernel.elite_update(*args)
+    return (time.process_time() - t) / 2000
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--samples", type=int, default=500)
+    ap.add_argument("--horizon", type=int, default=100)
+    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--warmup", type=int, default=20)
+    ap.add_argument("--no-peer", action="store_true", help="skip pytorch-mppi")
+    args = ap.parse_args(argv)
+    P, H = args.samples, args.horizon
+    cpu = cpu_model()
+    from rmcmpc.config import DTYPES
+
+    print(f"CPU: {cpu}; {os.cpu_count()} logical CPUs; load average {loadavg()}")
+    peak = fma_peak()
+    print(f"[{cpu}] clock {peak['clock_ghz_start']:.2f} GHz (dependent imul chain)")
+    print(f"[{cpu}] FMA peak, one core, {int(peak['vector_bits'])}-bit vectors, 16 independent "
+          f"chains: float64 {peak['fma64_per_s'] / 1e9:.1f} G/s "
+          f"({peak['fma64_per_s'] / peak['clock_ghz_start'] / 1e9:.1f} per cycle), "
+          f"float32 {peak['fma32_per_s'] / 1e9:.1f} G/s")
+    print(f"[{cpu}] FMA latency: float64 {peak['fma64_latency_ns']:.2f} ns "
+          f"({peak['fma64_latency_ns'] * peak['clock_ghz_start']:.1f} cycles), float32 "
+          f"{peak['fma32_latency_ns']:.2f} ns")
+    record: dict[str, object] = {"cpu": cpu, "peak": peak}
+    for dtype in DTYPES:
+        peak_fma = peak["fma64_per_s" if dtype == "float64" else "fma32_per_s"]
+        ops = count_ops(dtype)
+        t = pass_times(dtype, P, H)
+        n = P * H
+        rate = ops["ops"] * n / t["rollouts"]
+        share = rate / peak_fma
+        flop_share = ops["flops"] * n / t["rollouts"] / (2 * peak_fma)
+        print(f"[{cpu}] {dtype} rigid6 fast path, from the assembly ({ops['vector_bits']}-bit): "
+              f"{ops['ops']:.0f} vector FP instructions per sample-step, of which "
+              f"{ops['fmas']:.0f} FMA ({ops['flops']:.0f} flops)")
+        print(f"[{cpu}] {dtype} one pass P={P} H={H}, 1 thread: {t['pass'] * 1e3:.3f} ms CPU "
+              f"({t['pass'] * 1e9 / n:.2f} ns per sample-step); draws {t['draws'] * 1e3:.3f} "
+              f"ms, rollouts {t['rollouts'] * 1e3:.3f} ms ({t['rollouts'] * 1e9 / n:.2f} ns)")
+        print(f"[{cpu}] {dtype} rollouts: {rate / 1e9:.1f} G FP instructions/s = "
+              f"{100 * share:.0f} % of the FMA peak ({100 * flop_share:.0f} % in flops)")
+        record[dtype] = {"ops": ops, "pass": t, "share_of_peak": share,
+                         "flop_share": flop_share}
+    # breakdown of one control step on one thread
+    el = elite_time(P, H)
+    t64 = record["float64"]["pass"]  # type: ignore[index]
+    for name, passes in (("mcmpc", 1), ("rmcmpc", 2)):
+        st = float(np.median(step_times(name, "float64", 1, P, H, 1, args.steps, args.warmup)))
+        rest = st - passes * (t64["pass"] + el)
+        print(f"[{cpu}] breakdown of a {name} step, float64, I=1, 1 thread: {st * 1e3:.3f} ms "
+              f"= {passes} x (draws {t64['draws'] * 1e3:.3f} + rollouts "
+              f"{t64['rollouts'] * 1e3:.3f} + elite and weights {el * 1e3:.3f}) + rest "
+              f"(Python, launch, copies{', prediction' if passes == 2 else ''}) "
+              f"{rest * 1e3:.3f} ms")
+    # targets
+    rows = []
+    for name in ("rmcmpc", "mcmpc"):
+        for it in (3, 1):
+            for dtype in DTYPES:
+                ts = step_times(name, dtype, it, P, H, args.threads, args.steps, args.warmup)
+                rows.append({"controller": name, "iterations": it, "dtype": dtype,
+                             "median_ms": float(np.median(ts)) * 1e3,
+                             "p90_ms": float(np.percentile(ts, 90)) * 1e3,
+                             "target_ms": TARGETS[(name, it)]})
+    peer = None
+    if not args.no_peer:
+        sys.path.insert(0, str(HERE))
+        from peer_pytorch_mppi import measure
+
+        peer = measure(args.threads, P, H, 50, 5)
+    print(f"\nTargets [{cpu}], P={P} H={H} rigid6, {args.threads} threads, median (p90) "
+          f"ms per step, load average {loadavg()}:")
+    print("| controller | I | " + " | ".join(DTYPES) + " | target |")
+    print("|---|---|" + "---|" * len(DTYPES) + "---|")
+    for name in ("rmcmpc", "mcmpc"):
+        for it in (3, 1):
+            cells = [f"{r['median_ms']:.2f} ({r['p90_ms']:.2f})" for r in rows
+                     if r["controller"] == name and r["iterations"] == it]
+            print(f"| {name} | {it} | " + " | ".join(cells) + f" | {TARGETS[(name, it)]} |")
+    if peer:
+        print(f"pytorch-mppi (same model, P, H, float64, one pass): "
+              f"{peer['pytorch-mppi'] * 1e3:.1f} ms per step, our MCMPC I=1 float64 in the "
+              f"same run {peer['rmcmpc.MCMPC'] * 1e3:.2f} ms: "
+              f"{peer['pytorch-mppi'] / peer['rmcmpc.MCMPC']:.0f}x")
+    end = fma_peak()
+    print(f"clock at the end {end['clock_ghz_start']:.2f} GHz, load average {loadavg()}")
+    record["targets"] = rows
+    record["peer_s"] = peer
+    print(json.dumps(record, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
