@@ -13,18 +13,20 @@ Usage::
 2. Operations per sample-step, counted in the generated assembly: the rigid6 fast path
    of one horizon step (:func:`rmcmpc.kernel._rigid_step`: stage cost, four RK4 stages,
    rotated sin/cos, reciprocals) compiled alone, its vector floating-point instructions
-   (add, sub, mul, FMA, min/max, round) weighted by how often they run, divided by the
-   lanes. Every one of them takes one slot of the FMA units (on these cores adds and
-   multiplies issue to the same two ports), so their rate against the FMA peak is the
-   share of the machine's arithmetic issue rate; the share in flops (FMA = 2) is printed
+   (add, sub, mul, FMA, min/max, round) weighted by how often they run, times the lanes
+   of a vector, divided by the samples of a block. Every such lane operation takes one
+   lane-slot of the FMA units (on these cores adds and multiplies issue to the same two
+   ports), so their rate against the FMA peak is the share of the machine's arithmetic
+   issue rate; the share in flops (FMA = 2) is printed
    beside it. The noise structure's update (3 FMAs) and the draws are not counted.
 3. One sampling pass on one thread (CPU time, best of 5 x 50): the whole pass, the draws
    alone; rollouts = pass - draws; achieved rate and share of the peak.
-4. A control step on one thread: draws, rollouts, elite update and weights (per pass,
-   CPU time), and the rest of the step (Python, launch, copies) = step wall - passes.
+4. A control step on one thread, CPU time: draws, rollouts, elite update and weights
+   (per pass), and the rest of the step (Python, launch, copies) = step - passes.
 5. Targets (P = 500, H = 100, rigid6, ``--threads``, median step after warm-up) for
    MCMPC and RMCMPC at I = 3 (paper-fit) and I = 1 in each dtype, with pytorch-mppi
-   (same model, P, H, one pass) measured in the same run.
+   (same model, P, H, one pass) measured in the same run; beside each wall median the
+   median CPU time of a step on one thread (the work, steadier on a shared machine).
 
 Every figure line carries the CPU model; load average and clock are printed at the start
 and the end (the machine may be shared). JSON lines follow the table.
@@ -83,10 +85,11 @@ _FMA = re.compile(r"^\s*vfn?m(add|sub)\d+p[sd]\s")
 
 
 def count_ops(dtype: str) -> dict[str, float]:
-    """Vector FP instructions and flops per sample-step of the rigid6 fast path, counted
-    in the assembly of :func:`rmcmpc.kernel._rigid_step` compiled alone (see the module
-    docstring). A backward branch marks a loop over the lanes (trip count LANES / vector
-    lanes); instructions outside loops run once per block step."""
+    """FP operations (vector instructions x lanes) and flops per sample-step of the rigid6
+    fast path, counted in the assembly of :func:`rmcmpc.kernel._rigid_step` compiled
+    alone (see the module docstring). A backward branch marks a loop over the lanes
+    (trip count LANES / vector lanes); instructions outside loops run once per block
+    step."""
     import numba
 
     from rmcmpc import kernel
@@ -118,7 +121,7 @@ def count_ops(dtype: str) -> dict[str, float]:
         if reg in line and _FP.match(line):
             ops += w
             fmas += w if _FMA.match(line) else 0.0
-    n = kernel.LANES
+    n = kernel.LANES / lanes  # vector instructions -> operations per sample
     return {"vector_bits": width, "ops": ops / n, "fmas": fmas / n,
             "flops": (ops + fmas) / n}
 
@@ -166,8 +169,9 @@ def pass_times(dtype: str, samples: int, horizon: int) -> dict[str, float]:
 
 
 def step_times(cls_name: str, dtype: str, iterations: int, samples: int, horizon: int,
-               threads: int, steps: int, warmup: int) -> np.ndarray:
-    """Wall times [s] of control steps in a closed loop with the numpy rigid-body model."""
+               threads: int, steps: int, warmup: int, clock=time.perf_counter) -> np.ndarray:
+    """Times [s] of control steps in a closed loop with the numpy rigid-body model, by
+    ``clock`` (wall time by default; process CPU time with time.process_time)."""
     import numba
 
     from rmcmpc.config import MCMPCConfig, RMCMPCConfig
@@ -187,10 +191,10 @@ def step_times(cls_name: str, dtype: str, iterations: int, samples: int, horizon
     times = []
     for k in range(1, warmup + steps):
         x = rk4_step("rigid6", x, u, cfg.dt, cfg.params)
-        t = time.perf_counter()
+        t = clock()
         u = c.step(k * cfg.dt, x)
         if k >= warmup:
-            times.append(time.perf_counter() - t)
+            times.append(clock() - t)
     return np.asarray(times)
 
 
@@ -249,12 +253,12 @@ def main(argv: list[str] | None = None) -> int:
         share = rate / peak_fma
         flop_share = ops["flops"] * n / t["rollouts"] / (2 * peak_fma)
         print(f"[{cpu}] {dtype} rigid6 fast path, from the assembly ({ops['vector_bits']}-bit): "
-              f"{ops['ops']:.0f} vector FP instructions per sample-step, of which "
-              f"{ops['fmas']:.0f} FMA ({ops['flops']:.0f} flops)")
+              f"{ops['ops']:.0f} FP operations per sample-step (vector instructions x lanes), of "
+              f"which {ops['fmas']:.0f} FMA ({ops['flops']:.0f} flops)")
         print(f"[{cpu}] {dtype} one pass P={P} H={H}, 1 thread: {t['pass'] * 1e3:.3f} ms CPU "
               f"({t['pass'] * 1e9 / n:.2f} ns per sample-step); draws {t['draws'] * 1e3:.3f} "
               f"ms, rollouts {t['rollouts'] * 1e3:.3f} ms ({t['rollouts'] * 1e9 / n:.2f} ns)")
-        print(f"[{cpu}] {dtype} rollouts: {rate / 1e9:.1f} G FP instructions/s = "
+        print(f"[{cpu}] {dtype} rollouts: {rate / 1e9:.1f} G FP operations/s = "
               f"{100 * share:.0f} % of the FMA peak ({100 * flop_share:.0f} % in flops)")
         record[dtype] = {"ops": ops, "pass": t, "share_of_peak": share,
                          "flop_share": flop_share}
@@ -262,9 +266,11 @@ def main(argv: list[str] | None = None) -> int:
     el = elite_time(P, H)
     t64 = record["float64"]["pass"]  # type: ignore[index]
     for name, passes in (("mcmpc", 1), ("rmcmpc", 2)):
-        st = float(np.median(step_times(name, "float64", 1, P, H, 1, args.steps, args.warmup)))
+        st = float(np.median(step_times(name, "float64", 1, P, H, 1, args.steps, args.warmup,
+                                        time.process_time)))
         rest = st - passes * (t64["pass"] + el)
-        print(f"[{cpu}] breakdown of a {name} step, float64, I=1, 1 thread: {st * 1e3:.3f} ms "
+        print(f"[{cpu}] breakdown of a {name} step, float64, I=1, 1 thread, CPU time: "
+              f"{st * 1e3:.3f} ms "
               f"= {passes} x (draws {t64['draws'] * 1e3:.3f} + rollouts "
               f"{t64['rollouts'] * 1e3:.3f} + elite and weights {el * 1e3:.3f}) + rest "
               f"(Python, launch, copies{', prediction' if passes == 2 else ''}) "
@@ -275,9 +281,12 @@ def main(argv: list[str] | None = None) -> int:
         for it in (3, 1):
             for dtype in DTYPES:
                 ts = step_times(name, dtype, it, P, H, args.threads, args.steps, args.warmup)
+                cpu1 = step_times(name, dtype, it, P, H, 1, args.steps // 2, args.warmup,
+                                  time.process_time)
                 rows.append({"controller": name, "iterations": it, "dtype": dtype,
                              "median_ms": float(np.median(ts)) * 1e3,
                              "p90_ms": float(np.percentile(ts, 90)) * 1e3,
+                             "cpu_1thread_ms": float(np.median(cpu1)) * 1e3,
                              "target_ms": TARGETS[(name, it)]})
     peer = None
     if not args.no_peer:
@@ -285,14 +294,15 @@ def main(argv: list[str] | None = None) -> int:
         from peer_pytorch_mppi import measure
 
         peer = measure(args.threads, P, H, 50, 5)
-    print(f"\nTargets [{cpu}], P={P} H={H} rigid6, {args.threads} threads, median (p90) "
-          f"ms per step, load average {loadavg()}:")
+    print(f"\nTargets [{cpu}], P={P} H={H} rigid6, ms per step: median wall on "
+          f"{args.threads} threads (p90) / median CPU time on 1 thread; load average "
+          f"{loadavg()}:")
     print("| controller | I | " + " | ".join(DTYPES) + " | target |")
     print("|---|---|" + "---|" * len(DTYPES) + "---|")
     for name in ("rmcmpc", "mcmpc"):
         for it in (3, 1):
-            cells = [f"{r['median_ms']:.2f} ({r['p90_ms']:.2f})" for r in rows
-                     if r["controller"] == name and r["iterations"] == it]
+            cells = [f"{r['median_ms']:.2f} ({r['p90_ms']:.2f}) / {r['cpu_1thread_ms']:.2f}"
+                     for r in rows if r["controller"] == name and r["iterations"] == it]
             print(f"| {name} | {it} | " + " | ".join(cells) + f" | {TARGETS[(name, it)]} |")
     if peer:
         print(f"pytorch-mppi (same model, P, H, float64, one pass): "

@@ -480,43 +480,82 @@ def _stage_cost_axis(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
 
 
 @njit(inline="always", cache=True)
-def _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dtf, axf, ayf, azf,
-                ijxf, ijyf, ijzf):
+def _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt, rt, axis_w):
+    """Lane ln at the start of a fast-path horizon step: v = m + sg e (noise rows _E), the
+    stage cost of the current state added, states 0-5 saved to rows _XB; returns
+    (x0..x5, v0, v1, v2)."""
+    L = LANES
+    v0 = m0 + sg * b[_E * L + ln]
+    v1 = m1 + sg * b[(_E + 1) * L + ln]
+    v2 = m2 + sg * b[(_E + 2) * L + ln]
+    x0, x1, x2 = b[ln], b[L + ln], b[2 * L + ln]
+    x3, x4, x5 = b[3 * L + ln], b[4 * L + ln], b[5 * L + ln]
+    b[_XB * L + ln] = x0
+    b[(_XB + 1) * L + ln] = x1
+    b[(_XB + 2) * L + ln] = x2
+    b[(_XB + 3) * L + ln] = x3
+    b[(_XB + 4) * L + ln] = x4
+    b[(_XB + 5) * L + ln] = x5
+    _add_cost(b, ln, _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wr, wt, rt, axis_w))
+    return x0, x1, x2, x3, x4, x5, v0, v1, v2
+
+
+@njit(inline="always", cache=True)
+def _end_step(b, ln, y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk):
+    """Lane ln at the end of a fast-path step: states 0-5, the new angles' sin/cos and
+    1 / cos theta (rows _T) and the step-size check (row _CHK) stored."""
+    L = LANES
+    b[ln] = y0
+    b[L + ln] = y1
+    b[2 * L + ln] = y2
+    b[3 * L + ln] = y3
+    b[4 * L + ln] = y4
+    b[5 * L + ln] = y5
+    b[_T * L + ln] = c0
+    b[(_T + 1) * L + ln] = c1
+    b[(_T + 2) * L + ln] = c2
+    b[(_T + 3) * L + ln] = c3
+    b[(_T + 4) * L + ln] = c4
+    b[_CHK * L + ln] = chk
+
+
+@njit(inline="always", cache=True)
+def _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dt, ax, ay, az,
+                ijx, ijy, ijz):
     """One horizon step of the rigid model for all lanes of a block, fast path: the stage
     cost of the current state (mean m, base q, noise rows _E scaled by sg), then
     :func:`_rk4_rigid_rot`; the previous states go to rows _XB, the check to row _CHK."""
     L = LANES
     for ln in range(L):
-        v0 = m0 + sg * b[_E * L + ln]
-        v1 = m1 + sg * b[(_E + 1) * L + ln]
-        v2 = m2 + sg * b[(_E + 2) * L + ln]
-        x0_, x1_, x2_ = b[ln], b[L + ln], b[2 * L + ln]
-        x3_, x4_, x5_ = b[3 * L + ln], b[4 * L + ln], b[5 * L + ln]
-        b[_XB * L + ln] = x0_
-        b[(_XB + 1) * L + ln] = x1_
-        b[(_XB + 2) * L + ln] = x2_
-        b[(_XB + 3) * L + ln] = x3_
-        b[(_XB + 4) * L + ln] = x4_
-        b[(_XB + 5) * L + ln] = x5_
-        _add_cost(b, ln, _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
-                                     fr, wr, wt, rt, axis_w))
+        x0, x1, x2, x3, x4, x5, v0, v1, v2 = _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt,
+                                                          rt, axis_w)
         y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk = _rk4_rigid_rot(
-            x0_, x1_, x2_, x3_, x4_, x5_, b[_T * L + ln], b[(_T + 1) * L + ln],
+            x0, x1, x2, x3, x4, x5, b[_T * L + ln], b[(_T + 1) * L + ln],
             b[(_T + 2) * L + ln], b[(_T + 3) * L + ln], b[(_T + 4) * L + ln],
-            q0 + v0, q1 + v1, q2 + v2, dtf, axf, ayf, azf, ijxf, ijyf, ijzf,
-        )
-        b[ln] = y0
-        b[L + ln] = y1
-        b[2 * L + ln] = y2
-        b[3 * L + ln] = y3
-        b[4 * L + ln] = y4
-        b[5 * L + ln] = y5
-        b[_T * L + ln] = c0
-        b[(_T + 1) * L + ln] = c1
-        b[(_T + 2) * L + ln] = c2
-        b[(_T + 3) * L + ln] = c3
-        b[(_T + 4) * L + ln] = c4
-        b[_CHK * L + ln] = chk
+            q0 + v0, q1 + v1, q2 + v2, dt, ax, ay, az, ijx, ijy, ijz)
+        _end_step(b, ln, y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk)
+
+
+@njit(inline="always", cache=True)
+def _lagged_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dt, ax, ay, az,
+                 ijx, ijy, ijz, ita):
+    """:func:`_rigid_step` for the lagged model (torque states in rows 6-8)."""
+    L = LANES
+    for ln in range(L):
+        x0, x1, x2, x3, x4, x5, v0, v1, v2 = _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt,
+                                                          rt, axis_w)
+        t0, t1, t2 = b[6 * L + ln], b[7 * L + ln], b[8 * L + ln]
+        b[(_XB + 6) * L + ln] = t0
+        b[(_XB + 7) * L + ln] = t1
+        b[(_XB + 8) * L + ln] = t2
+        y0, y1, y2, y3, y4, y5, y6, y7, y8, c0, c1, c2, c3, c4, chk = _rk4_lagged_rot(
+            x0, x1, x2, x3, x4, x5, t0, t1, t2, b[_T * L + ln], b[(_T + 1) * L + ln],
+            b[(_T + 2) * L + ln], b[(_T + 3) * L + ln], b[(_T + 4) * L + ln],
+            q0 + v0, q1 + v1, q2 + v2, dt, ax, ay, az, ijx, ijy, ijz, ita)
+        b[6 * L + ln] = y6
+        b[7 * L + ln] = y7
+        b[8 * L + ln] = y8
+        _end_step(b, ln, y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk)
 
 
 @njit(inline="always", cache=True)
@@ -672,45 +711,8 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
                 _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dtf,
                             axf, ayf, azf, ijxf, ijyf, ijzf)
             else:
-                for ln in range(L):
-                    v0 = m0 + sg * b[_E * L + ln]
-                    v1 = m1 + sg * b[(_E + 1) * L + ln]
-                    v2 = m2 + sg * b[(_E + 2) * L + ln]
-                    x0_, x1_, x2_ = b[ln], b[L + ln], b[2 * L + ln]
-                    x3_, x4_, x5_ = b[3 * L + ln], b[4 * L + ln], b[5 * L + ln]
-                    t0_, t1_, t2_ = b[6 * L + ln], b[7 * L + ln], b[8 * L + ln]
-                    b[_XB * L + ln] = x0_
-                    b[(_XB + 1) * L + ln] = x1_
-                    b[(_XB + 2) * L + ln] = x2_
-                    b[(_XB + 3) * L + ln] = x3_
-                    b[(_XB + 4) * L + ln] = x4_
-                    b[(_XB + 5) * L + ln] = x5_
-                    b[(_XB + 6) * L + ln] = t0_
-                    b[(_XB + 7) * L + ln] = t1_
-                    b[(_XB + 8) * L + ln] = t2_
-                    _add_cost(b, ln, _stage_cost(x0_, x1_, x2_, x3_, x4_, x5_, v0, v1, v2,
-                                                 fr, wr, wt, rt, axis_w))
-                    y0, y1, y2, y3, y4, y5, y6, y7, y8, c0, c1, c2, c3, c4, chk = _rk4_lagged_rot(
-                        x0_, x1_, x2_, x3_, x4_, x5_, t0_, t1_, t2_, b[_T * L + ln],
-                        b[(_T + 1) * L + ln], b[(_T + 2) * L + ln], b[(_T + 3) * L + ln],
-                        b[(_T + 4) * L + ln],
-                        q0 + v0, q1 + v1, q2 + v2, dtf, axf, ayf, azf, ijxf, ijyf, ijzf, itaf,
-                    )
-                    b[ln] = y0
-                    b[L + ln] = y1
-                    b[2 * L + ln] = y2
-                    b[3 * L + ln] = y3
-                    b[4 * L + ln] = y4
-                    b[5 * L + ln] = y5
-                    b[6 * L + ln] = y6
-                    b[7 * L + ln] = y7
-                    b[8 * L + ln] = y8
-                    b[_T * L + ln] = c0
-                    b[(_T + 1) * L + ln] = c1
-                    b[(_T + 2) * L + ln] = c2
-                    b[(_T + 3) * L + ln] = c3
-                    b[(_T + 4) * L + ln] = c4
-                    b[_CHK * L + ln] = chk
+                _lagged_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dtf,
+                             axf, ayf, azf, ijxf, ijyf, ijzf, itaf)
             # an angle increment beyond _ROT_MAX in any lane (fast spin, theta near
             # 90 deg): redo this block's step with full range-reduced sin/cos
             slow = False
