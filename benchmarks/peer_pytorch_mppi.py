@@ -26,7 +26,7 @@ import numpy as np
 
 
 def torch_rk4_dynamics(params, dt: float):
-    """RK4 step of the rigid-body model (SPEC section 2) on (K, 6) torch tensors."""
+    """RK4 step of the rigid-body model (method.md section 2) on (K, 6) torch tensors."""
     import torch
 
     jx, jy, jz = params.J_xx, params.J_yy, params.J_zz

@@ -1,4 +1,4 @@
-"""Validated configuration of MCMPC and RMCMPC (Table 2 defaults, SPEC sections 3-5, 9).
+"""Validated configuration of MCMPC and RMCMPC (Table 2 defaults, method.md sections 3-5, 9).
 
 Matrices are stored as tuples of tuples of floats (immutable, hashable,
 JSON-friendly); :meth:`MCMPCConfig.array` returns one as a numpy array.
@@ -37,7 +37,7 @@ PRESETS: Mapping[str, Mapping[str, float | int]] = {
     "paper-literal": {"sigma": 0.1, "iterations": 1},
     "paper-fit": {"sigma": 0.01, "iterations": 3},
 }
-"""Named readings of the paper's sampling parameters (SPEC section 9):
+"""Named readings of the paper's sampling parameters (method.md section 9):
 ``paper-literal`` is Table 2 as printed (sigma^2 = 0.01, one pass);
 ``paper-fit`` reads 0.01 as the standard deviation with 3 sampling iterations."""
 

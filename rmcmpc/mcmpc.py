@@ -1,4 +1,4 @@
-"""MCMPC: Monte Carlo model predictive control (SPEC section 3, Table 1 Steps 0-5).
+"""MCMPC: Monte Carlo model predictive control (method.md section 3, Table 1 Steps 0-5).
 
 The rollouts run in the compiled kernel (:mod:`rmcmpc.kernel`); this module
 holds the per-run memory (warm-start mean, step counter) and the interface.

@@ -1,4 +1,4 @@
-"""Counter-based Gaussian noise for the Monte Carlo controllers (SPEC section 8).
+"""Counter-based Gaussian noise for the Monte Carlo controllers (method.md section 8).
 
 Every normal draw is a pure function of ``(seed, control step, sampling
 iteration, phase, sample, horizon index, axis)``: a 64-bit key is derived
