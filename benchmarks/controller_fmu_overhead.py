@@ -15,12 +15,12 @@ equal bit for bit.
 from __future__ import annotations
 
 import argparse
-import platform
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from machine import cpu_model  # noqa: E402  (this folder is on the path)
 
 from cosim.controller_export import export_controller
 from cosim.controller_fmu import FmuController
@@ -30,17 +30,6 @@ from cosim.plant import FmuPlant
 from cosim.scenario import condition
 from plant_fmu.build import ensure_fmu
 from rmcmpc.interface import Controller, Target, zero_target
-
-
-def cpu_model() -> str:
-    """The CPU model from /proc/cpuinfo (or the platform's processor string)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 class SideBySide(Controller):

@@ -29,7 +29,7 @@ import rmcmpc.vector_width  # noqa: F401  (before numba: 512-bit vectors on AVX-
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from roofline import cpu_model, loadavg  # noqa: E402
+from machine import cpu_model, loadavg  # noqa: E402
 
 TOLERANCE = 0.05
 """Largest relative difference of a float32 index mean from float64's."""

@@ -23,6 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from machine import cpu_model  # noqa: E402  (this folder is on the path)
 from master_overhead import CheapPD
 
 from cosim.master import run_closed_loop
@@ -30,18 +31,6 @@ from cosim.plant import FmuPlant
 from cosim.plant_process import IsolatedPlant
 from cosim.scenario import condition
 from plant_fmu.build import ensure_fmu
-
-
-def cpu_model() -> str:
-    """The CPU model from /proc/cpuinfo (or "unknown")."""
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown"
 
 
 def hang_to_exit(step_timeout: float) -> tuple[float, int]:

@@ -48,26 +48,11 @@ import rmcmpc.vector_width  # noqa: F401  (before numba: 512-bit vectors on AVX-
 
 # isort: split
 import numpy as np
+from machine import cpu_model, loadavg  # noqa: E402  (this folder is on the path)
 
 HERE = Path(__file__).resolve().parent
 TARGETS = {("rmcmpc", 3): 2.0, ("mcmpc", 3): 1.0, ("rmcmpc", 1): 1.2, ("mcmpc", 1): 0.6}
 """Issue 11's targets [ms per step] by (controller, iterations)."""
-
-
-def cpu_model() -> str:
-    """The CPU model name from /proc/cpuinfo ("unknown CPU" elsewhere)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown CPU"
-
-
-def loadavg() -> str:
-    """The 1, 5, 15 min load averages as text."""
-    return " ".join(f"{v:.2f}" for v in os.getloadavg())
 
 
 def fma_peak() -> dict[str, float]:

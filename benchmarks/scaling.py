@@ -29,7 +29,8 @@ import rmcmpc.vector_width  # noqa: F401  (before numba: 512-bit vectors on AVX-
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from roofline import cpu_model, loadavg, step_times  # noqa: E402
+from machine import cpu_model, loadavg  # noqa: E402
+from roofline import step_times  # noqa: E402
 
 PS = (125, 250, 500, 1000, 2000, 4000)
 HS = (25, 50, 100, 200, 400)
