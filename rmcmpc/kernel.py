@@ -56,8 +56,9 @@ Threading: importing this module selects numba's ``workqueue`` threading layer
 (:data:`THREADING_LAYER`) unless the user chose one (``NUMBA_THREADING_LAYER``
 or ``numba.config.THREADING_LAYER``) — on a machine shared with other work the
 OpenMP layer's spinning threads made 2 threads slower than 1. The workqueue
-layer must not be entered by two Python threads at once, so
-:func:`optimise_phase` (the only parallel entry point) holds a lock.
+layer must not be entered by two Python threads at once, so the sampling
+phases (:meth:`rmcmpc.phase.SamplingPhase.optimise`, the only caller of the
+parallel kernel in the controllers) hold :data:`LAUNCH_LOCK` around their passes.
 Every compiled function here is self-contained (helpers are inlined), so that
 each on-disk cache entry stands alone.
 
@@ -78,7 +79,8 @@ import numpy as np
 from numba import njit, prange, types
 from numba.extending import intrinsic
 
-from rmcmpc.sampling import derive_key, fill_normals, pair_count, sincos
+from rmcmpc.models import QuadrotorParams
+from rmcmpc.sampling import fill_normals, pair_count, sincos
 
 LANES = 32
 """Samples per block (the vectorised inner-loop length)."""
@@ -118,7 +120,8 @@ MODEL_CODES = {"rigid6": 0, "lagged9": 1}
 THREADING_LAYER = "workqueue"
 """numba threading layer selected at import when the user has not chosen one."""
 
-_LAUNCH_LOCK = threading.Lock()
+LAUNCH_LOCK = threading.Lock()
+"""Held by whoever launches :func:`rollout_costs` (one Python thread at a time)."""
 
 
 def _select_threading_layer() -> None:
@@ -787,37 +790,6 @@ def elite_update(costs, P, n_elite, nbuf, kind, ar_coeff, sigma, mean, out_mean,
     return lam, n_used
 
 
-def optimise_phase(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, seed, step,
-                   phase, iterations, P, n_elite, params, dt, buf, nbuf, costs, out_mean,
-                   elite_idx, elite_cost, scratch):
-    """All I sampling passes of one phase at one control step: rollouts then elite update,
-    each pass around the previous pass's weighted mean, keys from (seed, step, pass, phase).
-
-    Writes U* into out_mean (H, 3); returns (lambda, elite used, pass index), where
-    elite used == 0 means that pass had no finite cost (out_mean is then undefined).
-    One Python thread at a time (the workqueue layer is not re-entrant). The loop is
-    in Python, not in a cached compiled caller of the parallel kernel: numba's cache
-    of such a caller, written by several processes compiling at once (a campaign's
-    workers), can be inconsistent and crash (numba issue 4807).
-    """
-    H = mean.shape[0]
-    npair = np.int64(pair_count(kind, H))
-    with _LAUNCH_LOCK:
-        m = mean.copy()
-        lam = np.nan
-        n_used = 0
-        for it in range(int(iterations)):
-            key = derive_key(int(seed), int(step), it, int(phase))
-            rollout_costs(model, x0, m, base, ref, wrap, W, R, sigma, kind, ar_coeff, key,
-                          npair, params, dt, buf, nbuf, costs)
-            lam, n_used = elite_update(costs, P, n_elite, nbuf, kind, ar_coeff, sigma, m,
-                                       out_mean, elite_idx, elite_cost, scratch)
-            if n_used == 0:
-                return lam, n_used, it
-            m[:, :] = out_mean
-        return lam, n_used, int(iterations) - 1
-
-
 @njit(cache=True)
 def rk4_point(model, x, u, dt, params, out):
     """One RK4 step of one state: x (9,) -> out (9,), input u (3,) [N m] held over dt [s]."""
@@ -850,6 +822,13 @@ def predict(model, x0, U, dt, params, out):
         out[0, j] = x0[j]
     for i in range(H - 1):
         rk4_point(model, out[i], U[i], dt, params, out[i + 1])
+
+
+def model_constants(model: str, params: QuadrotorParams) -> tuple[np.int64, np.ndarray]:
+    """(model code, params (4,) = J_xx, J_yy, J_zz [kg m^2], T_a [s]) as the compiled
+    functions take them, from a model name of :data:`MODEL_CODES`."""
+    return (np.int64(MODEL_CODES[model]),
+            np.array([params.J_xx, params.J_yy, params.J_zz, params.T_a]))
 
 
 def n_blocks(samples: int) -> int:

@@ -1,7 +1,9 @@
 """MCMPC: Monte Carlo model predictive control (method.md section 3, Table 1 Steps 0-5).
 
-The rollouts run in the compiled kernel (:mod:`rmcmpc.kernel`); this module
-holds the per-run memory (warm-start mean, step counter) and the interface.
+MCMPC is one :class:`rmcmpc.phase.SamplingPhase`, the nominal phase. This
+module also holds :class:`SamplingController`, what MCMPC and RMCMPC share
+around their phases: the configuration, the step counter, the measurement and
+the target over the horizon, and the interface.
 """
 
 from __future__ import annotations
@@ -12,59 +14,34 @@ from rmcmpc import kernel
 from rmcmpc.config import MCMPCConfig
 from rmcmpc.interface import Controller, ControllerError, Target, check_measurement, zero_target
 from rmcmpc.models import model_state_size
-from rmcmpc.sampling import derive_key, noise, noise_code
+from rmcmpc.phase import PHASE_NOMINAL, PHASE_SLIDING, SamplingPhase
+from rmcmpc.sampling import derive_key, noise
 
-PHASE_NOMINAL = 0
-PHASE_SLIDING = 1
-
-
-class _SamplingPass:
-    """Buffers and constants of one phase's sampling passes (one per controller phase)."""
-
-    def __init__(self, cfg: MCMPCConfig, W: np.ndarray, R: np.ndarray, wrap: bool) -> None:
-        H, P = cfg.horizon, cfg.samples
-        self.W = np.ascontiguousarray(W, dtype=np.float64)
-        self.R = np.ascontiguousarray(R, dtype=np.float64)
-        self.wrap = 1.0 if wrap else 0.0
-        self.buf, self.nbuf, self.costs = kernel.buffers(P, H, cfg.dtype)
-        self.out_mean = np.empty((H, 3))
-        self.scratch = np.empty((H, 3))
-        self.elite_idx = np.zeros(cfg.elite, dtype=np.int64)
-        self.elite_cost = np.zeros(cfg.elite)
-        self.lam = np.nan
-        self.n_used = 0
+__all__ = ["MCMPC", "PHASE_NOMINAL", "PHASE_SLIDING", "SamplingController"]
 
 
-class MCMPC(Controller):
-    """Monte Carlo MPC with the compiled kernel; ``MCMPC(MCMPCConfig(...))``.
+class SamplingController(Controller):
+    """The per-run memory and interface of the sampling controllers (MCMPC, RMCMPC).
 
-    Each step: I sampling passes around the warm-start mean M_n from the
-    measured state, elite average U_n*, command u(k) = U_n*[0], then the
-    shifted U_n* becomes the next mean.
+    Subclasses build their phases in ``__init__`` and write ``step`` from
+    :meth:`_begin_step` (measurement and target) and :meth:`_end_step`.
     """
 
-    name = "mcmpc"
+    config_type: type[MCMPCConfig] = MCMPCConfig
 
     def __init__(self, config: MCMPCConfig | None = None) -> None:
-        cfg = MCMPCConfig() if config is None else config
-        if not isinstance(cfg, MCMPCConfig):
-            raise TypeError(f"{type(self).__name__} needs an MCMPCConfig, got {type(cfg).__name__}")
+        cfg = self.config_type() if config is None else config
+        if not isinstance(cfg, self.config_type):
+            raise TypeError(f"{type(self).__name__} needs an {self.config_type.__name__}, "
+                            f"got {type(cfg).__name__}")
         self._cfg = cfg
-        self._model = np.int64(kernel.MODEL_CODES[cfg.model])
         self._nx = model_state_size(cfg.model)
-        p = cfg.params
-        self._params = np.array([p.J_xx, p.J_yy, p.J_zz, p.T_a])
-        self._kind = np.int64(noise_code(cfg.noise))
-        self._zeros_h3 = np.zeros((cfg.horizon, 3))
-        self._nominal = _SamplingPass(cfg, cfg.array("Q_n"), cfg.array("R_n"), wrap=True)
-        self._x9 = np.zeros(kernel.NX)
+        self._x9 = np.zeros(kernel.NX)  # the measured state x(k), padded for the kernel
         self._times = np.arange(cfg.horizon) * cfg.dt
         self._k = -1
         self._target: Target = zero_target
-        self._mean_n = np.zeros((cfg.horizon, 3))
         self._diag: dict[str, float | np.ndarray] = {}
 
-    # ---- interface -------------------------------------------------------
     @property
     def config(self) -> MCMPCConfig:
         """The configuration (frozen)."""
@@ -78,58 +55,28 @@ class MCMPC(Controller):
     def dt(self) -> float:
         return self._cfg.dt
 
-    def reset(self, x0: np.ndarray, t0: float = 0.0, target: Target = zero_target) -> None:
-        x = check_measurement(x0, self._nx)
-        self._target = target
-        self._t0 = float(t0)
-        self._k = 0
-        self._mean_n = np.zeros((self._cfg.horizon, 3))
-        self._x_reset = x.copy()
-        self._diag = {}
-
-    def step(self, t: float, x: np.ndarray) -> np.ndarray:
-        if self._k < 0:
-            raise ControllerError(f"{self.name}: call reset(x0, t0, target) before step()")
-        xm = check_measurement(x, self._nx)
-        ref = self._reference(t)
-        self._x9[: self._nx] = xm
-        u_n = self._optimise(PHASE_NOMINAL, self._nominal, self._mean_n, self._zeros_h3, ref)
-        if not np.all(np.isfinite(u_n[0])):
-            raise ControllerError(f"{self.name}: command is not finite at step {self._k}: {u_n[0]}")
-        self._diag = {
-            "u": u_n[0].copy(),
-            "u_n": u_n[0].copy(),
-            "lambda_n": float(self._nominal.lam),
-            "elite_costs_n": self._nominal.elite_cost[: self._nominal.n_used].copy(),
-            "step": float(self._k),
-        }
-        self._mean_n = _shift(u_n)
-        self._k += 1
-        return u_n[0].copy()
-
-    def diagnostics(self) -> dict[str, float | np.ndarray]:
-        return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self._diag.items()}
-
-    def describe(self) -> dict[str, object]:
-        cfg = self._cfg.to_dict()
-        return {
-            "name": self.name,
-            "preset": self._cfg.preset,
-            "sigma": self._cfg.sigma,
-            "iterations": self._cfg.iterations,
-            "config": cfg,
-        }
-
-    # ---- inspection (tests, references) -----------------------------------
     @property
     def step_index(self) -> int:
         """Index k of the next control step (0 right after reset)."""
         return self._k
 
-    @property
-    def mean_n(self) -> np.ndarray:
-        """Current warm-start mean M_n (H, 3) [N m] (a copy)."""
-        return self._mean_n.copy()
+    def reset(self, x0: np.ndarray, t0: float = 0.0, target: Target = zero_target) -> None:
+        check_measurement(x0, self._nx)
+        self._target = target
+        self._k = 0
+        self._diag = {}
+
+    def diagnostics(self) -> dict[str, float | np.ndarray]:
+        return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self._diag.items()}
+
+    def describe(self) -> dict[str, object]:
+        return {
+            "name": self.name,
+            "preset": self._cfg.preset,
+            "sigma": self._cfg.sigma,
+            "iterations": self._cfg.iterations,
+            "config": self._cfg.to_dict(),
+        }
 
     def noise(self, step: int, iteration: int, phase: int = PHASE_NOMINAL) -> np.ndarray:
         """Unit-variance noise e (P, H, 3) of one sampling pass, exactly as the kernel draws it."""
@@ -137,7 +84,20 @@ class MCMPC(Controller):
         return noise(derive_key(cfg.seed, step, iteration, phase), cfg.samples, cfg.horizon,
                      cfg.noise, cfg.ar_coeff)
 
-    # ---- internals ----------------------------------------------------------
+    def _begin_step(self, t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(x(k) (n_measured,), x_c(k+i) (H, 6)): the checked measurement, also written
+        into the kernel's start state, and the target at t + i dt, i = 0..H-1."""
+        if self._k < 0:
+            raise ControllerError(f"{self.name}: call reset(x0, t0, target) before step()")
+        xm = check_measurement(x, self._nx)
+        ref = self._reference(t)
+        self._x9[: self._nx] = xm
+        return xm, ref
+
+    def _check_command(self, u: np.ndarray) -> None:
+        if not np.all(np.isfinite(u)):
+            raise ControllerError(f"{self.name}: command is not finite at step {self._k}: {u}")
+
     def _reference(self, t: float) -> np.ndarray:
         t = float(t)
         if not np.isfinite(t):
@@ -155,29 +115,48 @@ class MCMPC(Controller):
             raise ControllerError(f"{self.name}: target is not finite at t = {t:.6g} s")
         return np.ascontiguousarray(ref)
 
-    def _optimise(self, phase: int, sp: _SamplingPass, mean: np.ndarray, base: np.ndarray,
-                  ref: np.ndarray) -> np.ndarray:
-        """I sampling passes of one phase from the measured state; returns U* (H, 3)."""
+
+class MCMPC(SamplingController):
+    """Monte Carlo MPC with the compiled kernel; ``MCMPC(MCMPCConfig(...))``.
+
+    Each step (method.md section 3, items 1-6): the nominal phase from the
+    measured state (I sampling passes around the warm-start mean M_n, elite
+    average U_n*), command u(k) = U_n*[0], then the shifted U_n* becomes the
+    next mean.
+    """
+
+    name = "mcmpc"
+
+    def __init__(self, config: MCMPCConfig | None = None) -> None:
+        super().__init__(config)
         cfg = self._cfg
-        lam, n_used, it = kernel.optimise_phase(
-            self._model, self._x9, mean, base, ref, sp.wrap, sp.W, sp.R, cfg.sigma, self._kind,
-            cfg.ar_coeff, np.int64(cfg.seed), np.int64(self._k), np.int64(phase),
-            np.int64(cfg.iterations), np.int64(cfg.samples), np.int64(cfg.elite), self._params,
-            cfg.dt, sp.buf, sp.nbuf, sp.costs, sp.out_mean, sp.elite_idx, sp.elite_cost, sp.scratch)
-        if n_used == 0:
-            which = "nominal" if phase == PHASE_NOMINAL else "sliding-mode"
-            raise ControllerError(
-                f"{self.name}: all {cfg.samples} {which} rollouts have non-finite costs at "
-                f"step {self._k} (sampling iteration {it}); the predicted state left the "
-                f"model's domain (|theta| -> 90 deg?)"
-            )
-        sp.lam, sp.n_used = float(lam), int(n_used)
-        return sp.out_mean.copy()
+        self._nominal = SamplingPhase(cfg, PHASE_NOMINAL, cfg.array("Q_n"), cfg.array("R_n"),
+                                      wrap=True, owner=self.name)
+        self._no_base = np.zeros((cfg.horizon, 3))
 
+    @property
+    def mean_n(self) -> np.ndarray:
+        """Current warm-start mean M_n (H, 3) [N m] (a copy)."""
+        return self._nominal.mean.copy()
 
-def _shift(U: np.ndarray) -> np.ndarray:
-    """Warm start (Eqs. 20-21): drop the first column, repeat the last."""
-    out = np.empty_like(U)
-    out[:-1] = U[1:]
-    out[-1] = U[-1]
-    return out
+    def reset(self, x0: np.ndarray, t0: float = 0.0, target: Target = zero_target) -> None:
+        super().reset(x0, t0, target)
+        self._nominal.reset()  # M_n = 0 (Eq. 22)
+
+    def step(self, t: float, x: np.ndarray) -> np.ndarray:
+        _, ref = self._begin_step(t, x)
+        # 2.-5. sample around M_n (Eqs. 18-19), roll out (Eq. 23), cost (Eq. 24),
+        #       elite, lambda and weighted mean U_n* (Eqs. 25-26); I passes
+        U_n = self._nominal.optimise(self._x9, self._no_base, ref, self._k)
+        u = U_n[0].copy()  # 6. apply u(k) = u_n*(k)
+        self._check_command(u)
+        self._diag = {
+            "u": u.copy(),
+            "u_n": u.copy(),
+            "lambda_n": self._nominal.lam,
+            "elite_costs_n": self._nominal.elite_costs(),
+            "step": float(self._k),
+        }
+        self._nominal.shift()  # 6./1. the next mean: U_n* shifted (Eqs. 20-21)
+        self._k += 1
+        return u

@@ -1,0 +1,124 @@
+"""One sampling phase of the paper's Table 1 (method.md sections 3-4), on the compiled kernel.
+
+MCMPC is one phase (the nominal phase, Steps 0-5); RMCMPC is two, the nominal
+phase and the sliding-mode phase (Steps 6-11), plus its nominal state. Per
+control step a phase:
+
+1. samples P input sequences around its mean, U^p = M + sigma e^p (Eqs. 18-19),
+2. rolls each out and costs it (Eq. 23 and Eq. 24; Eqs. 27-29 for the
+   sliding-mode phase), both in :func:`rmcmpc.kernel.rollout_costs`,
+3. selects the P* elite, weights them and averages (Eqs. 25-26, 32), in
+   :func:`rmcmpc.kernel.elite_update`,
+4. iterates 1-3 I times, each pass around the previous pass's U*, and
+5. shifts U* by one as the next step's mean (warm start, Eqs. 20-21; the mean
+   is zero at k = 0, Eq. 22).
+
+:mod:`rmcmpc.reference` computes the same in plain numpy, step by step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rmcmpc import kernel
+from rmcmpc.config import MCMPCConfig
+from rmcmpc.interface import ControllerError
+from rmcmpc.sampling import derive_key, noise_code, pair_count
+
+#: The phase index in the noise keys (method.md section 8): 0 nominal, 1 sliding-mode.
+PHASE_NOMINAL = 0
+PHASE_SLIDING = 1
+
+
+class SamplingPhase:
+    """One phase's mean, cost weights and work arrays; ``optimise`` then ``shift`` per step.
+
+    W (6, 6), R (3, 3): the state and input weights of the phase's cost (the
+    nominal phase: Q_n, R_n; the sliding-mode phase: S_n^T Q_s S_n, R_s);
+    wrap: wrap the angle errors to (-pi, pi] (nominal phase only); owner:
+    the controller's name, for error messages.
+    """
+
+    def __init__(self, cfg: MCMPCConfig, phase: int, W: np.ndarray, R: np.ndarray, wrap: bool,
+                 owner: str) -> None:
+        H, P = cfg.horizon, cfg.samples
+        self.cfg = cfg
+        self.phase = phase
+        self.label = "nominal" if phase == PHASE_NOMINAL else "sliding-mode"
+        self.owner = owner
+        self.model, self.params = kernel.model_constants(cfg.model, cfg.params)
+        self.kind = np.int64(noise_code(cfg.noise))
+        self.npair = np.int64(pair_count(self.kind, H))
+        self.W = np.ascontiguousarray(W, dtype=np.float64)
+        self.R = np.ascontiguousarray(R, dtype=np.float64)
+        self.wrap = 1.0 if wrap else 0.0
+        self.buf, self.nbuf, self.costs = kernel.buffers(P, H, cfg.dtype)
+        self.U = np.empty((H, 3))  # U* of the last pass
+        self.scratch = np.empty((H, 3))
+        self.elite_idx = np.zeros(cfg.elite, dtype=np.int64)
+        self.elite_cost = np.zeros(cfg.elite)
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero mean before the first step, M = 0 at k = 0 (Eq. 22)."""
+        self.mean = np.zeros((self.cfg.horizon, 3))
+        self.lam = np.nan
+        self.n_used = 0
+
+    def optimise(self, x0: np.ndarray, base: np.ndarray, ref: np.ndarray, step: int) -> np.ndarray:
+        """U* (H, 3) [N m] of control step ``step``: I sampling passes from state x0 (9,).
+
+        base (H, 3): the input added to every sample (zero for the nominal
+        phase, U_n* for the sliding-mode phase, Eq. 29); ref (H, 6): what the
+        predicted states are compared with (x_c, Eq. 24; the nominal
+        prediction x_n, Eq. 28). The loop is in Python, not in a cached
+        compiled caller of the parallel kernel: numba's cache of such a
+        caller, written by several processes compiling at once (a campaign's
+        workers), can be inconsistent and crash (numba issue 4807).
+        """
+        with kernel.LAUNCH_LOCK:  # the workqueue layer is not re-entrant
+            mean = self.mean.copy()
+            for it in range(self.cfg.iterations):  # iterate I passes (method.md section 3)
+                key = derive_key(self.cfg.seed, step, it, self.phase)
+                self._sample_roll_out_and_cost(x0, mean, base, ref, key)
+                self._select_weight_and_average(mean, step, it)
+                mean[:, :] = self.U  # the next pass samples around this pass's U*
+        return self.U.copy()
+
+    def _sample_roll_out_and_cost(self, x0: np.ndarray, mean: np.ndarray, base: np.ndarray,
+                                  ref: np.ndarray, key: np.uint64) -> None:
+        """U^p = M + sigma e^p (Eqs. 18-19), rollouts (Eq. 23/29), costs J^p (Eq. 24/27)."""
+        cfg = self.cfg
+        kernel.rollout_costs(self.model, x0, mean, base, ref, self.wrap, self.W, self.R,
+                             cfg.sigma, self.kind, cfg.ar_coeff, key, self.npair, self.params,
+                             cfg.dt, self.buf, self.nbuf, self.costs)
+
+    def _select_weight_and_average(self, mean: np.ndarray, step: int, it: int) -> None:
+        """Elite P*, lambda (Eq. 26), weights exp(-J/lambda), U* (Eq. 25; Eq. 32)."""
+        cfg = self.cfg
+        lam, n_used = kernel.elite_update(
+            self.costs, np.int64(cfg.samples), np.int64(cfg.elite), self.nbuf, self.kind,
+            cfg.ar_coeff, cfg.sigma, mean, self.U, self.elite_idx, self.elite_cost, self.scratch)
+        if n_used == 0:
+            raise ControllerError(
+                f"{self.owner}: all {cfg.samples} {self.label} rollouts have non-finite costs at "
+                f"step {step} (sampling iteration {it}); the predicted state left the "
+                f"model's domain (|theta| -> 90 deg?)"
+            )
+        self.lam, self.n_used = float(lam), int(n_used)
+
+    def shift(self) -> None:
+        """Warm start (Eqs. 20-21): the next mean is U* without its first row, last repeated."""
+        self.mean = shift(self.U)
+
+    def elite_costs(self) -> np.ndarray:
+        """The last pass's elite costs, lowest first (a copy)."""
+        return self.elite_cost[: self.n_used].copy()
+
+
+def shift(U: np.ndarray) -> np.ndarray:
+    """Drop the first row of U (H, 3), repeat the last (Eqs. 20-21)."""
+    out = np.empty_like(U)
+    out[:-1] = U[1:]
+    out[-1] = U[-1]
+    return out
