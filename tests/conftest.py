@@ -10,7 +10,11 @@ from pathlib import Path
 
 import pytest
 
-from plant_fmu.build import build_fmu
+pytest.register_assert_rewrite("raw_fmu")
+
+from raw_fmu import Unzipped, unzip  # noqa: E402
+
+from plant_fmu.build import build_fmu  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -23,3 +27,15 @@ def quadrotor_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def quadrotor_fmu3(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Path of ``Quadrotor-fmi3.fmu`` (FMI 3.0 build) built once per test session."""
     return build_fmu(tmp_path_factory.mktemp("plant_fmu3"), fmi_version=3)
+
+
+@pytest.fixture(scope="session")
+def unzipped(quadrotor_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> Unzipped:
+    """The FMI 2.0 FMU extracted once: (folder, model description, name -> value reference)."""
+    return unzip(quadrotor_fmu, tmp_path_factory.mktemp("quadrotor_unzipped"))
+
+
+@pytest.fixture(scope="session")
+def unzipped3(quadrotor_fmu3: Path, tmp_path_factory: pytest.TempPathFactory) -> Unzipped:
+    """The FMI 3.0 FMU extracted once: (folder, model description, name -> value reference)."""
+    return unzip(quadrotor_fmu3, tmp_path_factory.mktemp("quadrotor3_unzipped"))

@@ -15,21 +15,11 @@ import math
 import multiprocessing
 import os
 import random
-from ctypes import byref
-from pathlib import Path
 
 import pytest
-from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Slave,
-    calloc,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-    free,
-)
+from fmpy.fmi2 import FMU2Slave
+from raw_fmu import Unzipped, fmi2_callbacks
 
 CHILDREN = 12
 SEQUENCES_PER_CHILD = 25  # 300 sequences in all
@@ -119,13 +109,7 @@ def _child(folder: str, guid: str, ident: str, n_vars: int, seed: int) -> None:
         log.append(message)
         del log[:-50]
 
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    from fmpy.logging import addLoggerProxy
-
-    addLoggerProxy(byref(callbacks))
+    callbacks = fmi2_callbacks(logger)
     for i in range(SEQUENCES_PER_CHILD):
         rng = random.Random(seed * 1000 + i)
         fmu = FMU2Slave(guid=guid, unzipDirectory=folder, modelIdentifier=ident,
@@ -135,11 +119,8 @@ def _child(folder: str, guid: str, ident: str, n_vars: int, seed: int) -> None:
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
-def test_random_fmi_call_sequences_neither_crash_nor_hang(
-    quadrotor_fmu: Path, tmp_path: Path
-) -> None:
-    folder = extract(str(quadrotor_fmu), str(tmp_path / "unzipped"))
-    md = read_model_description(str(quadrotor_fmu))
+def test_random_fmi_call_sequences_neither_crash_nor_hang(unzipped: Unzipped) -> None:
+    folder, md, _ = unzipped
     n_vars = len(md.modelVariables)
     assert md.modelVariables[-1].name == "n_substeps"  # _sequence aims op 4 at it
     ctx = multiprocessing.get_context("fork")

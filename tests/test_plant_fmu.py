@@ -24,23 +24,20 @@ import subprocess
 import sys
 import zipfile
 from collections.abc import Callable
-from ctypes import byref
 from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Slave,
-    calloc,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-    free,
+from fmpy.fmi2 import FMU2Slave
+from raw_fmu import (
+    FMI_ERROR,
+    assert_fmpy_compile_rebuilds,
+    assert_fmpy_validates,
+    expect_error,
+    fmi2_callbacks,
 )
-from fmpy.logging import addLoggerProxy
 from scipy.integrate import solve_ivp
 
 from plant_fmu import build as plant_build
@@ -53,7 +50,6 @@ OUTPUTS = (
     "phi", "theta", "psi", "omega_x", "omega_y", "omega_z", "tau_x", "tau_y", "tau_z",
 )  # fmt: skip
 INITIAL = ("phi_0", "theta_0", "psi_0", "omega_x_0", "omega_y_0", "omega_z_0")
-FMI2_ERROR = 3
 
 # method.md section 1 / Table 2 defaults.
 SPEC_PARAMETERS = {"J_xx": 0.010, "J_yy": 0.011, "J_zz": 0.015, "T_a": 0.02}
@@ -111,15 +107,6 @@ def reference_trajectory(x0: np.ndarray, times: np.ndarray, p: dict[str, float])
 # ------------------------------------------------------------- FMU driver
 
 
-@pytest.fixture(scope="session")
-def unzipped(quadrotor_fmu: Path, tmp_path_factory: pytest.TempPathFactory):
-    """The FMU extracted once: (folder, model description, name -> value reference)."""
-    folder = extract(str(quadrotor_fmu), str(tmp_path_factory.mktemp("quadrotor_unzipped")))
-    md = read_model_description(str(quadrotor_fmu))
-    vrs = {v.name: v.valueReference for v in md.modelVariables}
-    return folder, md, vrs
-
-
 class Plant:
     """fmpy's FMU2Slave around one instance, with the log messages captured."""
 
@@ -133,11 +120,7 @@ class Plant:
         def logger(_env, _name, status, _category, message) -> None:
             self.log.append(message.decode("utf-8"))
 
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(callbacks))
+        callbacks = fmi2_callbacks(logger)
         self.fmu = FMU2Slave(
             guid=guid or md.guid,
             unzipDirectory=folder,
@@ -198,18 +181,6 @@ def start_values(x0=X0, **extra) -> dict[str, float | int]:
     return {**dict(zip(INITIAL, x0, strict=True)), **extra}
 
 
-def expect_error(p: Plant, call: Callable[[], object], pattern: str) -> str:
-    """Run ``call``; it must return fmi2Error and log a message matching ``pattern``."""
-    n = len(p.log)
-    with pytest.raises(FMICallException) as info:
-        call()
-    assert info.value.status == FMI2_ERROR
-    new = p.log[n:]
-    matching = [m for m in new if re.search(pattern, m)]
-    assert matching, f"no log message matches {pattern!r}; got {new}"
-    return matching[0]
-
-
 # ------------------------------------------------------------- build
 
 
@@ -221,14 +192,7 @@ def test_build_is_warning_free_and_deterministic(quadrotor_fmu: Path, tmp_path: 
 
 
 def test_fmpy_validate_reports_no_problems(quadrotor_fmu: Path) -> None:
-    from fmpy.validation import validate_fmu
-
-    assert validate_fmu(str(quadrotor_fmu)) == []
-    proc = subprocess.run(
-        [sys.executable, "-m", "fmpy.cli", "validate", str(quadrotor_fmu)],
-        capture_output=True, text=True, check=False,
-    )  # fmt: skip
-    assert proc.returncode == 0 and "No problems found" in proc.stdout
+    assert_fmpy_validates(quadrotor_fmu)
 
 
 def test_fmu_archive_contents(quadrotor_fmu: Path) -> None:
@@ -560,7 +524,7 @@ def test_euler_singularity_is_an_error_and_keeps_the_last_good_state(plant: Plan
         for _ in range(100):
             last_good = plant.outputs()
             plant.step(dt)
-    assert info.value.status == FMI2_ERROR
+    assert info.value.status == FMI_ERROR
     assert any(
         re.search(r"fmi2DoStep: step from t = .* theta = -?\d+(\.\d+)? deg reaches the Euler-angle "
                   r"singularity \(\|theta\| >= 89\.9 deg\).*state stays at t", m)
@@ -729,22 +693,5 @@ def test_ensure_fmu_builds_only_when_needed(tmp_path: Path) -> None:
 def test_fmpy_compile_rebuilds_the_binary_from_sources(
     quadrotor_fmu: Path, unzipped, tmp_path: Path
 ) -> None:
-    if shutil.which("cmake") is None:
-        pytest.skip("cmake is not installed (fmpy compile needs it)")
-    from fmpy.build import build_platform_binary
-
-    folder = tmp_path / "unzipped"
-    zipfile.ZipFile(quadrotor_fmu).extractall(folder)
-    shutil.rmtree(folder / "binaries")
-    (tmp_path / "cmake").mkdir()
-    build_platform_binary(folder.resolve(), build_dir=tmp_path / "cmake")
-    assert (folder / "binaries" / "linux64" / "Quadrotor.so").is_file()
-
-    times = np.arange(0, 51) * 0.01
-    results = []
-    for where in (unzipped, (str(folder), *unzipped[1:])):
-        p = Plant(where)
-        p.start(start_values(n_substeps=4))
-        results.append(p.run(times))
-        p.close()
-    np.testing.assert_allclose(results[1], results[0], rtol=0, atol=1e-12)
+    assert_fmpy_compile_rebuilds(quadrotor_fmu, unzipped, Plant, "linux64",
+                                 start_values(n_substeps=4), tmp_path)

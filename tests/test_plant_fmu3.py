@@ -18,19 +18,18 @@ from __future__ import annotations
 
 import math
 import re
-import shutil
 import subprocess
 import sys
 import zipfile
-from collections.abc import Callable
 from ctypes import byref, c_size_t
 from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
+from raw_fmu import FMI_ERROR, assert_fmpy_compile_rebuilds, assert_fmpy_validates, expect_error
 from test_plant_fmu import (
     INPUTS,
     OUTPUTS,
@@ -43,24 +42,6 @@ from test_plant_fmu import (
 )
 
 from plant_fmu.build import QUADROTOR, build_model, ensure_fmu
-
-FMI_ERROR = 3
-
-
-@pytest.fixture(scope="session")
-def unzipped3(quadrotor_fmu3: Path, tmp_path_factory: pytest.TempPathFactory):
-    """The FMI 3.0 FMU extracted once: (folder, model description, name -> value reference)."""
-    folder = extract(str(quadrotor_fmu3), str(tmp_path_factory.mktemp("quadrotor3_unzipped")))
-    md = read_model_description(str(quadrotor_fmu3))
-    return folder, md, {v.name: v.valueReference for v in md.modelVariables}
-
-
-@pytest.fixture(scope="session")
-def unzipped2(quadrotor_fmu: Path, tmp_path_factory: pytest.TempPathFactory):
-    """The FMI 2.0 FMU extracted once (as ``test_plant_fmu.unzipped``)."""
-    folder = extract(str(quadrotor_fmu), str(tmp_path_factory.mktemp("quadrotor2_unzipped")))
-    md = read_model_description(str(quadrotor_fmu))
-    return folder, md, {v.name: v.valueReference for v in md.modelVariables}
 
 
 class Plant2(Plant):
@@ -130,23 +111,12 @@ def plant3(unzipped3):
 
 
 @pytest.fixture
-def both(unzipped2, unzipped3):
+def both(unzipped, unzipped3):
     """One FMI 2.0 and one FMI 3.0 instance, keyed by version."""
-    plants = {2: Plant2(unzipped2), 3: Plant3(unzipped3)}
+    plants = {2: Plant2(unzipped), 3: Plant3(unzipped3)}
     yield plants
     for p in plants.values():
         p.close()
-
-
-def expect_error(p, call: Callable[[], object], pattern: str) -> str:
-    """Run ``call``; it must return Error and log a message matching ``pattern``."""
-    n = len(p.log)
-    with pytest.raises(FMICallException) as info:
-        call()
-    assert info.value.status == FMI_ERROR
-    matching = [m for m in p.log[n:] if re.search(pattern, m)]
-    assert matching, f"no log message matches {pattern!r}; got {p.log[n:]}"
-    return matching[0]
 
 
 def same_message(messages: dict[int, str]) -> None:
@@ -169,12 +139,7 @@ def test_build_is_warning_free_and_deterministic(quadrotor_fmu3: Path, tmp_path:
 
 def test_fmpy_validate_reports_no_problems(quadrotor_fmu3: Path) -> None:
     """(The FMI 2.0 build: test_plant_fmu.test_fmpy_validate_reports_no_problems.)"""
-    from fmpy.validation import validate_fmu
-
-    assert validate_fmu(str(quadrotor_fmu3)) == []
-    proc = subprocess.run([sys.executable, "-m", "fmpy.cli", "validate", str(quadrotor_fmu3)],
-                          capture_output=True, text=True, check=False)  # fmt: skip
-    assert proc.returncode == 0 and "No problems found" in proc.stdout
+    assert_fmpy_validates(quadrotor_fmu3)
 
 
 def test_archive_contents(quadrotor_fmu3: Path) -> None:
@@ -237,24 +202,8 @@ def test_ensure_fmu_keeps_both_builds_apart(tmp_path: Path) -> None:
 def test_fmpy_compile_rebuilds_the_binary_from_sources(
     quadrotor_fmu3: Path, unzipped3, tmp_path: Path
 ) -> None:
-    if shutil.which("cmake") is None:
-        pytest.skip("cmake is not installed (fmpy compile needs it)")
-    from fmpy.build import build_platform_binary
-
-    folder = tmp_path / "unzipped"
-    zipfile.ZipFile(quadrotor_fmu3).extractall(folder)
-    shutil.rmtree(folder / "binaries")
-    (tmp_path / "cmake").mkdir()
-    build_platform_binary(folder.resolve(), build_dir=tmp_path / "cmake")  # buildDescription.xml
-    assert (folder / "binaries" / "x86_64-linux" / "Quadrotor.so").is_file()
-    times = np.arange(0, 51) * 0.01
-    results = []
-    for where in (unzipped3, (str(folder), *unzipped3[1:])):
-        p = Plant3(where)
-        p.start(start_values(n_substeps=4))
-        results.append(p.run(times))
-        p.close()
-    np.testing.assert_allclose(results[1], results[0], rtol=0, atol=1e-12)
+    assert_fmpy_compile_rebuilds(quadrotor_fmu3, unzipped3, Plant3, "x86_64-linux",
+                                 start_values(n_substeps=4), tmp_path)  # buildDescription.xml
 
 
 def test_command_line_builds_fmi3(tmp_path: Path) -> None:
