@@ -110,6 +110,9 @@ def reference_trajectory(x0: np.ndarray, times: np.ndarray, p: dict[str, float])
 class Plant:
     """fmpy's FMU2Slave around one instance, with the log messages captured."""
 
+    # fmpy's names of the typed calls (FMU3Slave's in Plant3)
+    SET_REAL, SET_INTEGER, GET_REAL = "setReal", "setInteger", "getReal"
+
     def __init__(
         self, unzipped, name: str = "plant", guid: str | None = None, log: list[str] | None = None
     ) -> None:
@@ -134,9 +137,9 @@ class Plant:
     def set_parameters(self, values: dict[str, float | int]) -> None:
         for name, value in values.items():
             if name == "n_substeps":
-                self.fmu.setInteger([self.vr[name]], [int(value)])
+                getattr(self.fmu, self.SET_INTEGER)([self.vr[name]], [int(value)])
             else:
-                self.fmu.setReal([self.vr[name]], [float(value)])
+                getattr(self.fmu, self.SET_REAL)([self.vr[name]], [float(value)])
 
     def start(self, values: dict[str, float | int] | None = None, stop_time=None) -> None:
         """Setup, set start values, initialise; at t = 0."""
@@ -147,10 +150,11 @@ class Plant:
         self.time = 0.0
 
     def set_inputs(self, u, d) -> None:
-        self.fmu.setReal([self.vr[n] for n in INPUTS], [*map(float, u), *map(float, d)])
+        values = [*map(float, u), *map(float, d)]
+        getattr(self.fmu, self.SET_REAL)([self.vr[n] for n in INPUTS], values)
 
     def outputs(self) -> np.ndarray:
-        return np.array(self.fmu.getReal([self.vr[n] for n in OUTPUTS]))
+        return np.array(getattr(self.fmu, self.GET_REAL)([self.vr[n] for n in OUTPUTS]))
 
     def step(self, dt: float) -> None:
         self.fmu.doStep(self.time, dt)

@@ -31,7 +31,6 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
 from raw_fmu import FMI_ERROR, assert_fmpy_compile_rebuilds, assert_fmpy_validates, expect_error
 from test_plant_fmu import (
-    INPUTS,
     OUTPUTS,
     REPO,
     SPEC_PARAMETERS,
@@ -59,6 +58,8 @@ class Plant3(Plant):
     """fmpy's FMU3Slave around one instance, with the log messages captured;
     ``Plant``'s stepping with the FMI 3.0 calls."""
 
+    SET_REAL, SET_INTEGER, GET_REAL = "setFloat64", "setInt32", "getFloat64"
+
     def __init__(self, unzipped, name: str = "plant", token: str | None = None,
                  log: list[str] | None = None, **instantiate: object) -> None:  # fmt: skip
         folder, md, vrs = unzipped
@@ -77,13 +78,6 @@ class Plant3(Plant):
         self.fmu.instantiate(logMessage=logger, **instantiate)
         self.time = 0.0
 
-    def set_parameters(self, values: dict[str, float | int]) -> None:
-        for name, value in values.items():
-            if name == "n_substeps":
-                self.fmu.setInt32([self.vr[name]], [int(value)])
-            else:
-                self.fmu.setFloat64([self.vr[name]], [float(value)])
-
     def begin(self, stop_time: float | None = None) -> None:
         self.fmu.enterInitializationMode(startTime=0.0, stopTime=stop_time)
 
@@ -95,12 +89,6 @@ class Plant3(Plant):
         self.begin(stop_time)
         self.finish()
         self.time = 0.0
-
-    def set_inputs(self, u, d) -> None:
-        self.fmu.setFloat64([self.vr[n] for n in INPUTS], [*map(float, u), *map(float, d)])
-
-    def outputs(self) -> np.ndarray:
-        return np.array(self.fmu.getFloat64([self.vr[n] for n in OUTPUTS]))
 
 
 @pytest.fixture
@@ -240,6 +228,7 @@ def test_trajectories_equal_the_fmi2_build_to_the_last_bit(both) -> None:
     assert np.abs(out[3][:101, :3] - ref[:, :3]).max() < 1e-6  # fmt: skip
 
 
+# The FMI 3.0 twin of test_plant_fmu's two FMU-state tests, alike on purpose (fmi3 call names).
 def test_fmu_state_and_serialization(unzipped3) -> None:
     dt = 0.005
     a = Plant3(unzipped3, name="a")
