@@ -1,4 +1,5 @@
-"""What every benchmark prints beside its figures: the CPU model and the load.
+"""What the benchmarks share: the CPU model and the load they print beside
+their figures, and the sizes every step-time benchmark takes.
 
 The benchmarks are scripts run from anywhere (``python benchmarks/X.py``), so
 Python puts this folder on the path and ``from machine import cpu_model`` works.
@@ -6,6 +7,7 @@ Python puts this folder on the path and ``from machine import cpu_model`` works.
 
 from __future__ import annotations
 
+import argparse
 import os
 from pathlib import Path
 
@@ -24,3 +26,16 @@ def cpu_model() -> str:
 def loadavg() -> str:
     """The 1, 5, 15 min load averages as text."""
     return " ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
+def sampling_parser(description: str, steps: int, warmup: int) -> argparse.ArgumentParser:
+    """A parser with the options of a sampling controller's step-time benchmark:
+    ``--threads`` (2), ``--samples`` P (500), ``--horizon`` H (100), and the control
+    steps ``--steps`` timed after ``--warmup`` untimed ones (the defaults given)."""
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--samples", type=int, default=500)
+    ap.add_argument("--horizon", type=int, default=100)
+    ap.add_argument("--steps", type=int, default=steps)
+    ap.add_argument("--warmup", type=int, default=warmup)
+    return ap

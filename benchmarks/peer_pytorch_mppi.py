@@ -15,7 +15,6 @@ JSON line per controller and the ratio of their step times.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -23,6 +22,7 @@ import sys
 import time
 
 import numpy as np
+from machine import sampling_parser  # (this folder is on the path)
 
 
 def torch_rk4_dynamics(params, dt: float):
@@ -114,12 +114,7 @@ def measure(threads: int, samples: int, horizon: int, steps: int, warmup: int,
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--samples", type=int, default=500)
-    ap.add_argument("--horizon", type=int, default=100)
-    ap.add_argument("--steps", type=int, default=100)
-    ap.add_argument("--warmup", type=int, default=10)
+    ap = sampling_parser(__doc__.splitlines()[0], steps=100, warmup=10)
     args = ap.parse_args(argv)
     print(f"load average {os.getloadavg()}")
     results = measure(args.threads, args.samples, args.horizon, args.steps, args.warmup)

@@ -34,7 +34,6 @@ and the end (the machine may be shared). JSON lines follow the table.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import re
@@ -48,7 +47,7 @@ import rmcmpc.vector_width  # noqa: F401  (before numba: 512-bit vectors on AVX-
 
 # isort: split
 import numpy as np
-from machine import cpu_model, loadavg  # noqa: E402  (this folder is on the path)
+from machine import cpu_model, loadavg, sampling_parser  # noqa: E402  (this folder is on the path)
 
 HERE = Path(__file__).resolve().parent
 TARGETS = {("rmcmpc", 3): 2.0, ("mcmpc", 3): 1.0, ("rmcmpc", 1): 1.2, ("mcmpc", 1): 0.6}
@@ -206,12 +205,7 @@ def elite_time(samples: int, horizon: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--samples", type=int, default=500)
-    ap.add_argument("--horizon", type=int, default=100)
-    ap.add_argument("--steps", type=int, default=200)
-    ap.add_argument("--warmup", type=int, default=20)
+    ap = sampling_parser(__doc__.splitlines()[0], steps=200, warmup=20)
     ap.add_argument("--no-peer", action="store_true", help="skip pytorch-mppi")
     args = ap.parse_args(argv)
     P, H = args.samples, args.horizon

@@ -23,7 +23,6 @@ threading layer (default: the one rmcmpc.kernel selects).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
@@ -31,6 +30,7 @@ import sys
 import time
 
 import numpy as np
+from machine import sampling_parser  # (this folder is on the path)
 
 _FRESH = r"""
 import time, sys
@@ -95,13 +95,8 @@ def _kernel_cpu(model: str, samples: int, horizon: int, n: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--samples", type=int, default=500)
-    ap.add_argument("--horizon", type=int, default=100)
+    ap = sampling_parser(__doc__.splitlines()[0], steps=300, warmup=30)
     ap.add_argument("--iterations", type=int, default=1)
-    ap.add_argument("--steps", type=int, default=300)
-    ap.add_argument("--warmup", type=int, default=30)
     ap.add_argument("--no-fresh", action="store_true", help="skip the fresh-process measurement")
     ap.add_argument("--layer", choices=("default", "omp", "workqueue", "tbb"),
                     help="numba threading layer (set before the first parallel call)")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +40,17 @@ def csv_without_compute_time(path: Path) -> tuple[list[str], list[str]]:
     keep = [i for i, name in enumerate(header) if name != "compute_time"]
     rows = [",".join(line.split(",")[i] for i in keep) for line in lines]
     return header, rows
+
+
+def cli_per_build(fmus: dict[int, Path], tmp_path: Path, args: list[str],
+                  read: Callable[[Path], object]) -> dict[int, object]:
+    """``cosim ARGS --plant FMU --out DIR`` for each build: ``read(DIR)`` by FMI version."""
+    got = {}
+    for version, fmu in fmus.items():
+        out = tmp_path / f"{args[0]}{version}"
+        assert main([*args, "--plant", str(fmu), "--out", str(out)]) == 0
+        got[version] = read(out)
+    return got
 
 
 def as_fmi3(text: str) -> str:
@@ -73,13 +85,9 @@ def identity_with(**changes: dict) -> PlantMap:
 def test_cosim_run_equals_the_fmi2_run_bit_for_bit(
     fmus: dict[int, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    rows = {}
-    for version, fmu in fmus.items():
-        out = tmp_path / f"fmi{version}"
-        args = ["run", "--controller", "lqr", "--condition", "2", "--duration", "0.5",
-                "--plant", str(fmu), "--out", str(out)]  # fmt: skip
-        assert main(args) == 0
-        rows[version] = csv_without_compute_time(out / RESULT_CSV)
+    rows = cli_per_build(fmus, tmp_path, ["run", "--controller", "lqr", "--condition", "2",
+                                          "--duration", "0.5"],
+                         lambda out: csv_without_compute_time(out / RESULT_CSV))
     capsys.readouterr()
     assert rows[3] == rows[2]
     header, lines = rows[3]
@@ -112,12 +120,9 @@ def test_table_and_campaign_take_an_fmi3_plant(
     from cosim.campaign_grid import expand
     from cosim.experiment import run_spec
 
-    tables = {}
-    for version, fmu in fmus.items():
-        out = tmp_path / f"table{version}"
-        assert main(["table", "--conditions", "1", "--controllers", "lqr", "--duration", "0.1",
-                     "--plant", str(fmu), "--out", str(out)]) == 0  # fmt: skip
-        tables[version] = (out / "table.csv").read_text()
+    tables = cli_per_build(fmus, tmp_path, ["table", "--conditions", "1", "--controllers", "lqr",
+                                            "--duration", "0.1"],
+                           lambda out: (out / "table.csv").read_text())
     capsys.readouterr()
     assert tables[3] == tables[2]
 
