@@ -43,7 +43,7 @@ class SideBySide(Controller):
         self.native, self.fmu, self.name = native, fmu, native.name
         self.times: list[tuple[float, float]] = []
 
-    @property
+    @property  # forwarding properties (the Controller interface), as OneStepDelay's
     def n_measured(self) -> int:
         return self.native.n_measured
 

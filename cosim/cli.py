@@ -234,6 +234,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="cosim", description="RMCMPC quadrotor attitude control in FMI "
                      "co-simulation (Masuda and Uchiyama, Actuators 2024).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    # Each subcommand declares its options in full (alike in shape on purpose: defaults and
+    # help differ per command); the groups they share are the _add_*_options helpers.
 
     run = sub.add_parser("run", help="one closed-loop run: indices, result.csv, run.json, "
                          "attitude.png")

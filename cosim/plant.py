@@ -412,6 +412,18 @@ def coerce_start(var: ModelVariable, value: Any) -> float | int | bool | None:
     return None
 
 
+def plant_inputs(u: Any, d: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The commanded moments ``u`` and the disturbance ``d`` [N m] as float
+    arrays (3,); a ValueError for another shape or a non-finite value."""
+    u = np.asarray(u, dtype=float)
+    d = np.asarray(d, dtype=float)
+    if u.shape != (3,) or d.shape != (3,):
+        raise ValueError(f"u and d must have shape (3,), got {u.shape} and {d.shape}")
+    if not (np.isfinite(u).all() and np.isfinite(d).all()):
+        raise ValueError(f"non-finite plant input: u = {u!r}, d = {d!r}")
+    return u, d
+
+
 class FmuPlant:
     """A plant FMU stepped by the master, in SI and in our names.
 
@@ -786,12 +798,7 @@ class FmuPlant:
         (:meth:`require` with ``disturbance=True`` reports it at load time).
         """
         self._check_running()
-        u = np.asarray(u, dtype=float)
-        d = np.asarray(d, dtype=float)
-        if u.shape != (3,) or d.shape != (3,):
-            raise ValueError(f"u and d must have shape (3,), got {u.shape} and {d.shape}")
-        if not (np.isfinite(u).all() and np.isfinite(d).all()):
-            raise ValueError(f"non-finite plant input: u = {u!r}, d = {d!r}")
+        u, d = plant_inputs(u, d)
         si = self._si_in
         si[:3] = u
         if self._disturbances:

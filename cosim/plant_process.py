@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.plant import FmuPlant, PlantLoadError, PlantRuntimeError
+from cosim.plant import FmuPlant, PlantLoadError, PlantRuntimeError, plant_inputs
 
 PLANT_PROCESS_MODES = ("isolated", "inprocess")
 """Values of ``--plant-process``."""
@@ -238,12 +238,7 @@ class IsolatedPlant:
         """Hold ``u`` and ``d`` [N m], each (3,), for the next :meth:`do_step`
         (sent with it; checked there by the worker's plant)."""
         self._check_running()
-        u = np.asarray(u, dtype=float)
-        d = np.asarray(d, dtype=float)
-        if u.shape != (3,) or d.shape != (3,):
-            raise ValueError(f"u and d must have shape (3,), got {u.shape} and {d.shape}")
-        if not (np.isfinite(u).all() and np.isfinite(d).all()):
-            raise ValueError(f"non-finite plant input: u = {u!r}, d = {d!r}")
+        u, d = plant_inputs(u, d)
         self._u[:] = u
         self._d[:] = d
 
