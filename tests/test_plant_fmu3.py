@@ -18,21 +18,19 @@ from __future__ import annotations
 
 import math
 import re
-import shutil
 import subprocess
 import sys
 import zipfile
-from collections.abc import Callable
 from ctypes import byref, c_size_t
 from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
+from raw_fmu import FMI_ERROR, assert_fmpy_compile_rebuilds, assert_fmpy_validates, expect_error
 from test_plant_fmu import (
-    INPUTS,
     OUTPUTS,
     REPO,
     SPEC_PARAMETERS,
@@ -43,24 +41,6 @@ from test_plant_fmu import (
 )
 
 from plant_fmu.build import QUADROTOR, build_model, ensure_fmu
-
-FMI_ERROR = 3
-
-
-@pytest.fixture(scope="session")
-def unzipped3(quadrotor_fmu3: Path, tmp_path_factory: pytest.TempPathFactory):
-    """The FMI 3.0 FMU extracted once: (folder, model description, name -> value reference)."""
-    folder = extract(str(quadrotor_fmu3), str(tmp_path_factory.mktemp("quadrotor3_unzipped")))
-    md = read_model_description(str(quadrotor_fmu3))
-    return folder, md, {v.name: v.valueReference for v in md.modelVariables}
-
-
-@pytest.fixture(scope="session")
-def unzipped2(quadrotor_fmu: Path, tmp_path_factory: pytest.TempPathFactory):
-    """The FMI 2.0 FMU extracted once (as ``test_plant_fmu.unzipped``)."""
-    folder = extract(str(quadrotor_fmu), str(tmp_path_factory.mktemp("quadrotor2_unzipped")))
-    md = read_model_description(str(quadrotor_fmu))
-    return folder, md, {v.name: v.valueReference for v in md.modelVariables}
 
 
 class Plant2(Plant):
@@ -77,6 +57,8 @@ class Plant2(Plant):
 class Plant3(Plant):
     """fmpy's FMU3Slave around one instance, with the log messages captured;
     ``Plant``'s stepping with the FMI 3.0 calls."""
+
+    SET_REAL, SET_INTEGER, GET_REAL = "setFloat64", "setInt32", "getFloat64"
 
     def __init__(self, unzipped, name: str = "plant", token: str | None = None,
                  log: list[str] | None = None, **instantiate: object) -> None:  # fmt: skip
@@ -96,13 +78,6 @@ class Plant3(Plant):
         self.fmu.instantiate(logMessage=logger, **instantiate)
         self.time = 0.0
 
-    def set_parameters(self, values: dict[str, float | int]) -> None:
-        for name, value in values.items():
-            if name == "n_substeps":
-                self.fmu.setInt32([self.vr[name]], [int(value)])
-            else:
-                self.fmu.setFloat64([self.vr[name]], [float(value)])
-
     def begin(self, stop_time: float | None = None) -> None:
         self.fmu.enterInitializationMode(startTime=0.0, stopTime=stop_time)
 
@@ -115,12 +90,6 @@ class Plant3(Plant):
         self.finish()
         self.time = 0.0
 
-    def set_inputs(self, u, d) -> None:
-        self.fmu.setFloat64([self.vr[n] for n in INPUTS], [*map(float, u), *map(float, d)])
-
-    def outputs(self) -> np.ndarray:
-        return np.array(self.fmu.getFloat64([self.vr[n] for n in OUTPUTS]))
-
 
 @pytest.fixture
 def plant3(unzipped3):
@@ -130,23 +99,12 @@ def plant3(unzipped3):
 
 
 @pytest.fixture
-def both(unzipped2, unzipped3):
+def both(unzipped, unzipped3):
     """One FMI 2.0 and one FMI 3.0 instance, keyed by version."""
-    plants = {2: Plant2(unzipped2), 3: Plant3(unzipped3)}
+    plants = {2: Plant2(unzipped), 3: Plant3(unzipped3)}
     yield plants
     for p in plants.values():
         p.close()
-
-
-def expect_error(p, call: Callable[[], object], pattern: str) -> str:
-    """Run ``call``; it must return Error and log a message matching ``pattern``."""
-    n = len(p.log)
-    with pytest.raises(FMICallException) as info:
-        call()
-    assert info.value.status == FMI_ERROR
-    matching = [m for m in p.log[n:] if re.search(pattern, m)]
-    assert matching, f"no log message matches {pattern!r}; got {p.log[n:]}"
-    return matching[0]
 
 
 def same_message(messages: dict[int, str]) -> None:
@@ -169,12 +127,7 @@ def test_build_is_warning_free_and_deterministic(quadrotor_fmu3: Path, tmp_path:
 
 def test_fmpy_validate_reports_no_problems(quadrotor_fmu3: Path) -> None:
     """(The FMI 2.0 build: test_plant_fmu.test_fmpy_validate_reports_no_problems.)"""
-    from fmpy.validation import validate_fmu
-
-    assert validate_fmu(str(quadrotor_fmu3)) == []
-    proc = subprocess.run([sys.executable, "-m", "fmpy.cli", "validate", str(quadrotor_fmu3)],
-                          capture_output=True, text=True, check=False)  # fmt: skip
-    assert proc.returncode == 0 and "No problems found" in proc.stdout
+    assert_fmpy_validates(quadrotor_fmu3)
 
 
 def test_archive_contents(quadrotor_fmu3: Path) -> None:
@@ -237,24 +190,8 @@ def test_ensure_fmu_keeps_both_builds_apart(tmp_path: Path) -> None:
 def test_fmpy_compile_rebuilds_the_binary_from_sources(
     quadrotor_fmu3: Path, unzipped3, tmp_path: Path
 ) -> None:
-    if shutil.which("cmake") is None:
-        pytest.skip("cmake is not installed (fmpy compile needs it)")
-    from fmpy.build import build_platform_binary
-
-    folder = tmp_path / "unzipped"
-    zipfile.ZipFile(quadrotor_fmu3).extractall(folder)
-    shutil.rmtree(folder / "binaries")
-    (tmp_path / "cmake").mkdir()
-    build_platform_binary(folder.resolve(), build_dir=tmp_path / "cmake")  # buildDescription.xml
-    assert (folder / "binaries" / "x86_64-linux" / "Quadrotor.so").is_file()
-    times = np.arange(0, 51) * 0.01
-    results = []
-    for where in (unzipped3, (str(folder), *unzipped3[1:])):
-        p = Plant3(where)
-        p.start(start_values(n_substeps=4))
-        results.append(p.run(times))
-        p.close()
-    np.testing.assert_allclose(results[1], results[0], rtol=0, atol=1e-12)
+    assert_fmpy_compile_rebuilds(quadrotor_fmu3, unzipped3, Plant3, "x86_64-linux",
+                                 start_values(n_substeps=4), tmp_path)  # buildDescription.xml
 
 
 def test_command_line_builds_fmi3(tmp_path: Path) -> None:
@@ -291,6 +228,7 @@ def test_trajectories_equal_the_fmi2_build_to_the_last_bit(both) -> None:
     assert np.abs(out[3][:101, :3] - ref[:, :3]).max() < 1e-6  # fmt: skip
 
 
+# The FMI 3.0 twin of test_plant_fmu's two FMU-state tests, alike on purpose (fmi3 call names).
 def test_fmu_state_and_serialization(unzipped3) -> None:
     dt = 0.005
     a = Plant3(unzipped3, name="a")
