@@ -22,7 +22,7 @@ import sys
 import time
 
 import numpy as np
-from machine import sampling_parser  # (this folder is on the path)
+from machine import cpu_model, sampling_parser  # (this folder is on the path)
 
 
 def torch_rk4_dynamics(params, dt: float):
@@ -116,7 +116,7 @@ def measure(threads: int, samples: int, horizon: int, steps: int, warmup: int,
 def main(argv: list[str] | None = None) -> int:
     ap = sampling_parser(__doc__.splitlines()[0], steps=100, warmup=10)
     args = ap.parse_args(argv)
-    print(f"load average {os.getloadavg()}")
+    print(f"CPU: {cpu_model()}; load average {os.getloadavg()}")
     results = measure(args.threads, args.samples, args.horizon, args.steps, args.warmup)
     if results is None:
         return 2

@@ -30,7 +30,7 @@ import sys
 import time
 
 import numpy as np
-from machine import sampling_parser  # (this folder is on the path)
+from machine import cpu_model, loadavg, sampling_parser  # (this folder is on the path)
 
 _FRESH = r"""
 import time, sys
@@ -117,6 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     from rmcmpc.mcmpc import MCMPC
     from rmcmpc.rmcmpc import RMCMPC
 
+    print(f"CPU: {cpu_model()}; load average {loadavg()}")
     print(f"import: {time.perf_counter() - t0:.2f} s")
     if args.kernel_cpu:
         numba.set_num_threads(1)
