@@ -118,10 +118,13 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     plant = open_plant(spec.plant, spec.plant_map, start_values=dict(spec.start_values),
                        mode=spec.plant_process, step_timeout=spec.step_timeout)
     stepped = plant if n_sub == 1 else _HeldCommand(plant, step, n_sub)
-    result = run_closed_loop(stepped, ctrl, cond, duration=spec.duration,  # type: ignore[arg-type]
-                             dt=spec.dt, seed=spec.seed, progress=progress)
-    if is_fmu_controller(spec.controller):
-        ctrl.close()  # type: ignore[attr-defined]
+    try:
+        result = run_closed_loop(stepped, ctrl, cond,  # type: ignore[arg-type]
+                                 duration=spec.duration, dt=spec.dt, seed=spec.seed,
+                                 progress=progress)
+    finally:  # a controller FMU is freed even when the loop raises (e.g. Ctrl-C)
+        if is_fmu_controller(spec.controller):
+            ctrl.close()  # type: ignore[attr-defined]
     result.plant["plant_map"] = spec.plant_map
     result.plant["communication_step"] = step
     if spec.start_values:
