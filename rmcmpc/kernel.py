@@ -46,7 +46,10 @@ path (states, RK4, rotations, stage costs): float64, or float32, where every
 constant and input is converted (:func:`_k`) so that no operation is promoted
 to float64, and each sample's cost is summed with Kahan compensation
 (:func:`_add_cost`). The fallback step runs in float64 in both, and the costs
-handed to the elite update are float64.
+handed to the elite update are float64. In float32 each block's rollouts (not its
+draws) run with denormals flushed to zero (:func:`_flush_denormals`, x86 only; the
+thread's floating-point state is restored after the block): the series' highest terms
+underflow float32 near rest, and each denormal cost a microcode assist.
 
 Floating point: ``fastmath`` is limited to FMA contraction, reciprocal
 division and signed zeros, so NaN/inf propagate and are detected, and each
@@ -69,6 +72,7 @@ Caching: numba's on-disk cache is keyed on this file only; after editing
 from __future__ import annotations
 
 import os
+import platform
 import threading
 
 from rmcmpc import vector_width  # noqa: F401  (before numba is imported)
@@ -76,7 +80,9 @@ from rmcmpc import vector_width  # noqa: F401  (before numba is imported)
 # isort: split
 import numba
 import numpy as np
+from llvmlite import ir
 from numba import njit, prange, types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 from rmcmpc.models import QuadrotorParams
@@ -117,6 +123,11 @@ _REC_MAX)^2, so a step within the check has |e| <= _REC_MAX."""
 _REC_W = (_ROT_MAX / _REC_MAX) ** 2
 MODEL_CODES = {"rigid6": 0, "lagged9": 1}
 
+_X86 = platform.machine().lower() in ("x86_64", "amd64")
+_FTZ_DAZ = 0x8040
+"""MXCSR bits: flush denormal results to zero (FTZ, bit 15), treat denormal inputs as
+zero (DAZ, bit 6)."""
+
 THREADING_LAYER = "workqueue"
 """numba threading layer selected at import when the user has not chosen one."""
 
@@ -156,6 +167,60 @@ def _single(typingctx, like):
         return context.get_constant(types.boolean, like.bitwidth == 32)
 
     return types.boolean(like), codegen
+
+
+def _mxcsr(builder, value=None):
+    """Emit stmxcsr (value None: returns the thread's MXCSR, i32) or ldmxcsr(value)."""
+    i32 = ir.IntType(32)
+    slot = cgutils.alloca_once(builder, i32)
+    ptr = builder.bitcast(slot, ir.IntType(8).as_pointer())
+    fnty = ir.FunctionType(ir.VoidType(), [ptr.type])
+    if value is None:
+        builder.call(cgutils.get_or_insert_function(builder.module, fnty,
+                                                    "llvm.x86.sse.stmxcsr"), [ptr])
+        return builder.load(slot)
+    builder.store(value, slot)
+    builder.call(cgutils.get_or_insert_function(builder.module, fnty, "llvm.x86.sse.ldmxcsr"),
+                 [ptr])
+    return None
+
+
+@intrinsic
+def _flush_denormals(typingctx, like):
+    """float32 on x86: make the calling thread flush denormals to zero (MXCSR FTZ and DAZ)
+    and return its previous MXCSR for :func:`_restore_fp`; otherwise do nothing (0).
+
+    The float32 fast path's small terms (the e^8 of :func:`_recip`, the d^7 of :func:`_rot`
+    near rest) underflow float32's range, and each denormal result costs the core a
+    microcode assist: without this a float32 pass near rest took twice a float64 one.
+    Flushed, those terms are 0 instead of below 1.2e-38, far under float32's rounding."""
+    if not isinstance(like, types.Float):
+        return None
+    on = _X86 and like.bitwidth == 32
+
+    def codegen(context, builder, signature, args):
+        if not on:
+            return ir.Constant(ir.IntType(32), 0)
+        old = _mxcsr(builder)
+        _mxcsr(builder, builder.or_(old, ir.Constant(ir.IntType(32), _FTZ_DAZ)))
+        return old
+
+    return types.uint32(like), codegen
+
+
+@intrinsic
+def _restore_fp(typingctx, like, old):
+    """Undo :func:`_flush_denormals` (old: the MXCSR it returned)."""
+    if not isinstance(like, types.Float):
+        return None
+    on = _X86 and like.bitwidth == 32
+
+    def codegen(context, builder, signature, args):
+        if on:
+            _mxcsr(builder, args[1])
+        return context.get_dummy_value()
+
+    return types.void(like, old), codegen
 
 
 @njit(inline="always", cache=True)
@@ -683,6 +748,7 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
         # Lane count from nbuf, not the constant L: with a constant trip count LLVM
         # unrolls that loop instead of vectorising it (5x slower).
         fill_normals(key, p0, nbuf.shape[2], H, npair, nb)
+        fp = _flush_denormals(f)  # float32 only; the draws above keep IEEE denormals
         for ln in range(L):
             for r in range(NX):
                 b[r * L + ln] = x0[r]
@@ -725,6 +791,7 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
             if slow:
                 _step_exact(model, b, mean, base, sigma, i, dt,
                             ax, ay, az, ijx, ijy, ijz, ita)
+        _restore_fp(f, fp)
         for ln in range(L):
             costs[p0 + ln] = np.float64(b[_JR * L + ln]) - np.float64(b[_JC * L + ln])
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from numba import njit
+from numba import njit, prange
 from scipy import stats
 
 from rmcmpc import kernel, sampling
@@ -301,6 +301,31 @@ def test_kernel_costs_equal_numpy_rollouts_fast_and_fallback(model, rates, sigma
     np.testing.assert_allclose(J, expected, rtol=1e-11 if dtype == "float64" else FLOAT32_RTOL)
     if dtype == "float32":  # and it did run in single precision
         assert np.max(np.abs(J / expected - 1.0)) > 1e-9
+
+
+@njit(parallel=True, cache=True)
+def _products(a, b):
+    out = np.empty_like(a)
+    for k in prange(a.size):
+        out[k] = a[k] * b[k]
+    return out
+
+
+def test_float32_pass_leaves_ieee_denormals_to_every_thread() -> None:
+    """The float32 fast path flushes denormals to zero only while it runs (the MXCSR of each
+    thread is restored): afterwards numpy on the calling thread and numba's worker threads
+    still produce float32 denormals."""
+    a = np.full(64, 1e-30, dtype=np.float32)
+    b = np.full(64, 1e-10, dtype=np.float32)  # a b = 1e-40 < 1.2e-38: a denormal
+    assert np.all(_products(a, b) > 0.0)
+    x0 = np.array([0.3, -0.2, 0.1, 0.0, 0.0, 0.0])  # at rest: the flushed terms occur
+    H = 8
+    J = _kernel_costs(0, x0, np.zeros((H, 3)), np.zeros((H, 3)), np.zeros((H, 6)), 1.0,
+                      np.eye(6), np.eye(3), 0.01, 0, 0.0, derive_key(5, 0, 0, 0), 96,
+                      dtype="float32")
+    assert np.all(np.isfinite(J))
+    assert a[0] * b[0] > 0.0
+    assert np.all(_products(a, b) > 0.0)
 
 
 def test_controllers_in_two_python_threads_equal_sequential_runs() -> None:
