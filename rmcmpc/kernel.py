@@ -55,13 +55,17 @@ Floating point: ``fastmath`` is limited to FMA contraction, reciprocal
 division and signed zeros, so NaN/inf propagate and are detected, and each
 sample's arithmetic does not depend on the thread that computes it.
 
-Threading: importing this module selects numba's ``workqueue`` threading layer
-(:data:`THREADING_LAYER`) unless the user chose one (``NUMBA_THREADING_LAYER``
-or ``numba.config.THREADING_LAYER``) — on a machine shared with other work the
-OpenMP layer's spinning threads made 2 threads slower than 1. The workqueue
-layer must not be entered by two Python threads at once, so the sampling
-phases (:meth:`rmcmpc.phase.SamplingPhase.optimise`, the only caller of the
-parallel kernel in the controllers) hold :data:`LAUNCH_LOCK` around their passes.
+Threading: importing this module makes numba prefer its OpenMP threading layer
+(:data:`THREADING_LAYERS`; waking the workqueue layer's sleeping threads cost about
+0.1 ms a launch, which was a third of an RMCMPC step) and bounds how long OpenMP's
+idle threads spin (:data:`GOMP_SPINCOUNT`), unless the user chose a layer or an order
+(``NUMBA_THREADING_LAYER``, ``NUMBA_THREADING_LAYER_PRIORITY`` or
+``numba.config.THREADING_LAYER``). On a machine shared with other work, spinning
+threads compete with it: there use one thread or the workqueue layer. In a process
+forked after an OpenMP launch, where GNU OpenMP would abort, :func:`rollout_costs` runs
+its serial entry. The workqueue layer must not be entered by two Python threads at
+once, so the sampling phases (:meth:`rmcmpc.phase.SamplingPhase.optimise`, the only
+caller of the kernel in the controllers) hold :data:`LAUNCH_LOCK` around their passes.
 Every compiled function here is self-contained (helpers are inlined), so that
 each on-disk cache entry stands alone.
 
@@ -74,6 +78,7 @@ from __future__ import annotations
 import os
 import platform
 import threading
+import types as pytypes
 
 from rmcmpc import vector_width  # noqa: F401  (before numba is imported)
 
@@ -128,20 +133,53 @@ _FTZ_DAZ = 0x8040
 """MXCSR bits: flush denormal results to zero (FTZ, bit 15), treat denormal inputs as
 zero (DAZ, bit 6)."""
 
-THREADING_LAYER = "workqueue"
-"""numba threading layer selected at import when the user has not chosen one."""
+THREADING_LAYERS = ["omp", "workqueue", "tbb"]
+"""numba's threading layers in the order tried (the first that loads is used) when the user
+has chosen neither a layer nor an order: OpenMP, whose threads spin briefly between
+launches, then the workqueue (its threads sleep, and waking them cost about 0.1 ms a
+launch on the development machine, 6 launches a step)."""
+
+GOMP_SPINCOUNT = "100000"
+"""How long GNU OpenMP's idle threads spin before they sleep, unless the environment sets
+it (about 0.2-1 ms: through the gaps between a step's passes and between steps, not
+through a longer pause; GNU OpenMP itself spins little when threads outnumber cores)."""
 
 LAUNCH_LOCK = threading.Lock()
-"""Held by whoever launches :func:`rollout_costs` (one Python thread at a time)."""
+"""Held by whoever launches :func:`rollout_costs` (one Python thread at a time: the
+workqueue layer is not re-entrant)."""
 
 
 def _select_threading_layer() -> None:
-    if os.environ.get("NUMBA_THREADING_LAYER") or numba.config.THREADING_LAYER != "default":
+    chosen = (os.environ.get("NUMBA_THREADING_LAYER")
+              or os.environ.get("NUMBA_THREADING_LAYER_PRIORITY")
+              or numba.config.THREADING_LAYER != "default")
+    if chosen:
         return
-    numba.config.THREADING_LAYER = THREADING_LAYER
+    numba.config.THREADING_LAYER_PRIORITY = list(THREADING_LAYERS)
+    os.environ.setdefault("GOMP_SPINCOUNT", GOMP_SPINCOUNT)  # read when libgomp loads
 
 
 _select_threading_layer()
+
+
+class _Fork:
+    """Whether this process was forked after numba's OpenMP layer had run: GNU OpenMP
+    aborts such a child at its first parallel launch, so :func:`rollout_costs` runs the
+    serial entry there. A fact about the process, set by the at-fork hook below."""
+
+    after_omp = False
+
+
+def _after_fork_in_child() -> None:
+    try:
+        layer = numba.threading_layer()
+    except ValueError:  # no parallel launch before the fork
+        return
+    if layer == "omp":
+        _Fork.after_omp = True
+
+
+os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 @intrinsic
@@ -684,9 +722,8 @@ def _step_exact(model, b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, i
         b[(_T + 4) * L + ln] = 1.0 / ct
 
 
-@njit(parallel=True, fastmath=_FM, cache=True)
 def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair,
-                  params, dt, buf, nbuf, costs):
+                  params, dt, buf, nbuf, costs) -> None:
     """Costs of all sampled input sequences of one sampling pass (see module docstring).
 
     model: 0 rigid6, 1 lagged9; x0 (9,) start state; mean, base (H, 3) [N m]
@@ -699,6 +736,15 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
     float32, out: the pass's i.i.d. normals (read back by :func:`elite_update`);
     costs (n_blocks * LANES,) out.
     """
+    (_rollout_costs_serial if _Fork.after_omp else _rollout_costs_parallel)(
+        model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair, params, dt,
+        buf, nbuf, costs)
+
+
+@njit(parallel=True, fastmath=_FM, cache=True)
+def _rollout_costs_parallel(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key,
+                            npair, params, dt, buf, nbuf, costs):
+    """:func:`rollout_costs`, in parallel over blocks."""
     H = mean.shape[0]
     nblk = buf.shape[0]
     L = LANES
@@ -794,6 +840,19 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
         _restore_fp(f, fp)
         for ln in range(L):
             costs[p0 + ln] = np.float64(b[_JR * L + ln]) - np.float64(b[_JC * L + ln])
+
+
+def _serial_twin(dispatcher, name: str):
+    """The same Python function compiled without ``parallel`` (prange runs as range), under
+    its own name so that its on-disk cache entry is its own; compiled on first use."""
+    f = dispatcher.py_func
+    twin = pytypes.FunctionType(f.__code__, f.__globals__, name, f.__defaults__, f.__closure__)
+    twin.__qualname__ = name
+    twin.__doc__ = f"{f.__name__} on the calling thread (a process forked after OpenMP ran)."
+    return njit(fastmath=_FM, cache=True)(twin)
+
+
+_rollout_costs_serial = _serial_twin(_rollout_costs_parallel, "_rollout_costs_serial")
 
 
 @njit(fastmath=_FM, cache=True)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+
 import numpy as np
 import pytest
 from numba import njit, prange
@@ -328,8 +331,47 @@ def test_float32_pass_leaves_ieee_denormals_to_every_thread() -> None:
     assert np.all(_products(a, b) > 0.0)
 
 
+def _pass_in_child(conn) -> None:
+    x0 = np.array([0.3, -0.2, 0.1, 1.0, -0.5, 0.2])
+    H = 6
+    J = _kernel_costs(0, x0, 0.01 * np.ones((H, 3)), np.zeros((H, 3)), np.zeros((H, 6)), 1.0,
+                      np.eye(6), np.eye(3), 0.01, 0, 0.0, derive_key(6, 0, 0, 0), 40)
+    conn.send((kernel._Fork.after_omp, J))
+    conn.close()
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
+def test_kernel_runs_in_a_child_forked_after_a_parallel_launch() -> None:
+    """GNU OpenMP aborts a forked child at its first parallel launch: the kernel runs its
+    serial entry there, with the same costs."""
+    import multiprocessing
+
+    import numba
+
+    x0 = np.array([0.3, -0.2, 0.1, 1.0, -0.5, 0.2])
+    H = 6
+    J = _kernel_costs(0, x0, 0.01 * np.ones((H, 3)), np.zeros((H, 3)), np.zeros((H, 6)), 1.0,
+                      np.eye(6), np.eye(3), 0.01, 0, 0.0, derive_key(6, 0, 0, 0), 40)
+    parent, child = multiprocessing.Pipe(duplex=False)
+    p = multiprocessing.get_context("fork").Process(target=_pass_in_child, args=(child,))
+    p.start()
+    child.close()  # the child's end: recv sees EOF when the child dies
+    got = None
+    if parent.poll(300):  # a cold cache compiles the serial entry in the child
+        with contextlib.suppress(EOFError):
+            got = parent.recv()
+    p.join(10)
+    if p.is_alive():
+        p.kill()
+    assert got is not None, f"the forked child sent nothing (exit code {p.exitcode})"
+    after_omp, J_child = got
+    assert after_omp == (numba.threading_layer() == "omp")
+    np.testing.assert_array_equal(J_child, J)
+
+
 def test_controllers_in_two_python_threads_equal_sequential_runs() -> None:
-    """The parallel kernel is entered by one Python thread at a time (workqueue layer)."""
+    """The parallel kernel is entered by one Python thread at a time (LAUNCH_LOCK: the
+    workqueue layer is not re-entrant)."""
     import threading
 
     from rmcmpc.config import RMCMPCConfig
