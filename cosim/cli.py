@@ -663,6 +663,7 @@ def _add_export_parsers(sub: argparse._SubParsersAction) -> None:
     """``cosim export-controller`` and ``cosim export-system``."""
     from cosim.controller_export import MODEL_NAMES
 
+    # Declared in full like build_parser's subcommands (alike in shape on purpose: own help).
     p = sub.add_parser("export-controller", help="a controller as an FMI 2.0 Co-Simulation "
                        "FMU (pythonfmu; needs Python with this package where it runs)")
     p.add_argument("--controller", required=True, choices=tuple(MODEL_NAMES))

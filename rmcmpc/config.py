@@ -60,6 +60,7 @@ class MCMPCConfig:
     preset: name of the preset the sampling parameters came from, if any.
     """
 
+    # Table 2's values, a field a line: the same shape as QuadrotorParams only (dataclass fields).
     dt: float = 0.002
     horizon: int = 100
     samples: int = 500
