@@ -176,8 +176,10 @@ def _add_isolation_options(p: argparse.ArgumentParser) -> None:
                    f"worker is killed and the run ends (default {DEFAULT_STEP_TIMEOUT:g})")
 
 
-def _isolation_kwargs(args: argparse.Namespace) -> dict[str, object]:
-    """RunSpec fields of ``--plant-process`` and ``--step-timeout``."""
+def isolation_kwargs(args: argparse.Namespace) -> dict[str, object]:
+    """The RunSpec fields ``plant_process`` and ``step_timeout`` [s] of the parsed flags
+    ``--plant-process`` and ``--step-timeout``: an FMU given with ``--plant`` runs isolated
+    unless ``--plant-process`` says otherwise."""
     mode = args.plant_process
     if mode is None and args.plant is not None:
         mode = "isolated"
@@ -434,7 +436,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                    plant_map=None if args.plant_map is None else str(args.plant_map),
                    controller_map=None if args.controller_map is None else str(args.controller_map),
                    options=config, step=args.step,
-                   **_isolation_kwargs(args))  # type: ignore[arg-type]
+                   **isolation_kwargs(args))  # type: ignore[arg-type]
     n = int(round(args.duration / spec.dt))
     bars: list[tqdm] = []  # shown from the first steps on: a refused start prints one line
 
@@ -508,7 +510,7 @@ def cmd_table(args: argparse.Namespace) -> int:
                 plant_map=None if args.plant_map is None else str(args.plant_map),
                 controller_map=None if args.controller_map is None else str(args.controller_map),
                 options=config, step=args.step,
-                **_isolation_kwargs(args))  # type: ignore[arg-type]
+                **isolation_kwargs(args))  # type: ignore[arg-type]
         for c in args.conditions for ctrl in args.controllers for s in seeds
     ]
     from cosim.campaign_file import CampaignError

@@ -51,7 +51,7 @@ import numpy as np
 
 from cosim.names import ACTUATOR_OUTPUTS, COMMAND_INPUTS, STATE_OUTPUTS, did_you_mean
 from cosim.plant import PlantLoadError, coerce_start, read_description, settable_problem
-from cosim.plant_map import Mapped, _check_start_value, _parse_entry
+from cosim.plant_map import Mapped, check_start_value, parse_mapped
 from rmcmpc.interface import Controller, ControllerError, Target, check_measurement, zero_target
 
 FMU_PREFIX = "fmu:"
@@ -115,7 +115,7 @@ class ControllerMap:
             if key in written:
                 raise ControllerLoadError(f"{where}: [start] {key}: this FMU variable is already "
                                           f"set by [inputs] {written[key]}")
-            _check_start_value(where, key, value)
+            check_start_value(where, key, value)
         for name in ("inputs", "outputs", "start"):
             object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
 
@@ -147,7 +147,7 @@ class ControllerMap:
             if not isinstance(raw, Mapping):
                 raise ControllerLoadError(f"{where}: the table [{table}] is missing")
             try:
-                parsed[table] = {k: _parse_entry(where, table, k, v) for k, v in raw.items()}
+                parsed[table] = {k: parse_mapped(where, table, k, v) for k, v in raw.items()}
             except PlantLoadError as exc:
                 raise ControllerLoadError(str(exc)) from None
         start = data.get("start", {})

@@ -141,7 +141,7 @@ class PlantMap:
         for key, value in self.start.items():
             if not isinstance(key, str) or not key:
                 raise PlantMapError(f"{where}: [start] has an empty variable name")
-            _check_start_value(where, key, value)
+            check_start_value(where, key, value)
         # An FMU variable that is written must be written by one entry only.
         written: dict[str, str] = {}
         for table in ("inputs", "initial"):
@@ -228,13 +228,13 @@ class PlantMap:
                         f"{source}: [{table}] {key}: unknown name"
                         f"{names.did_you_mean(key, _ALLOWED[table], list_all=True)}"
                     )
-                entries[key] = _parse_entry(source, table, key, value)
+                entries[key] = parse_mapped(source, table, key, value)
             parsed[table] = entries
         start = data.get("start", {})
         if not isinstance(start, Mapping):
             raise PlantMapError(f"{source}: [start] must be a table, got {start!r}")
         for key, value in start.items():
-            _check_start_value(source, key, value)
+            check_start_value(source, key, value)
         return cls(
             outputs=parsed["outputs"],
             inputs=parsed["inputs"],
@@ -244,7 +244,13 @@ class PlantMap:
         )
 
 
-def _parse_entry(source: str, table: str, key: str, value: Any) -> Mapped:
+def parse_mapped(source: str, table: str, key: str, value: Any) -> Mapped:
+    """One map entry as parsed from TOML: an FMU variable name, or ``{ name = "...",
+    scale = number }`` (scale: the finite non-zero factor FMU value -> SI, default 1).
+
+    The entry syntax of plant maps and controller maps alike. Raises
+    :class:`PlantMapError` naming ``source``, ``[table]`` and ``key`` on a bad entry.
+    """
     where = f"{source}: [{table}] {key}"
     if isinstance(value, str):
         if not value.strip():
@@ -274,7 +280,12 @@ def _parse_entry(source: str, table: str, key: str, value: Any) -> Mapped:
     )
 
 
-def _check_start_value(source: str, key: str, value: Any) -> None:
+def check_start_value(source: str, key: str, value: Any) -> None:
+    """Check one ``[start]`` value of a plant or controller map: a boolean, an integer or a
+    finite float (a raw FMU start value, in the FMU's own unit; no scale applies).
+
+    Raises :class:`PlantMapError` naming ``source`` and ``[start] key`` otherwise.
+    """
     if isinstance(value, bool):
         return
     if isinstance(value, (int, float)):

@@ -109,16 +109,16 @@ def test_the_plants_own_error_message_reaches_the_result_in_process(
 
 
 def test_default_plant_process(hostile: Path, quadrotor_fmu: Path, tmp_path: Path) -> None:
-    from cosim.cli import _isolation_kwargs, build_parser
+    from cosim.cli import build_parser, isolation_kwargs
 
     assert isinstance(open_plant(hostile, _map(tmp_path, 0)), IsolatedPlant)
     assert isinstance(open_plant(quadrotor_fmu), FmuPlant)
     args = build_parser().parse_args(["run", "--controller", "lqr", "--condition", "1",
                                       "--plant", str(quadrotor_fmu)])
-    assert _isolation_kwargs(args) == {"plant_process": "isolated", "step_timeout": 10.0}
+    assert isolation_kwargs(args) == {"plant_process": "isolated", "step_timeout": 10.0}
     args = build_parser().parse_args(["run", "--controller", "lqr", "--condition", "1",
                                       "--plant-process", "inprocess", "--step-timeout", "2"])
-    assert _isolation_kwargs(args) == {"plant_process": "inprocess", "step_timeout": 2.0}
+    assert isolation_kwargs(args) == {"plant_process": "inprocess", "step_timeout": 2.0}
 
 
 def test_describe_exit() -> None:
