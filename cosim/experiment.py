@@ -18,6 +18,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -25,7 +26,7 @@ from cosim.controller_config import ControllerConfig, check_period
 from cosim.controller_fmu import is_fmu_controller, load_fmu_controller
 from cosim.controllers import make_controller
 from cosim.master import run_closed_loop
-from cosim.plant import FmuPlant
+from cosim.plant import Plant
 from cosim.plant_process import DEFAULT_STEP_TIMEOUT, open_plant
 from cosim.results import RunRecord, RunResult, save_result
 from cosim.scenario import Condition, condition
@@ -82,10 +83,10 @@ class _HeldCommand:
     Everything but ``require``, ``start`` and ``do_step`` goes to the plant.
     """
 
-    def __init__(self, plant: FmuPlant, step: float, n: int) -> None:
+    def __init__(self, plant: Plant, step: float, n: int) -> None:
         self._plant, self._step, self._n = plant, step, n
 
-    def __getattr__(self, name: str) -> object:
+    def __getattr__(self, name: str) -> Any:
         return getattr(self._plant, name)
 
     def require(self, **kwargs: object) -> None:
@@ -117,9 +118,9 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
         ctrl = make_controller(spec.controller, spec.options, spec.seed)
     plant = open_plant(spec.plant, spec.plant_map, start_values=dict(spec.start_values),
                        mode=spec.plant_process, step_timeout=spec.step_timeout)
-    stepped = plant if n_sub == 1 else _HeldCommand(plant, step, n_sub)
+    stepped: Plant = plant if n_sub == 1 else _HeldCommand(plant, step, n_sub)
     try:
-        result = run_closed_loop(stepped, ctrl, cond,  # type: ignore[arg-type]
+        result = run_closed_loop(stepped, ctrl, cond,
                                  duration=spec.duration, dt=spec.dt, seed=spec.seed,
                                  progress=progress)
     finally:  # a controller FMU is freed even when the loop raises (e.g. Ctrl-C)

@@ -39,8 +39,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from cosim.plant import FmuPlant, PlantRuntimeError, start_refusal
-from cosim.plant_process import IsolatedPlant
+from cosim.plant import Plant, PlantRuntimeError, start_refusal
 from cosim.preflight import check_run_memory
 from cosim.results import RunResult
 from cosim.scenario import Condition
@@ -81,7 +80,7 @@ class _CtrlC:
 
 
 def run_closed_loop(
-    plant: FmuPlant | IsolatedPlant,
+    plant: Plant,
     controller: Controller,
     condition: Condition,
     *,
@@ -245,7 +244,7 @@ def run_closed_loop(
         error_time=error_time,
         seed=seed,
         plant={"path": str(plant.path), "guid": plant.guid, "model_name": plant.model_name,
-               "process": "isolated" if isinstance(plant, IsolatedPlant) else "inprocess",
+               "process": plant.process,
                "log": list(plant.log)},
         wall_time=wall,
         started_utc=started,

@@ -35,7 +35,7 @@ import weakref
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 from xml.etree import ElementTree
 
 import numpy as np
@@ -424,6 +424,45 @@ def plant_inputs(u: Any, d: Any) -> tuple[np.ndarray, np.ndarray]:
     return u, d
 
 
+class Plant(Protocol):
+    """What the master (:func:`cosim.master.run_closed_loop`) and the experiment use of a
+    plant: :class:`FmuPlant`, :class:`cosim.plant_process.IsolatedPlant`, or a wrapper of
+    either (the experiment's held command). Units and errors as :class:`FmuPlant`'s.
+
+    ``path``: the FMU file; ``guid``, ``model_name``: from its model description;
+    ``log``: the FMU's latest log messages; ``process``: ``"inprocess"`` or
+    ``"isolated"`` (recorded in run.json).
+    """
+
+    path: Path
+    guid: str
+    model_name: str
+    log: list[str]
+    process: str
+
+    def require(self, *, n_measured: int, disturbance: bool, initial_state: bool,
+                dt: float) -> None:
+        """Check the plant can serve the run (``dt`` [s]); :class:`PlantLoadError`."""
+
+    def start(self, x0: np.ndarray, t0: float = 0.0, dt: float = 0.002) -> None:
+        """Instantiate and initialise from the state ``x0`` at ``t0`` [s], step ``dt`` [s]."""
+
+    def start_value_origins(self) -> dict[str, tuple[str, float | int | bool]]:
+        """Start values set before initialisation: FMU name -> (origin, value)."""
+
+    def read(self) -> np.ndarray:
+        """The outputs (9,) in SI: angles [rad], rates [rad/s], actual moments [N m]."""
+
+    def write(self, u: np.ndarray, d: np.ndarray) -> None:
+        """Set the commanded moments ``u`` and the disturbance ``d`` [N m], each (3,)."""
+
+    def do_step(self, t: float, dt: float) -> None:
+        """Advance from ``t`` by ``dt`` [s]; :class:`PlantRuntimeError` on failure."""
+
+    def close(self) -> None:
+        """Free the instance and its files (idempotent)."""
+
+
 class FmuPlant:
     """A plant FMU stepped by the master, in SI and in our names.
 
@@ -433,6 +472,9 @@ class FmuPlant:
     the map's ``[start]``. The constructor reads and checks the model
     description; no instance exists until :meth:`start`.
     """
+
+    process = "inprocess"
+    """Where the FMU runs: in this process (see :class:`Plant`)."""
 
     def __init__(
         self,

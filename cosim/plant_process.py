@@ -92,6 +92,9 @@ class IsolatedPlant:
     step (write, ``fmi2DoStep``, read) may take.
     """
 
+    process = "isolated"
+    """Where the FMU runs: in a worker process (see :class:`cosim.plant.Plant`)."""
+
     def __init__(
         self,
         path: str | Path,

@@ -121,6 +121,19 @@ def test_default_plant_process(hostile: Path, quadrotor_fmu: Path, tmp_path: Pat
     assert isolation_kwargs(args) == {"plant_process": "inprocess", "step_timeout": 2.0}
 
 
+def test_an_isolated_plant_under_a_held_command_is_recorded_isolated(
+        quadrotor_fmu: Path) -> None:
+    from cosim.controller_config import build_config
+    from cosim.experiment import RunSpec, run_spec
+
+    # dt = 4 ms over 2 ms FMU steps: the plant is wrapped to hold the command (two steps)
+    result = run_spec(RunSpec("lqr", 1, str(quadrotor_fmu), duration=0.02,
+                              options=build_config({"dt": 0.004}), step=0.002, figure=False,
+                              plant_process="isolated"))
+    assert result.complete and result.n_steps == 5
+    assert result.plant["process"] == "isolated" and result.plant["communication_step"] == 0.002
+
+
 def test_describe_exit() -> None:
     assert describe_exit(-11).startswith("was killed by signal SIGSEGV")
     assert describe_exit(3) == "exited with status 3"
