@@ -17,5 +17,5 @@
   folders, the executor and the summaries are :mod:`cosim.campaign_file`,
   :mod:`cosim.campaign_grid`, :mod:`cosim.run_store`, :mod:`cosim.executor`
   and :mod:`cosim.campaign_summary`.
-* :mod:`cosim.cli`: the ``cosim`` command line.
+* :mod:`cosim.cli`: the ``cosim`` command line; :mod:`cosim.cli_parser`: its arguments.
 """

@@ -1,5 +1,8 @@
-"""The ``cosim`` command line: ``run``, ``table``, ``campaign``, ``config``, ``build-plant``
-and ``inspect``.
+"""The ``cosim`` command line: ``run``, ``table``, ``campaign``, ``config``, ``build-plant``,
+``inspect``, ``identify``, ``export-controller`` and ``export-system``.
+
+The arguments are parsed by :func:`cosim.cli_parser.build_parser`; this module holds the
+commands and :func:`main`.
 
 Exit status: 0 success; 1 a run ended incomplete (plant or controller error,
 files still written) or the plant could not be built; 2 bad arguments (one
@@ -9,171 +12,33 @@ line on stderr); 130 interrupted with Ctrl-C (what was recorded is written).
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import zipfile
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
-from cosim.controller_config import AUTO, ConfigError, Option, options
+from cosim.cli_parser import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    SEED_LIMIT,
+    build_parser,
+)
+from cosim.controller_config import ConfigError, options
 from cosim.controller_fmu import controller_label, is_fmu_controller
-from cosim.controllers import controller_names
-from cosim.scenario import CONDITION_NUMBERS, parse_condition_list
 
 if TYPE_CHECKING:
     from cosim.controller_config import ControllerConfig
     from cosim.results import RunRecord
-
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 class UsageError(Exception):
     """A bad argument found after parsing (exit status 2)."""
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors and exit status 2."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
-        raise SystemExit(EXIT_USAGE)
-
-
-# --------------------------------------------------------------------------- argument types
-
-
-def _arg_type(kind: Callable[[str], Any], what: str,
-              *checks: tuple[Callable[[Any], bool], str]) -> Callable[[str], Any]:
-    """An argparse type: ``kind(text)``, else "'x' is not {what}"; then each
-    (test, message) of ``checks`` in turn, the message formatted with ``text`` and ``v``."""
-
-    def parse(text: str) -> Any:
-        try:
-            v = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
-        for ok, message in checks:
-            if not ok(v):
-                raise argparse.ArgumentTypeError(message.format(text=text, v=v))
-        return v
-
-    return parse
-
-
-SEED_LIMIT = 2**63
-"""Seeds are integers in [0, 2**63) for every controller (the samplers' hash is 64-bit)."""
-
-_positive_float = _arg_type(float, "a number", (lambda v: math.isfinite(v) and v > 0,
-                                                "must be a positive number, got {text!r}"))
-_positive_int = _arg_type(int, "an integer", (lambda v: v > 0,
-                                              "must be a positive integer, got {text!r}"))
-_seed = _arg_type(int, "an integer", (lambda v: v >= 0, "must be a non-negative integer, got "
-                                      "{text!r}"),
-                  (lambda v: v < SEED_LIMIT, "must be below 2**63, got {text!r}"))
-_condition = _arg_type(int, "a condition number (1-8)",
-                       (lambda v: v in CONDITION_NUMBERS, "condition must be 1-8, got {v}"))
-
-
-def parse_conditions(text: str) -> list[int]:
-    """Parse a condition list such as ``1-8``, ``2`` or ``1,3,5-8`` (sorted, unique)."""
-    try:
-        return sorted(set(parse_condition_list(text)))
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def parse_controllers(text: str) -> list[str]:
-    """Parse a comma-separated controller list such as ``rmcmpc,mcmpc``."""
-    names = [s.strip() for s in text.split(",") if s.strip()]
-    known = controller_names()
-    for n in names:
-        if n not in known and not is_fmu_controller(n):
-            raise argparse.ArgumentTypeError(
-                f"unknown controller {n!r}; choose from {', '.join(known)} or fmu:PATH.fmu")
-    if not names:
-        raise argparse.ArgumentTypeError("no controller given")
-    return list(dict.fromkeys(names))
-
-
-def _fmu_file(text: str) -> Path:
-    p = Path(text)
-    if not p.exists():
-        raise argparse.ArgumentTypeError(f"plant file {text} does not exist")
-    if not p.is_file() or not zipfile.is_zipfile(p):
-        raise argparse.ArgumentTypeError(f"plant file {text} is not an FMU (not a zip archive)")
-    with zipfile.ZipFile(p) as z:
-        if "modelDescription.xml" not in z.namelist():
-            raise argparse.ArgumentTypeError(
-                f"plant file {text} is not an FMU (no modelDescription.xml inside)")
-    return p
-
-
-# --------------------------------------------------------------------------- parser
-
-
-def _option_type(opt: Option) -> Callable[[str], object]:
-    """The argparse type of a controller option: parse the text, then the option's own check."""
-
-    def parse(text: str) -> object:
-        value: object = text
-        try:
-            if opt.kind == "int":
-                value = int(text)
-            elif opt.kind in ("float", "nonneg", "interval"):
-                value = float(text)
-            elif opt.kind == "gain" and text != AUTO:
-                parts = [float(x) for x in text.split(",")]
-                value = parts[0] if len(parts) == 1 else parts
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-        try:
-            return opt.check(value, "value")
-        except ConfigError as exc:
-            raise argparse.ArgumentTypeError(str(exc)) from None
-
-    return parse
-
-
-def _add_controller_options(p: argparse.ArgumentParser) -> None:
-    """The controller flags, derived from :mod:`cosim.controller_config` (matrices: file only)."""
-    p.add_argument("--controller-config", type=Path, default=None, metavar="FILE.toml",
-                   help="controller file (see README, examples/controller.toml); the flags "
-                        "below override its values, which override Table 2")
-    p.add_argument("--step", type=_positive_float, default=None, metavar="S",
-                   help="communication step of the FMU [s] (default: the control period dt, "
-                        "which must be a multiple of it)")
-    groups: dict[str, argparse._ArgumentGroup] = {}
-    for opt in options():
-        if opt.cli_flag is None:
-            continue
-        title = f"controller options [{opt.table}]" if opt.table else "controller options"
-        g = groups.setdefault(title, p.add_argument_group(title))
-        unit = f" [{opt.unit}]" if opt.unit else ""
-        shown = opt.default if not isinstance(opt.default, tuple) else list(opt.default)
-        kwargs: dict[str, object] = {"default": None, "dest": opt.flag,
-                                     "help": f"{opt.help}{unit} (default {shown}; "
-                                             f"{', '.join(sorted(opt.used_by))})"}
-        if opt.kind == "choice":
-            kwargs["choices"] = opt.choices
-        else:
-            kwargs["type"] = _option_type(opt)
-            kwargs["metavar"] = opt.flag.upper() if opt.kind != "gain" else "auto|K|Kx,Ky,Kz"
-        g.add_argument(opt.cli_flag, **kwargs)  # type: ignore[arg-type]
-
-
-def _add_isolation_options(p: argparse.ArgumentParser) -> None:
-    from cosim.plant_process import DEFAULT_STEP_TIMEOUT, PLANT_PROCESS_MODES
-
-    g = p.add_argument_group("plant isolation")
-    g.add_argument("--plant-process", choices=PLANT_PROCESS_MODES, default=None,
-                   help="run the plant FMU in its own worker process (isolated: a hang or "
-                        "crash ends the run, not the master) or in this one (inprocess); "
-                        "default: isolated for an FMU given with --plant, inprocess for the "
-                        "project's own FMU")
-    g.add_argument("--step-timeout", type=_positive_float, default=DEFAULT_STEP_TIMEOUT,
-                   metavar="S", help="longest one plant step may take [s] before the isolated "
-                   f"worker is killed and the run ends (default {DEFAULT_STEP_TIMEOUT:g})")
+# --------------------------------------------------------------------------- command helpers
 
 
 def isolation_kwargs(args: argparse.Namespace) -> dict[str, object]:
@@ -209,104 +74,6 @@ def _prepare_out(out: Path) -> None:
         check_out_dir(out)
     except PreflightError as exc:
         raise UsageError(str(exc)) from None
-
-
-def _add_cluster_options(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("Dask (each run is one task)")
-    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="address of a running Dask scheduler, e.g. tcp://host:8786 (default: "
-                        "a local cluster of worker processes)")
-    g.add_argument("--workers", type=_positive_int, default=None, metavar="N",
-                   help="worker processes of the local cluster (default: one per core; "
-                        "kernel threads per worker = cores // N)")
-
-
-def _add_plant_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--plant", type=_fmu_file, default=None, metavar="FILE.fmu",
-                   help="plant FMU (default: the project's quadrotor FMU, built on first use)")
-    p.add_argument("--plant-map", type=Path, default=None, metavar="MAP.toml",
-                   help="plant map of a third-party FMU: which of its variables and units "
-                        "stand for ours (see README; `cosim inspect` suggests one)")
-    p.add_argument("--controller-map", type=Path, default=None, metavar="MAP.toml",
-                   help="controller map of a controller FMU (--controller fmu:PATH.fmu)")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``cosim`` command."""
-    parser = _Parser(prog="cosim", description="RMCMPC quadrotor attitude control in FMI "
-                     "co-simulation (Masuda and Uchiyama, Actuators 2024).")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    # Each subcommand declares its options in full (alike in shape on purpose: defaults and
-    # help differ per command); the groups they share are the _add_*_options helpers.
-
-    run = sub.add_parser("run", help="one closed-loop run: indices, result.csv, run.json, "
-                         "attitude.png")
-    run.add_argument("--controller", required=True, type=_controller_name,
-                     metavar="{" + ",".join(controller_names()) + ",fmu:PATH.fmu}")
-    run.add_argument("--condition", required=True, type=_condition, metavar="N",
-                     help="condition 1-8 (method.md section 5)")
-    run.add_argument("--duration", type=_positive_float, default=30.0, metavar="S",
-                     help="simulated time [s] (default 30)")
-    run.add_argument("--seed", type=_seed, default=0, metavar="K", help="random seed (default 0)")
-    _add_controller_options(run)
-    _add_plant_option(run)
-    _add_isolation_options(run)
-    run.add_argument("--out", type=Path, default=None, metavar="DIR",
-                     help="output folder (default results/<controller>-condition<N>)")
-
-    table = sub.add_parser("table", help="the paper's experiment: conditions x controllers "
-                           "(x seeds), table.md, table.csv and figures")
-    table.add_argument("--conditions", type=parse_conditions, default=list(CONDITION_NUMBERS),
-                       metavar="LIST", help="e.g. 1-8 (default), 2 or 1,3,5-8")
-    table.add_argument("--controllers", type=parse_controllers, default=["rmcmpc", "mcmpc"],
-                       metavar="LIST", help="comma-separated (default rmcmpc,mcmpc)")
-    table.add_argument("--duration", type=_positive_float, default=30.0, metavar="S",
-                       help="simulated time per run [s] (default 30)")
-    table.add_argument("--seeds", type=_positive_int, default=1, metavar="N",
-                       help="number of seeds per cell: seed, seed+1, ... (default 1)")
-    table.add_argument("--seed", type=_seed, default=0, metavar="K", help="base seed (default 0)")
-    table.add_argument("--outlier-factor", type=_positive_float, default=10.0, metavar="F",
-                       help="flag a run as diverged when an index exceeds F x the median of "
-                            "the other seeds (default 10)")
-    _add_controller_options(table)
-    _add_plant_option(table)
-    _add_isolation_options(table)
-    _add_cluster_options(table)
-    table.add_argument("--out", type=Path, default=Path("results/table"), metavar="DIR",
-                       help="output folder (default results/table)")
-    table.add_argument("--resume", action="store_true",
-                       help="reuse runs already saved under DIR/runs with the same controller "
-                            "configuration, condition, seed, duration and plant GUID (runs "
-                            "that were interrupted are run again)")
-
-    campaign = sub.add_parser("campaign", help="a grid of seeds x conditions x controllers x "
-                              "settings x plant variations on Dask (resumable); summary.md/csv")
-    campaign.add_argument("spec", type=Path, metavar="SPEC.toml",
-                          help="campaign file (see README, examples/campaign.toml)")
-    _add_cluster_options(campaign)
-    campaign.add_argument("--out", type=Path, default=None, metavar="DIR",
-                          help="output folder (default results/<campaign name>)")
-
-    inspect = sub.add_parser("inspect", help="an FMU's identity, variables and a suggested "
-                             "plant map")
-    inspect.add_argument("fmu", type=Path, metavar="FILE.fmu")
-
-    config = sub.add_parser("config", help="check a controller file; with --print, the "
-                            "effective configuration (defaults filled in) as TOML")
-    config.add_argument("file", type=Path, nargs="?", default=None, metavar="FILE.toml",
-                        help="controller file (default: none, i.e. Table 2)")
-    config.add_argument("--print", action="store_true", dest="print_toml",
-                        help="print the effective configuration as a controller file")
-
-    _add_export_parsers(sub)
-    _add_identify_parser(sub)
-
-    build = sub.add_parser("build-plant", help="build the quadrotor plant FMU")
-    build.add_argument("--out", type=Path, default=None, metavar="DIR",
-                       help="output folder (default plant_fmu/build)")
-    build.add_argument("--fmi", type=int, choices=(2, 3), default=2,
-                       help="FMI version: 2 (Quadrotor.fmu, default) or 3 (Quadrotor-fmi3.fmu)")
-    return parser
 
 
 # --------------------------------------------------------------------------- commands
@@ -350,14 +117,6 @@ def _controller_config(args: argparse.Namespace, names: Sequence[str]) -> Contro
         return build_config(nest(flat))
     except ConfigError as exc:
         raise UsageError(str(exc)) from None
-
-
-def _controller_name(text: str) -> str:
-    """One ``--controller``: a registered name or ``fmu:PATH.fmu``."""
-    names = parse_controllers(text)
-    if len(names) != 1:
-        raise argparse.ArgumentTypeError(f"give one controller, got {text!r}")
-    return names[0]
 
 
 def _check_controller(name: str, config: ControllerConfig, seed: int,
@@ -593,25 +352,6 @@ def cmd_config(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _add_identify_parser(sub: argparse._SubParsersAction) -> None:
-    from cosim.identify import MODEL_CHOICES
-
-    p = sub.add_parser("identify", help="fit the prediction model (inertias, actuator lag) to a "
-                       "plant FMU; write a controller-file [model] table")
-    p.add_argument("fmu", type=_fmu_file, metavar="PLANT.fmu")
-    p.add_argument("--plant-map", type=Path, default=None, metavar="MAP.toml",
-                   help="plant map of a third-party FMU (see `cosim inspect`)")
-    p.add_argument("--out", type=Path, default=None, metavar="model.toml",
-                   help="write the [model] and [identification] tables here (default: print)")
-    p.add_argument("--amplitude", type=_positive_float, default=0.02, metavar="A",
-                   help="excitation moment [N m] (default 0.02)")
-    p.add_argument("--max-residual", type=_positive_float, default=0.02, metavar="R",
-                   help="largest accepted relative RMS output error (default 0.02)")
-    p.add_argument("--model", choices=MODEL_CHOICES, default="auto",
-                   help="prediction model to write (default auto: lagged9 when the lag is "
-                        "identified and the plant reports its actual moments, else rigid6)")
-
-
 def cmd_identify(args: argparse.Namespace) -> int:
     """``cosim identify PLANT.fmu``: see :mod:`cosim.identify`.
 
@@ -659,33 +399,6 @@ def cmd_campaign(args: argparse.Namespace) -> int:
                                 out=args.out)
     except CampaignError as exc:
         raise UsageError(str(exc)) from None
-
-
-def _add_export_parsers(sub: argparse._SubParsersAction) -> None:
-    """``cosim export-controller`` and ``cosim export-system``."""
-    from cosim.controller_export import MODEL_NAMES
-
-    # Declared in full like build_parser's subcommands (alike in shape on purpose: own help).
-    p = sub.add_parser("export-controller", help="a controller as an FMI 2.0 Co-Simulation "
-                       "FMU (pythonfmu; needs Python with this package where it runs)")
-    p.add_argument("--controller", required=True, choices=tuple(MODEL_NAMES))
-    p.add_argument("--seed", type=_seed, default=0, metavar="K",
-                   help="random seed, the FMU's default (default 0)")
-    _add_controller_options(p)
-    p.add_argument("--out", type=Path, required=True, metavar="DIR",
-                   help="output folder; the FMU is DIR/<Name>.fmu")
-
-    p = sub.add_parser("export-system", help="our plant FMU and an exported controller FMU, "
-                       "connected, with a condition's start values, as an SSP package")
-    p.add_argument("--controller-fmu", required=True, type=Path, metavar="FILE.fmu",
-                   help="a controller FMU from cosim export-controller")
-    p.add_argument("--condition", required=True, type=_condition, metavar="N",
-                   help="condition 1 or 2 (constant disturbance and target)")
-    p.add_argument("--seed", type=_seed, default=None, metavar="K",
-                   help="the controller's seed parameter (default: the FMU's own)")
-    p.add_argument("--plant", type=Path, default=None, metavar="FILE.fmu",
-                   help="plant FMU (default: the project's quadrotor FMU, built on first use)")
-    p.add_argument("--out", required=True, type=Path, metavar="FILE.ssp")
 
 
 def cmd_export_controller(args: argparse.Namespace) -> int:
