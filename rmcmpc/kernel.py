@@ -340,6 +340,8 @@ def _rk4_rigid_rot(x0, x1, x2, x3, x4, x5, sp, cp, st, ct, ic, u0, u1, u2, dt,
     :func:`_recip`; also returns the rotated sin/cos and 1 / cos theta of the new
     angles and chk = the sum of the squared angle increments and weighted reciprocal
     residuals (the rotations and reciprocals are exact when chk <= _ROT_MAX2)."""
+    # the four stages written out, not looped: each value stays in a register and
+    # LLVM vectorises over the lanes (the last stage also differs)
     h = _k(dt, 0.5) * dt
     two = _k(dt, 2.0)
     # the input is held over the step: scale it once, (a w w + u) / J = (a / J) w w + u / J
@@ -397,6 +399,8 @@ def _rk4_lagged_rot(x0, x1, x2, x3, x4, x5, t0, t1, t2, sp, cp, st, ct, ic, u0, 
     step's (sp, cp, st, ct) by :func:`_rot` and 1 / cos theta from the step's ic by
     :func:`_recip` (as :func:`_rk4_rigid_rot`); also returns the new
     angles' sin/cos and 1 / cos theta and the check chk (exact when <= _ROT_MAX2)."""
+    # the four stages written out, not looped: each value stays in a register and
+    # LLVM vectorises over the lanes (the last stage also differs)
     h = _k(dt, 0.5) * dt
     two = _k(dt, 2.0)
     k0, k1, k2, k3, k4, k5 = _rates_sc(sp, cp, st, ic, x3, x4, x5, t0, t1, t2,
@@ -457,6 +461,8 @@ def _rk4_lagged_rot(x0, x1, x2, x3, x4, x5, t0, t1, t2, sp, cp, st, ct, ic, u0, 
 
 @njit(inline="always", cache=True)
 def _rk4_rigid(x0, x1, x2, x3, x4, x5, u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz):
+    # the four stages written out, not looped: each value stays in a register and
+    # LLVM vectorises over the lanes (the last stage also differs)
     h = 0.5 * dt
     k0, k1, k2, k3, k4, k5 = _rates(x0, x1, x3, x4, x5, u0, u1, u2, ax, ay, az, ijx, ijy, ijz)
     s0, s1, s2, s3, s4, s5 = k0, k1, k2, k3, k4, k5
@@ -490,6 +496,8 @@ def _rk4_rigid(x0, x1, x2, x3, x4, x5, u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz
 @njit(inline="always", cache=True)
 def _rk4_lagged(x0, x1, x2, x3, x4, x5, t0, t1, t2, u0, u1, u2, dt,
                 ax, ay, az, ijx, ijy, ijz, ita):
+    # the four stages written out, not looped: each value stays in a register and
+    # LLVM vectorises over the lanes (the last stage also differs)
     # RK4 in accumulation form (s = k1 + 2 k2 + 2 k3), fewer values live at once
     h = 0.5 * dt
     k0, k1, k2, k3, k4, k5 = _rates(x0, x1, x3, x4, x5, t0, t1, t2, ax, ay, az, ijx, ijy, ijz)
@@ -586,6 +594,18 @@ def _stage_cost_axis(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
 
 
 @njit(inline="always", cache=True)
+def _store6(b, row, ln, a0, a1, a2, a3, a4, a5):
+    """Lane ln of rows row .. row + 5 of a block's scratch b = a0 .. a5 (states 0-5)."""
+    L = LANES
+    b[row * L + ln] = a0
+    b[(row + 1) * L + ln] = a1
+    b[(row + 2) * L + ln] = a2
+    b[(row + 3) * L + ln] = a3
+    b[(row + 4) * L + ln] = a4
+    b[(row + 5) * L + ln] = a5
+
+
+@njit(inline="always", cache=True)
 def _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt, rt, axis_w):
     """Lane ln at the start of a fast-path horizon step: v = m + sg e (noise rows _E), the
     stage cost of the current state added, states 0-5 saved to rows _XB; returns
@@ -596,12 +616,7 @@ def _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt, rt, axis_w):
     v2 = m2 + sg * b[(_E + 2) * L + ln]
     x0, x1, x2 = b[ln], b[L + ln], b[2 * L + ln]
     x3, x4, x5 = b[3 * L + ln], b[4 * L + ln], b[5 * L + ln]
-    b[_XB * L + ln] = x0
-    b[(_XB + 1) * L + ln] = x1
-    b[(_XB + 2) * L + ln] = x2
-    b[(_XB + 3) * L + ln] = x3
-    b[(_XB + 4) * L + ln] = x4
-    b[(_XB + 5) * L + ln] = x5
+    _store6(b, _XB, ln, x0, x1, x2, x3, x4, x5)
     _add_cost(b, ln, _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wr, wt, rt, axis_w))
     return x0, x1, x2, x3, x4, x5, v0, v1, v2
 
@@ -611,12 +626,7 @@ def _end_step(b, ln, y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk):
     """Lane ln at the end of a fast-path step: states 0-5, the new angles' sin/cos and
     1 / cos theta (rows _T) and the step-size check (row _CHK) stored."""
     L = LANES
-    b[ln] = y0
-    b[L + ln] = y1
-    b[2 * L + ln] = y2
-    b[3 * L + ln] = y3
-    b[4 * L + ln] = y4
-    b[5 * L + ln] = y5
+    _store6(b, 0, ln, y0, y1, y2, y3, y4, y5)
     b[_T * L + ln] = c0
     b[(_T + 1) * L + ln] = c1
     b[(_T + 2) * L + ln] = c2
@@ -707,12 +717,7 @@ def _step_exact(model, b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, i
             b[6 * L + ln] = y6
             b[7 * L + ln] = y7
             b[8 * L + ln] = y8
-        b[ln] = y0
-        b[L + ln] = y1
-        b[2 * L + ln] = y2
-        b[3 * L + ln] = y3
-        b[4 * L + ln] = y4
-        b[5 * L + ln] = y5
+        _store6(b, 0, ln, y0, y1, y2, y3, y4, y5)
         sp, cp = sincos(y0)
         st, ct = sincos(y1)
         b[_T * L + ln] = sp
