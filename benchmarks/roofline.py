@@ -9,7 +9,7 @@ Usage::
 1. Peak: ``benchmarks/fma_peak.c`` (built here with ``gcc -O2 -march=native``) measures
    one core's float64 and float32 FMA throughput over 16 independent vector chains, the
    latency of one dependent FMA chain and the clock (a dependent imul chain), in thread
-   CPU time.
+   CPU time, best of 3 runs.
 2. Operations per sample-step, counted in the generated assembly: the rigid6 fast path
    of one horizon step (:func:`rmcmpc.kernel._rigid_step`: stage cost, four RK4 stages,
    rotated sin/cos, reciprocals) compiled alone, its vector floating-point instructions
@@ -54,14 +54,21 @@ TARGETS = {("rmcmpc", 3): 2.0, ("mcmpc", 3): 1.0, ("rmcmpc", 1): 1.2, ("mcmpc", 
 """Issue 11's targets [ms per step] by (controller, iterations)."""
 
 
-def fma_peak() -> dict[str, float]:
-    """Run benchmarks/fma_peak.c (built with gcc into a temporary folder)."""
+def fma_peak(runs: int = 3) -> dict[str, float]:
+    """Run benchmarks/fma_peak.c (built with gcc into a temporary folder) ``runs`` times
+    and keep the best of each figure (highest throughput, lowest latency): on a shared
+    host one run can come out a third low."""
+    best: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         exe = Path(tmp) / "fma_peak"
         subprocess.run(["gcc", "-O2", "-march=native", "-ffp-contract=fast",
                         str(HERE / "fma_peak.c"), "-o", str(exe)], check=True)
-        out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
-    return {k: float(v) for k, v in (line.split() for line in out.splitlines())}
+        for _ in range(runs):
+            out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
+            for k, v in (line.split() for line in out.splitlines()):
+                pick = min if "latency" in k else max
+                best[k] = pick(best.get(k, float(v)), float(v))
+    return best
 
 
 _FP = re.compile(r"^\s*v(fn?m(add|sub)\d+|mul|add|sub|min|max|rndscale|div|sqrt)p[sd]\s")
@@ -241,6 +248,13 @@ def main(argv: list[str] | None = None) -> int:
               f"{100 * share:.0f} % of the FMA peak ({100 * flop_share:.0f} % in flops)")
         record[dtype] = {"ops": ops, "pass": t, "share_of_peak": share,
                          "flop_share": flop_share}
+    # the arithmetic floor of the first target: RMCMPC at paper-fit is 2 phases x 3 passes
+    for dtype in DTYPES:
+        peak_fma = peak["fma64_per_s" if dtype == "float64" else "fma32_per_s"]
+        floor = 6 * P * H * record[dtype]["ops"]["ops"] / (args.threads * peak_fma)  # type: ignore[index]
+        print(f"[{cpu}] {dtype} RMCMPC paper-fit: 6 passes x {P * H} sample-steps x "
+              f"{record[dtype]['ops']['ops']:.0f} operations at 100 % of {args.threads} "  # type: ignore[index]
+              f"cores' FMA issue rate = {floor * 1e3:.2f} ms of rollouts a step (target 2.0)")
     # breakdown of one control step on one thread
     el = elite_time(P, H)
     t64 = record["float64"]["pass"]  # type: ignore[index]
