@@ -541,24 +541,29 @@ def _rk4_lagged(x0, x1, x2, x3, x4, x5, t0, t1, t2, u0, u1, u2, dt,
 def _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt, axis_w):
     """z^T W z + v^T R v with z = x - fr (angles wrapped when wrap == 1.0); the short form
     when axis_w (W couples each angle with its own rate only, R diagonal)."""
+    d0, d1, d2, d3, d4, d5 = _state_error(x0, x1, x2, x3, x4, x5, fr, wrap)
     if axis_w:
-        return _stage_cost_axis(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt)
-    return _stage_cost_full(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt)
+        return _cost_axis(d0, d1, d2, d3, d4, d5, v0, v1, v2, wt, rt)
+    return _cost_full(d0, d1, d2, d3, d4, d5, v0, v1, v2, wt, rt)
 
 
 @njit(inline="always", cache=True)
-def _stage_cost_full(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
-    """z^T W z + v^T R v with z = x - fr (angles wrapped when wrap == 1.0), W and R full."""
+def _state_error(x0, x1, x2, x3, x4, x5, fr, wrap):
+    """z = x - fr, the angles wrapped to (-pi, pi] when wrap == 1.0:
+    d + 2 pi floor((pi - d) / (2 pi)), as models.wrap_angle."""
     d0 = x0 - fr[0]
     d1 = x1 - fr[1]
     d2 = x2 - fr[2]
-    # wrap to (-pi, pi]: d + 2 pi floor((pi - d) / (2 pi)), as models.wrap_angle
     d0 = d0 + wrap * _k(d0, _TWO_PI) * np.floor((_k(d0, _PI) - d0) * _k(d0, _INV_TWO_PI))
-    d1 = d1 + wrap * _k(d0, _TWO_PI) * np.floor((_k(d0, _PI) - d1) * _k(d0, _INV_TWO_PI))
-    d2 = d2 + wrap * _k(d0, _TWO_PI) * np.floor((_k(d0, _PI) - d2) * _k(d0, _INV_TWO_PI))
-    d3 = x3 - fr[3]
-    d4 = x4 - fr[4]
-    d5 = x5 - fr[5]
+    d1 = d1 + wrap * _k(d1, _TWO_PI) * np.floor((_k(d1, _PI) - d1) * _k(d1, _INV_TWO_PI))
+    d2 = d2 + wrap * _k(d2, _TWO_PI) * np.floor((_k(d2, _PI) - d2) * _k(d2, _INV_TWO_PI))
+    return d0, d1, d2, x3 - fr[3], x4 - fr[4], x5 - fr[5]
+
+
+@njit(inline="always", cache=True)
+def _cost_full(d0, d1, d2, d3, d4, d5, v0, v1, v2, wt, rt):
+    """z^T W z + v^T R v for W and R full (wt, rt: their upper triangles, off-diagonals
+    doubled)."""
     return (
         d0 * (wt[0] * d0 + wt[1] * d1 + wt[2] * d2 + wt[3] * d3 + wt[4] * d4 + wt[5] * d5)
         + d1 * (wt[6] * d1 + wt[7] * d2 + wt[8] * d3 + wt[9] * d4 + wt[10] * d5)
@@ -573,18 +578,9 @@ def _stage_cost_full(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
 
 
 @njit(inline="always", cache=True)
-def _stage_cost_axis(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt):
-    """:func:`_stage_cost_full` for W coupling each angle with its own rate only and R
-    diagonal (Table 2's Q_n and S_n^T Q_s S_n): 9 + 3 weights instead of 21 + 6."""
-    d0 = x0 - fr[0]
-    d1 = x1 - fr[1]
-    d2 = x2 - fr[2]
-    d0 = d0 + wrap * _k(d0, _TWO_PI) * np.floor((_k(d0, _PI) - d0) * _k(d0, _INV_TWO_PI))
-    d1 = d1 + wrap * _k(d0, _TWO_PI) * np.floor((_k(d0, _PI) - d1) * _k(d0, _INV_TWO_PI))
-    d2 = d2 + wrap * _k(d0, _TWO_PI) * np.floor((_k(d0, _PI) - d2) * _k(d0, _INV_TWO_PI))
-    d3 = x3 - fr[3]
-    d4 = x4 - fr[4]
-    d5 = x5 - fr[5]
+def _cost_axis(d0, d1, d2, d3, d4, d5, v0, v1, v2, wt, rt):
+    """:func:`_cost_full` for W coupling each angle with its own rate only and R diagonal
+    (Table 2's Q_n and S_n^T Q_s S_n): 9 + 3 weights instead of 21 + 6."""
     return (
         d0 * (wt[0] * d0 + wt[3] * d3) + d3 * (wt[15] * d3)
         + d1 * (wt[6] * d1 + wt[9] * d4) + d4 * (wt[18] * d4)

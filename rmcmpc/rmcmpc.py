@@ -63,7 +63,7 @@ class RMCMPC(SamplingController):
     def __init__(self, config: RMCMPCConfig | None = None) -> None:
         super().__init__(config)
         cfg = self._cfg
-        S = cfg.array("S_n")
+        S = self._S_n = cfg.array("S_n")
         W_s = S.T @ cfg.array("Q_s") @ S  # s^T Q_s s = z^T (S^T Q_s S) z
         self._nominal = SamplingPhase(cfg, PHASE_NOMINAL, cfg.array("Q_n"), cfg.array("R_n"),
                                       wrap=True, owner=self.name)
@@ -101,7 +101,6 @@ class RMCMPC(SamplingController):
         self._u_n_prev = np.zeros(3)
 
     def step(self, t: float, x: np.ndarray) -> np.ndarray:
-        cfg = self._cfg
         xm, ref = self._begin_step(t, x)
         # 1. U_n* from the measured state, as MCMPC (Eqs. 18-26)
         U_n = self._nominal.optimise(self._x9, self._no_base, ref, self._k)
@@ -123,7 +122,7 @@ class RMCMPC(SamplingController):
             "u_n": U_n[0].copy(),
             "u_s": U_s[0].copy(),
             "x_n": self._x_n.x[:6].copy(),
-            "s": cfg.array("S_n") @ (xm[:6] - self._x_n.x[:6]),
+            "s": self._S_n @ (xm[:6] - self._x_n.x[:6]),
             "lambda_n": self._nominal.lam,
             "lambda_s": self._sliding.lam,
             "elite_costs_n": self._nominal.elite_costs(),
