@@ -5,7 +5,9 @@ Each run is one task (:func:`cosim.run_store.execute_run`) on a
 workers x compiled-kernel threads does not exceed the cores
 (:func:`cluster_size`, :func:`local_cluster`), or on an existing cluster
 given by its scheduler address. Runs found done are loaded, failed ones
-retried; Ctrl-C returns what finished.
+retried; Ctrl-C returns what finished. The longest runs start first
+(:func:`longest_first`): on a few workers, a long run started last keeps the
+others idle while it finishes.
 """
 
 from __future__ import annotations
@@ -69,6 +71,33 @@ class CampaignResult:
     def failures(self) -> list[RunOutcome]:
         """Runs that raised."""
         return [o for o in self.outcomes if o.failed]
+
+
+PLANT_STEP_COST = 1e-4
+"""Rough cost [s] of one control step of the plant FMU, the master and a baseline."""
+
+SAMPLE_STEP_COST = 1.3e-8
+"""Rough cost [s] of one sample-step (one RK4 step of one sample) of a sampling pass."""
+
+
+def expected_cost(run: CampaignRun) -> float:
+    """A rough CPU time [s] of ``run``, only to order runs: control steps x (the plant and
+    master's :data:`PLANT_STEP_COST` + the sampling passes' sample-steps, MCMPC I P H,
+    RMCMPC 2 I P H, at :data:`SAMPLE_STEP_COST`)."""
+    spec = run.spec
+    sampling = spec.options.sampling
+    phases = {"mcmpc": 1, "rmcmpc": 2}.get(spec.controller, 0)
+    steps = spec.duration / spec.options.dt
+    return steps * (PLANT_STEP_COST + SAMPLE_STEP_COST * phases * sampling.iterations
+                    * sampling.samples * sampling.horizon)
+
+
+def longest_first(runs: Sequence[CampaignRun]) -> list[CampaignRun]:
+    """``runs`` by :func:`expected_cost`, highest first (ties keep their order): the order
+    in which :func:`execute_runs` asks Dask to start them. On 2 workers, the paper's table
+    (16 runs whose own times add up to 900 s) took 572 s when Dask started an RMCMPC run
+    last."""
+    return sorted(runs, key=expected_cost, reverse=True)
 
 
 def cluster_size(workers: int | None = None, cores: int | None = None) -> tuple[int, int]:
@@ -226,10 +255,12 @@ def execute_runs(
                     raise CampaignError(f"cannot connect to the Dask scheduler {scheduler}: "
                                         f"{exc}") from None
                 n_workers = len(client.scheduler_info().get("workers", {}))
-            futures = {
+            order = longest_first(todo)
+            futures = {  # Dask starts the highest priority first
                 client.submit(execute_run, run, str(root), threads, pure=False,
+                              priority=len(order) - i,
                               key=f"{run.run_id}-{uuid.uuid4().hex[:8]}"): run
-                for run in todo
+                for i, run in enumerate(order)
             }
             failed = 0
             for fut in as_completed(futures):

@@ -24,7 +24,7 @@ from cosim.campaign_file import CampaignError, load_campaign, parse_campaign
 from cosim.campaign_grid import expand
 from cosim.campaign_summary import SUMMARY_CSV, SUMMARY_MD
 from cosim.controller_config import ControllerConfig
-from cosim.executor import cluster_size, execute_runs
+from cosim.executor import cluster_size, execute_runs, expected_cost, longest_first
 from cosim.experiment import run_spec
 from cosim.results import RESULT_CSV, RUN_JSON
 from cosim.run_store import FAILED_JSON, SPEC_JSON
@@ -204,6 +204,29 @@ def test_expansion_ids_settings_and_variations(quadrotor_fmu: Path) -> None:
     lqr = by_id["c5-lqr-J_scale_1.0-disturbance_scale_2.0-s3"]
     assert lqr.spec.options == ControllerConfig()  # the sampling settings are not lqr's
     assert expand(c, quadrotor_fmu) == runs  # stable
+
+
+def test_longest_runs_are_started_first(quadrotor_fmu: Path) -> None:
+    doc = _doc(conditions=[1, 2], controllers=["lqr", "mcmpc", "rmcmpc"], seeds=[0, 1],
+               plant=str(quadrotor_fmu))
+    runs = expand(parse_campaign(doc, "grid.toml"))
+    order = longest_first(runs)
+    assert sorted(r.run_id for r in order) == sorted(r.run_id for r in runs)
+    # RMCMPC (two phases) before MCMPC before the baseline; ties keep the grid's order
+    assert [r.spec.controller for r in order] == ["rmcmpc"] * 4 + ["mcmpc"] * 4 + ["lqr"] * 4
+    for name in ("rmcmpc", "mcmpc", "lqr"):
+        assert [r.run_id for r in order if r.spec.controller == name] == [
+            r.run_id for r in runs if r.spec.controller == name]
+    # the cost grows with the duration, the samples, the horizon and the iterations
+    run = runs[0]
+    for changed in (dataclasses.replace(run.spec, duration=2 * run.spec.duration),
+                    dataclasses.replace(run.spec, controller="mcmpc")):
+        assert expected_cost(dataclasses.replace(run, spec=changed)) > expected_cost(run)
+    mc = next(r for r in runs if r.spec.controller == "mcmpc")
+    for key in ("samples", "horizon", "iterations"):
+        more = mc.spec.options.with_overrides(**{key: 2 * getattr(mc.spec.options.sampling, key)})
+        bigger = dataclasses.replace(mc, spec=dataclasses.replace(mc.spec, options=more))
+        assert expected_cost(bigger) > expected_cost(mc), key
 
 
 def test_cluster_size_keeps_workers_times_threads_within_cores() -> None:
