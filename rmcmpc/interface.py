@@ -92,7 +92,7 @@ def check_measurement(x: np.ndarray, n: int) -> np.ndarray:
     if arr.size < n:
         raise ControllerError(f"measured state has {arr.size} entries, the controller needs {n}")
     arr = arr[:n]
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         bad = [i for i in range(n) if not np.isfinite(arr[i])]
         raise ControllerError(f"measured state is not finite at index {bad}: {arr.tolist()}")
     return arr

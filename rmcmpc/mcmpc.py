@@ -95,7 +95,7 @@ class SamplingController(Controller):
         return xm, ref
 
     def _check_command(self, u: np.ndarray) -> None:
-        if not np.all(np.isfinite(u)):
+        if not np.isfinite(u).all():
             raise ControllerError(f"{self.name}: command is not finite at step {self._k}: {u}")
 
     def _reference(self, t: float) -> np.ndarray:
@@ -111,7 +111,7 @@ class SamplingController(Controller):
                 f"{self.name}: target must return shape ({self._cfg.horizon}, 6) for the horizon "
                 f"times, got {ref.shape}"
             )
-        if not np.all(np.isfinite(ref)):
+        if not np.isfinite(ref).all():
             raise ControllerError(f"{self.name}: target is not finite at t = {t:.6g} s")
         return np.ascontiguousarray(ref)
 

@@ -23,7 +23,7 @@ import numpy as np
 from rmcmpc import kernel
 from rmcmpc.config import MCMPCConfig
 from rmcmpc.interface import ControllerError
-from rmcmpc.sampling import derive_key, noise_code, pair_count
+from rmcmpc.sampling import derive_keys, noise_code, pair_count
 
 #: The phase index in the noise keys (method.md section 8): 0 nominal, 1 sliding-mode.
 PHASE_NOMINAL = 0
@@ -57,6 +57,9 @@ class SamplingPhase:
         self.scratch = np.empty((H, 3))
         self.elite_idx = np.zeros(cfg.elite, dtype=np.int64)
         self.elite_cost = np.zeros(cfg.elite)
+        # the kernels' scalar arguments, converted once (not on every pass)
+        self._P, self._elite = np.int64(P), np.int64(cfg.elite)
+        self._sigma, self._ar, self._dt = float(cfg.sigma), float(cfg.ar_coeff), float(cfg.dt)
         self.reset()
 
     def reset(self) -> None:
@@ -78,8 +81,8 @@ class SamplingPhase:
         """
         with kernel.LAUNCH_LOCK:  # the workqueue layer is not re-entrant
             mean = self.mean.copy()
-            for it in range(self.cfg.iterations):  # iterate I passes (method.md section 3)
-                key = derive_key(self.cfg.seed, step, it, self.phase)
+            keys = derive_keys(self.cfg.seed, step, self.cfg.iterations, self.phase)
+            for it, key in enumerate(keys):  # iterate I passes (method.md section 3)
                 self._sample_roll_out_and_cost(x0, mean, base, ref, key)
                 self._select_weight_and_average(mean, step, it)
                 mean[:, :] = self.U  # the next pass samples around this pass's U*
@@ -88,18 +91,17 @@ class SamplingPhase:
     def _sample_roll_out_and_cost(self, x0: np.ndarray, mean: np.ndarray, base: np.ndarray,
                                   ref: np.ndarray, key: np.uint64) -> None:
         """U^p = M + sigma e^p (Eqs. 18-19), rollouts (Eq. 23/29), costs J^p (Eq. 24/27)."""
-        cfg = self.cfg
         kernel.rollout_costs(self.model, x0, mean, base, ref, self.wrap, self.W, self.R,
-                             cfg.sigma, self.kind, cfg.ar_coeff, key, self.npair, self.params,
-                             cfg.dt, self.buf, self.nbuf, self.costs)
+                             self._sigma, self.kind, self._ar, key, self.npair, self.params,
+                             self._dt, self.buf, self.nbuf, self.costs)
 
     def _select_weight_and_average(self, mean: np.ndarray, step: int, it: int) -> None:
         """Elite P*, lambda (Eq. 26), weights exp(-J/lambda), U* (Eq. 25; Eq. 32)."""
-        cfg = self.cfg
         lam, n_used = kernel.elite_update(
-            self.costs, np.int64(cfg.samples), np.int64(cfg.elite), self.nbuf, self.kind,
-            cfg.ar_coeff, cfg.sigma, mean, self.U, self.elite_idx, self.elite_cost, self.scratch)
+            self.costs, self._P, self._elite, self.nbuf, self.kind, self._ar, self._sigma, mean,
+            self.U, self.elite_idx, self.elite_cost, self.scratch)
         if n_used == 0:
+            cfg = self.cfg
             raise ControllerError(
                 f"{self.owner}: all {cfg.samples} {self.label} rollouts have non-finite costs at "
                 f"step {step} (sampling iteration {it}); the predicted state left the "

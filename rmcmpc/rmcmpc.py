@@ -107,7 +107,7 @@ class RMCMPC(SamplingController):
         # 2. nominal state x_n(k) (Eq. 31); x_n(0) = x(0) was set by reset
         if self._k > 0:
             self._x_n.advance(self._u_n_prev)
-        if not np.all(np.isfinite(self._x_n.x)):
+        if not np.isfinite(self._x_n.x).all():
             raise ControllerError(f"{self.name}: nominal state is not finite at step {self._k}")
         # 3. nominal prediction x_n(k+i) (Eq. 30)
         x_nom = self._x_n.predict(U_n)
