@@ -73,6 +73,9 @@ class CampaignResult:
         return [o for o in self.outcomes if o.failed]
 
 
+RUN_TASK = "cosim-run"
+"""Key prefix of every run's Dask task (the task group; see :func:`execute_runs`)."""
+
 PLANT_STEP_COST = 1e-4
 """Rough cost [s] of one control step of the plant FMU, the master and a baseline."""
 
@@ -94,9 +97,8 @@ def expected_cost(run: CampaignRun) -> float:
 
 def longest_first(runs: Sequence[CampaignRun]) -> list[CampaignRun]:
     """``runs`` by :func:`expected_cost`, highest first (ties keep their order): the order
-    in which :func:`execute_runs` asks Dask to start them. On 2 workers, the paper's table
-    (16 runs whose own times add up to 900 s) took 572 s when Dask started an RMCMPC run
-    last."""
+    in which :func:`execute_runs` asks Dask to start them, so that no long run starts
+    when the others are nearly done."""
     return sorted(runs, key=expected_cost, reverse=True)
 
 
@@ -255,11 +257,15 @@ def execute_runs(
                     raise CampaignError(f"cannot connect to the Dask scheduler {scheduler}: "
                                         f"{exc}") from None
                 n_workers = len(client.scheduler_info().get("workers", {}))
+            # One key prefix for all runs: Dask groups tasks by it, and a large group is
+            # queued on the scheduler and handed out as workers free up, highest priority
+            # first. With a prefix per run (the run id), each run was its own group of
+            # unknown duration, assigned to a worker up front: one worker idled while the
+            # other's queue still held runs (the paper's table: 572 s for 2 x 450 s).
             order = longest_first(todo)
-            futures = {  # Dask starts the highest priority first
+            futures = {
                 client.submit(execute_run, run, str(root), threads, pure=False,
-                              priority=len(order) - i,
-                              key=f"{run.run_id}-{uuid.uuid4().hex[:8]}"): run
+                              priority=len(order) - i, key=f"{RUN_TASK}-{uuid.uuid4().hex}"): run
                 for i, run in enumerate(order)
             }
             failed = 0

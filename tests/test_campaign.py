@@ -24,7 +24,13 @@ from cosim.campaign_file import CampaignError, load_campaign, parse_campaign
 from cosim.campaign_grid import expand
 from cosim.campaign_summary import SUMMARY_CSV, SUMMARY_MD
 from cosim.controller_config import ControllerConfig
-from cosim.executor import cluster_size, execute_runs, expected_cost, longest_first
+from cosim.executor import (
+    RUN_TASK,
+    cluster_size,
+    execute_runs,
+    expected_cost,
+    longest_first,
+)
 from cosim.experiment import run_spec
 from cosim.results import RESULT_CSV, RUN_JSON
 from cosim.run_store import FAILED_JSON, SPEC_JSON
@@ -297,6 +303,25 @@ def test_interrupted_campaign_resumes_without_redoing_finished_runs(
     with pytest.raises(CampaignError, match=r"made with other settings \(duration: 0.1 there, "
                                             r"0.2 now\)"):
         run_campaign(longer, out, scheduler=scheduler, progress=False)
+
+
+def test_runs_are_one_dask_task_group(quadrotor_fmu: Path, tmp_path: Path,
+                                      scheduler: str) -> None:
+    """One group (key prefix) for every run, so that Dask queues them on the scheduler and
+    hands them out as workers free up; a prefix per run made each run its own group,
+    assigned to a worker up front, and one worker idled while the other had runs queued."""
+    from dask.distributed import Client
+
+    doc = _doc(conditions=[1, 2], controllers=["lqr", "smc"], seeds=[0, 1, 2],
+               plant=str(quadrotor_fmu))
+    result = run_campaign(parse_campaign(doc, "grid.toml"), tmp_path / "camp",
+                          scheduler=scheduler, progress=False)
+    assert result.made == 12 and not result.failures
+    with Client(scheduler, timeout=30) as client:
+        prefixes = client.run_on_scheduler(lambda dask_scheduler: list(
+            dask_scheduler.task_prefixes))
+    assert RUN_TASK in prefixes
+    assert not [p for p in prefixes if "lqr" in p or "smc" in p]
 
 
 def test_failing_run_is_recorded_and_the_others_complete(
