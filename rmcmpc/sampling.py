@@ -99,16 +99,22 @@ def derive_key(seed: int, step: int, iteration: int, phase: int) -> np.uint64:
     iteration: sampling iteration (0..I-1); phase: 0 for the nominal
     (MCMPC) samples, 1 for RMCMPC's sliding-mode samples.
     """
-    return derive_keys(seed, step, iteration + 1, phase)[iteration]
+    return _pass_key(_step_mix(seed, step), iteration, phase)
 
 
 def derive_keys(seed: int, step: int, iterations: int, phase: int) -> list[np.uint64]:
     """The keys of :func:`derive_key` for iterations 0..iterations-1 of one step and phase
     (the seed's and the step's mixing done once)."""
-    z = _mix_py(seed + 0x9E3779B97F4A7C15)
-    z = _mix_py(z ^ ((step & _MASK64) * 0xD1B54A32D192ED03))
-    return [np.uint64(_mix_py(z ^ (((it << 1) | phase) * 0x8CB92BA72F3D8DD7 + 1)))
-            for it in range(iterations)]
+    z = _step_mix(seed, step)
+    return [_pass_key(z, it, phase) for it in range(iterations)]
+
+
+def _step_mix(seed: int, step: int) -> int:
+    return _mix_py(_mix_py(seed + 0x9E3779B97F4A7C15) ^ ((step & _MASK64) * 0xD1B54A32D192ED03))
+
+
+def _pass_key(z: int, iteration: int, phase: int) -> np.uint64:
+    return np.uint64(_mix_py(z ^ (((iteration << 1) | phase) * 0x8CB92BA72F3D8DD7 + 1)))
 
 
 @intrinsic

@@ -11,7 +11,7 @@ from numba import njit, prange
 from scipy import stats
 
 from rmcmpc import kernel, sampling
-from rmcmpc.sampling import derive_key, noise, sincos
+from rmcmpc.sampling import derive_key, derive_keys, noise, sincos
 
 
 @njit(cache=True)
@@ -70,6 +70,11 @@ def test_keys_differ_by_every_counter() -> None:
     keys = {int(derive_key(s, k, i, ph)) for s in (0, 1) for k in (0, 1, 2**40)
             for i in (0, 1) for ph in (0, 1)}
     assert len(keys) == 24
+    # the controllers derive a step's keys together: the same keys
+    for s, k, ph in ((0, 0, 0), (1, 2**40, 1), (2**63 + 5, 7, 0)):
+        assert derive_keys(s, k, 3, ph) == [derive_key(s, k, i, ph) for i in range(3)]
+    # and the key of the first pass is what it has been (every result depends on it)
+    assert int(derive_key(0, 0, 0, 0)) == 0x2AEA2EC8299DF491
 
 
 def test_normals_are_standard_normal() -> None:
