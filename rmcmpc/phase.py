@@ -57,9 +57,7 @@ class SamplingPhase:
         self.scratch = np.empty((H, 3))
         self.elite_idx = np.zeros(cfg.elite, dtype=np.int64)
         self.elite_cost = np.zeros(cfg.elite)
-        # the kernels' scalar arguments, converted once (not on every pass)
-        self._P, self._elite = np.int64(P), np.int64(cfg.elite)
-        self._sigma, self._ar, self._dt = float(cfg.sigma), float(cfg.ar_coeff), float(cfg.dt)
+        self._P, self._elite = np.int64(P), np.int64(cfg.elite)  # converted once, not per pass
         self.reset()
 
     def reset(self) -> None:
@@ -91,17 +89,18 @@ class SamplingPhase:
     def _sample_roll_out_and_cost(self, x0: np.ndarray, mean: np.ndarray, base: np.ndarray,
                                   ref: np.ndarray, key: np.uint64) -> None:
         """U^p = M + sigma e^p (Eqs. 18-19), rollouts (Eq. 23/29), costs J^p (Eq. 24/27)."""
+        cfg = self.cfg
         kernel.rollout_costs(self.model, x0, mean, base, ref, self.wrap, self.W, self.R,
-                             self._sigma, self.kind, self._ar, key, self.npair, self.params,
-                             self._dt, self.buf, self.nbuf, self.costs)
+                             cfg.sigma, self.kind, cfg.ar_coeff, key, self.npair, self.params,
+                             cfg.dt, self.buf, self.nbuf, self.costs)
 
     def _select_weight_and_average(self, mean: np.ndarray, step: int, it: int) -> None:
         """Elite P*, lambda (Eq. 26), weights exp(-J/lambda), U* (Eq. 25; Eq. 32)."""
+        cfg = self.cfg
         lam, n_used = kernel.elite_update(
-            self.costs, self._P, self._elite, self.nbuf, self.kind, self._ar, self._sigma, mean,
+            self.costs, self._P, self._elite, self.nbuf, self.kind, cfg.ar_coeff, cfg.sigma, mean,
             self.U, self.elite_idx, self.elite_cost, self.scratch)
         if n_used == 0:
-            cfg = self.cfg
             raise ControllerError(
                 f"{self.owner}: all {cfg.samples} {self.label} rollouts have non-finite costs at "
                 f"step {step} (sampling iteration {it}); the predicted state left the "
