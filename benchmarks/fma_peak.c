@@ -1,4 +1,4 @@
-/* Floating-point FMA peak of one core: throughput over 16 independent vector chains,
+/* Floating-point FMA peak of one core: throughput over independent vector chains,
  * latency of one dependent chain, and the clock from a dependent imul chain (3 cycles
  * per imul on Intel and AMD cores since 2011). Widest vectors the compiler targets
  * (-march=native): 512-bit with AVX-512, else 256-bit. Thread CPU time, so that other
@@ -7,10 +7,20 @@
 #include <stdio.h>
 #include <time.h>
 
+/* Chains: enough to cover the FMA latency (4 cycles) on two FMA units (8), and few
+ * enough that they, b and c stay in registers: 16 of the 32 zmm registers of AVX-512,
+ * 12 of the 16 ymm of AVX2 (with 16 chains there, gcc kept 5 accumulators on the stack
+ * and the store-to-load round trips cut a Zen 3 core's measured peak from 7.4 to 4.6
+ * FMAs a cycle). */
 #if defined(__AVX512F__)
 #define VBYTES 64
+#define CHAINS 16
+#define RN(X) X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7) \
+              X(8) X(9) X(10) X(11) X(12) X(13) X(14) X(15)
 #else
 #define VBYTES 32
+#define CHAINS 12
+#define RN(X) X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7) X(8) X(9) X(10) X(11)
 #endif
 typedef double vd __attribute__((vector_size(VBYTES)));
 typedef float vf __attribute__((vector_size(VBYTES)));
@@ -21,8 +31,6 @@ static double cpu_now(void) {
     return t.tv_sec + 1e-9 * t.tv_nsec;
 }
 
-#define R16(X) X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7) \
-               X(8) X(9) X(10) X(11) X(12) X(13) X(14) X(15)
 #define DECL(k) vec_t a##k = b * (1.0f + (k) * 1e-3f);
 #define STEP(k) a##k = a##k * b + c;  /* contracted to one FMA (-ffp-contract=fast) */
 #define SUM(k) s += a##k;
@@ -31,13 +39,13 @@ static double cpu_now(void) {
 static double NAME(long n) { \
     typedef T vec_t; \
     vec_t b = (vec_t){} + 0.999999f, c = (vec_t){} + 1e-7f, s = (vec_t){}; \
-    R16(DECL) \
+    RN(DECL) \
     double t = cpu_now(); \
-    for (long i = 0; i < n; i++) { R16(STEP) __asm__ volatile("" : "+x"(a0)); } \
+    for (long i = 0; i < n; i++) { RN(STEP) __asm__ volatile("" : "+x"(a0)); } \
     t = cpu_now() - t; \
-    R16(SUM) \
+    RN(SUM) \
     if (s[0] == 12345.0f) puts(""); \
-    return 16.0 * n * (VBYTES / sizeof(s[0])) / t; \
+    return (double)CHAINS * n * (VBYTES / sizeof(s[0])) / t; \
 }
 #define LATENCY(NAME, T) \
 static double NAME(long n) { \
@@ -74,7 +82,7 @@ int main(void) {
         if ((v = lat32(n)) < best[3]) best[3] = v;
         if ((v = clock_hz(n)) > best[5]) best[5] = v;
     }
-    printf("vector_bits %d\n", VBYTES * 8);
+    printf("vector_bits %d\nchains %d\n", VBYTES * 8, CHAINS);
     printf("clock_ghz_start %.3f\nclock_ghz_end %.3f\n", best[4] / 1e9, best[5] / 1e9);
     printf("fma64_per_s %.4e\nfma32_per_s %.4e\n", best[0], best[1]);
     printf("fma64_latency_ns %.4f\nfma32_latency_ns %.4f\n", best[2] * 1e9, best[3] * 1e9);
