@@ -321,6 +321,7 @@ def normal_pair(c, ka, kb):
 
 
 _LOW32 = np.uint64(0xFFFFFFFF)
+_ONE32 = np.uint32(1)
 
 
 @njit(inline="always", cache=True)
@@ -342,10 +343,26 @@ def fill_normals(key, p0, n, H, npair, out):
 
     Pair j of sample p has counter p 2H + j (mod 2**32). Compiled without fastmath and
     called, not inlined, by the kernel, so every caller gets the same bits.
+
+    Pairs j and j + 1 are made in one loop over the lanes: two independent chains of a
+    vector in flight. One pair's chain (hash, logarithm, square root) is longer than a
+    Zen 3 core's reorder window holds, so with one pair per loop the core waited on it
+    (1.35x slower there; the same bits either way).
     """
     ka, kb = subkeys(key)
     stride = np.uint32(2 * H)
-    for j in range(npair):
+    for j in range(0, npair - 1, 2):
+        c0 = np.uint32((p0 * 2 * H + j) & 0xFFFFFFFF)
+        for ln in range(n):
+            c = c0 + np.uint32(ln) * stride
+            z0, z1 = normal_pair(c, ka, kb)
+            z2, z3 = normal_pair(c + _ONE32, ka, kb)
+            out[2 * j, ln] = z0
+            out[2 * j + 1, ln] = z1
+            out[2 * j + 2, ln] = z2
+            out[2 * j + 3, ln] = z3
+    if npair % 2 == 1:
+        j = npair - 1
         c0 = np.uint32((p0 * 2 * H + j) & 0xFFFFFFFF)
         for ln in range(n):
             z0, z1 = normal_pair(c0 + np.uint32(ln) * stride, ka, kb)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import zlib
 
 import numpy as np
 import pytest
@@ -64,6 +65,18 @@ def test_normal_pair_is_box_muller_of_its_uniforms_in_single_precision() -> None
     r2 = z[0::2] ** 2 + z[1::2] ** 2  # -2 ln u1: u1 = exp(-r2 / 2) must be in (0, 1)
     assert np.all(r2 > 0) and np.all(r2 < -2 * np.log(2.0**-24) * (1 + 1e-6))
     assert z.dtype == np.float64 and np.all(np.isfinite(z))
+
+
+def test_draws_are_the_bits_they_have_been() -> None:
+    """Every result depends on the draws: a block's normals hash as they did at abfab2d,
+    for odd and even pair counts (the last pair made alone) and the held structure."""
+    key = derive_key(5, 11, 2, 1)
+    for H, kind, crc in ((7, 0, 0xB0967D93), (8, 0, 0x4EA41465), (100, 0, 0xAB78822D),
+                         (100, 1, 0x8139D37E)):
+        npair = sampling.pair_count(kind, H)
+        raw = np.empty((2 * npair, 32), dtype=np.float32)
+        sampling.fill_normals(key, 64, 32, H, npair, raw)
+        assert zlib.crc32(raw.tobytes()) == crc, (H, kind)
 
 
 def test_keys_differ_by_every_counter() -> None:
