@@ -7,23 +7,28 @@ Usage::
                                   [--steps 200] [--warmup 20] [--no-peer]
 
 1. Peak: ``benchmarks/fma_peak.c`` (built here with ``gcc -O2 -march=native``) measures
-   one core's float64 and float32 FMA throughput over 16 independent vector chains, the
-   latency of one dependent FMA chain and the clock (a dependent imul chain), in thread
-   CPU time, best of 3 runs.
+   one core's float64 and float32 FMA throughput over independent vector chains (16 with
+   AVX-512, 12 with AVX2, all in registers), the latency of one dependent FMA chain and
+   the clock (a dependent imul chain), in thread CPU time, best of 3 runs.
 2. Operations per sample-step, counted in the generated assembly: the rigid6 fast path
    of one horizon step (:func:`rmcmpc.kernel._rigid_step`: stage cost, four RK4 stages,
    rotated sin/cos, reciprocals) compiled alone, its vector floating-point instructions
    (add, sub, mul, FMA, min/max, round) weighted by how often they run, times the lanes
-   of a vector, divided by the samples of a block. Every such lane operation takes one
-   lane-slot of the FMA units (on these cores adds and multiplies issue to the same two
-   ports), so their rate against the FMA peak is the share of the machine's arithmetic
-   issue rate; the share in flops (FMA = 2) is printed
-   beside it. The noise structure's update (3 FMAs) and the draws are not counted.
+   of a vector, divided by the samples of a block. Which units they take depends on the
+   core (:func:`fp_units`): on Intel cores adds, multiplies and FMAs issue to the same
+   two FMA ports, so every lane operation takes one lane-slot of the FMA peak; AMD Zen
+   cores have two FMA/multiply pipes and two more pipes for adds, so there the busier of
+   the two pairs (FMAs and multiplies, or the rest) is what the peak bounds. The
+   operations of the bound against the peak are the share of the machine's arithmetic
+   issue rate; the share in flops (FMA = 2) is printed beside it. The noise
+   structure's update (3 FMAs) and the draws are not counted.
 3. One sampling pass on one thread (CPU time, best of 5 x 50): the whole pass, the draws
    alone; rollouts = pass - draws; achieved rate and share of the peak.
 4. A control step on one thread, CPU time: draws, rollouts, elite update and weights
    (per pass), and the rest of the step (Python, launch, copies) = step - passes.
-5. Targets (P = 500, H = 100, rigid6, ``--threads``, median step after warm-up) for
+5. The arithmetic floor of RMCMPC at paper-fit: its rollouts at 100 % of the bound
+   above on ``--threads`` cores, plus the draws and the rest of the step as measured.
+6. Targets (P = 500, H = 100, rigid6, ``--threads``, median step after warm-up) for
    MCMPC and RMCMPC at I = 3 (paper-fit) and I = 1 in each dtype, with pytorch-mppi
    (same model, P, H, one pass) measured in the same run; beside each wall median the
    median CPU time of a step on one thread (the work, steadier on a shared machine).
@@ -71,8 +76,27 @@ def fma_peak(runs: int = 3) -> dict[str, float]:
     return best
 
 
-_FP = re.compile(r"^\s*v(fn?m(add|sub)\d+|mul|add|sub|min|max|rndscale|div|sqrt)p[sd]\s")
+_FP = re.compile(r"^\s*v(fn?m(add|sub)\d+|mul|add|sub|min|max|rndscale|round|div|sqrt)p[sd]\s")
 _FMA = re.compile(r"^\s*vfn?m(add|sub)\d+p[sd]\s")
+_MUL = re.compile(r"^\s*vmulp[sd]\s")
+
+
+def fp_units() -> str:
+    """``"shared"`` where adds issue to the FMA units (Intel), ``"split"`` where two
+    further pipes take them (AMD Zen: FMA and multiply on FP0/FP1, add on FP2/FP3)."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return "shared"
+    return "split" if "AuthenticAMD" in text else "shared"
+
+
+def bound_ops(ops: dict[str, float], units: str) -> float:
+    """Lane operations per sample-step that the FMA peak bounds (see the module docstring)."""
+    if units == "split":
+        fm = ops["fmas"] + ops["muls"]
+        return max(fm, ops["ops"] - fm)
+    return ops["ops"]
 
 
 def count_ops(dtype: str) -> dict[str, float]:
@@ -107,13 +131,14 @@ def count_ops(dtype: str) -> dict[str, float]:
         if m and labels.get(m.group(1), i) < i:
             weight[labels[m.group(1)]:i + 1] = trips
     reg = "zmm" if width == 512 else "ymm"
-    ops = fmas = 0.0
+    ops = fmas = muls = 0.0
     for w, line in zip(weight, asm, strict=True):
         if reg in line and _FP.match(line):
             ops += w
             fmas += w if _FMA.match(line) else 0.0
+            muls += w if _MUL.match(line) else 0.0
     n = kernel.LANES / lanes  # vector instructions -> operations per sample
-    return {"vector_bits": width, "ops": ops / n, "fmas": fmas / n,
+    return {"vector_bits": width, "ops": ops / n, "fmas": fmas / n, "muls": muls / n,
             "flops": (ops + fmas) / n}
 
 
@@ -222,42 +247,42 @@ def main(argv: list[str] | None = None) -> int:
     print(f"CPU: {cpu}; {os.cpu_count()} logical CPUs; load average {loadavg()}")
     peak = fma_peak()
     print(f"[{cpu}] clock {peak['clock_ghz_start']:.2f} GHz (dependent imul chain)")
-    print(f"[{cpu}] FMA peak, one core, {int(peak['vector_bits'])}-bit vectors, 16 independent "
-          f"chains: float64 {peak['fma64_per_s'] / 1e9:.1f} G/s "
+    units = fp_units()
+    print(f"[{cpu}] FMA peak, one core, {int(peak['vector_bits'])}-bit vectors, "
+          f"{int(peak['chains'])} independent chains: float64 {peak['fma64_per_s'] / 1e9:.1f} G/s "
           f"({peak['fma64_per_s'] / peak['clock_ghz_start'] / 1e9:.1f} per cycle), "
           f"float32 {peak['fma32_per_s'] / 1e9:.1f} G/s")
     print(f"[{cpu}] FMA latency: float64 {peak['fma64_latency_ns']:.2f} ns "
           f"({peak['fma64_latency_ns'] * peak['clock_ghz_start']:.1f} cycles), float32 "
           f"{peak['fma32_latency_ns']:.2f} ns")
-    record: dict[str, object] = {"cpu": cpu, "peak": peak}
+    print(f"[{cpu}] " + ("adds, multiplies and FMAs share the FMA units" if units == "shared"
+                         else "FMAs and multiplies take the two FMA pipes, adds two more pipes "
+                              "(AMD Zen): the busier pair is what the peak bounds"))
+    record: dict[str, object] = {"cpu": cpu, "peak": peak, "fp_units": units}
     for dtype in DTYPES:
         peak_fma = peak["fma64_per_s" if dtype == "float64" else "fma32_per_s"]
         ops = count_ops(dtype)
         t = pass_times(dtype, P, H)
         n = P * H
         rate = ops["ops"] * n / t["rollouts"]
-        share = rate / peak_fma
+        share = bound_ops(ops, units) * n / t["rollouts"] / peak_fma
         flop_share = ops["flops"] * n / t["rollouts"] / (2 * peak_fma)
         print(f"[{cpu}] {dtype} rigid6 fast path, from the assembly ({ops['vector_bits']}-bit): "
               f"{ops['ops']:.0f} FP operations per sample-step (vector instructions x lanes), of "
-              f"which {ops['fmas']:.0f} FMA ({ops['flops']:.0f} flops)")
+              f"which {ops['fmas']:.0f} FMA and {ops['muls']:.0f} multiply ({ops['flops']:.0f} "
+              f"flops); {bound_ops(ops, units):.0f} bound by the FMA peak")
         print(f"[{cpu}] {dtype} one pass P={P} H={H}, 1 thread: {t['pass'] * 1e3:.3f} ms CPU "
               f"({t['pass'] * 1e9 / n:.2f} ns per sample-step); draws {t['draws'] * 1e3:.3f} "
               f"ms, rollouts {t['rollouts'] * 1e3:.3f} ms ({t['rollouts'] * 1e9 / n:.2f} ns)")
-        print(f"[{cpu}] {dtype} rollouts: {rate / 1e9:.1f} G FP operations/s = "
-              f"{100 * share:.0f} % of the FMA peak ({100 * flop_share:.0f} % in flops)")
+        print(f"[{cpu}] {dtype} rollouts: {rate / 1e9:.1f} G FP operations/s, "
+              f"{100 * share:.0f} % of the arithmetic issue rate ({100 * flop_share:.0f} % of "
+              f"the FMA peak in flops)")
         record[dtype] = {"ops": ops, "pass": t, "share_of_peak": share,
                          "flop_share": flop_share}
-    # the arithmetic floor of the first target: RMCMPC at paper-fit is 2 phases x 3 passes
-    for dtype in DTYPES:
-        peak_fma = peak["fma64_per_s" if dtype == "float64" else "fma32_per_s"]
-        floor = 6 * P * H * record[dtype]["ops"]["ops"] / (args.threads * peak_fma)  # type: ignore[index]
-        print(f"[{cpu}] {dtype} RMCMPC paper-fit: 6 passes x {P * H} sample-steps x "
-              f"{record[dtype]['ops']['ops']:.0f} operations at 100 % of {args.threads} "  # type: ignore[index]
-              f"cores' FMA issue rate = {floor * 1e3:.2f} ms of rollouts a step (target 2.0)")
     # breakdown of one control step on one thread
     el = elite_time(P, H)
     t64 = record["float64"]["pass"]  # type: ignore[index]
+    rests: dict[str, float] = {}
     for name, passes in (("mcmpc", 1), ("rmcmpc", 2)):
         st = float(np.median(step_times(name, "float64", 1, P, H, 1, args.steps, args.warmup,
                                         time.process_time)))
@@ -268,6 +293,20 @@ def main(argv: list[str] | None = None) -> int:
               f"{t64['rollouts'] * 1e3:.3f} + elite and weights {el * 1e3:.3f}) + rest "
               f"(Python, launch, copies{', prediction' if passes == 2 else ''}) "
               f"{rest * 1e3:.3f} ms")
+        rests[name] = rest
+    # the arithmetic floor of the first target: RMCMPC at paper-fit is 2 phases x 3 passes
+    for dtype in DTYPES:
+        peak_fma = peak["fma64_per_s" if dtype == "float64" else "fma32_per_s"]
+        rec = record[dtype]
+        n_ops = bound_ops(rec["ops"], units)  # type: ignore[index]
+        roll = 6 * P * H * n_ops / (args.threads * peak_fma)
+        draws = 6 * rec["pass"]["draws"] / args.threads  # type: ignore[index]
+        floor = roll + draws + rests["rmcmpc"]
+        rec["floor_rmcmpc_paper_fit_s"] = floor  # type: ignore[index]
+        print(f"[{cpu}] {dtype} RMCMPC paper-fit floor on {args.threads} cores: rollouts 6 "
+              f"passes x {P * H} sample-steps x {n_ops:.0f} operations at 100 % = "
+              f"{roll * 1e3:.2f} ms, + draws as measured {draws * 1e3:.2f} ms + rest "
+              f"{rests['rmcmpc'] * 1e3:.2f} ms = {floor * 1e3:.2f} ms a step (target 2.0)")
     # targets
     rows = []
     for name in ("rmcmpc", "mcmpc"):
