@@ -63,9 +63,14 @@ idle threads spin (:data:`GOMP_SPINCOUNT`), unless the user chose a layer or an 
 ``numba.config.THREADING_LAYER``). On a machine shared with other work, spinning
 threads compete with it: there use one thread or the workqueue layer. In a process
 forked after an OpenMP launch, where GNU OpenMP would abort, :func:`rollout_costs` runs
-its serial entry. The workqueue layer must not be entered by two Python threads at
-once, so the sampling phases (:meth:`rmcmpc.phase.SamplingPhase.optimise`, the only
-caller of the kernel in the controllers) hold :data:`LAUNCH_LOCK` around their passes.
+its serial entry. The kernel releases the GIL while it runs (``nogil``): where another
+Python thread of the process wakes often, as a Dask worker's event loop does, that thread
+otherwise waited for the kernel to return and then held the controller's thread back for
+its own turn (a ``paper-fit`` RMCMPC step took 9.0-9.7 ms in a Dask worker against
+7.1 ms alone, on 1 thread of an AMD EPYC (Zen 3); 6.8-6.9 ms with ``nogil``). The
+workqueue layer must not be entered by two Python threads at once, so the sampling
+phases (:meth:`rmcmpc.phase.SamplingPhase.optimise`, the only caller of the kernel in
+the controllers) hold :data:`LAUNCH_LOCK` around their passes.
 Every compiled function here is self-contained (helpers are inlined), so that
 each on-disk cache entry stands alone.
 
@@ -742,7 +747,7 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
         buf, nbuf, costs)
 
 
-@njit(parallel=True, fastmath=_FM, cache=True)
+@njit(parallel=True, fastmath=_FM, cache=True, nogil=True)
 def _rollout_costs_parallel(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key,
                             npair, params, dt, buf, nbuf, costs):
     """:func:`rollout_costs`, in parallel over blocks."""
@@ -850,7 +855,7 @@ def _serial_twin(dispatcher, name: str):
     twin = pytypes.FunctionType(f.__code__, f.__globals__, name, f.__defaults__, f.__closure__)
     twin.__qualname__ = name
     twin.__doc__ = f"{f.__name__} on the calling thread (a process forked after OpenMP ran)."
-    return njit(fastmath=_FM, cache=True)(twin)
+    return njit(fastmath=_FM, cache=True, nogil=True)(twin)
 
 
 _rollout_costs_serial = _serial_twin(_rollout_costs_parallel, "_rollout_costs_serial")

@@ -387,6 +387,15 @@ def test_kernel_runs_in_a_child_forked_after_a_parallel_launch() -> None:
     np.testing.assert_array_equal(J_child, J)
 
 
+def test_kernel_entries_are_compiled_without_the_gil() -> None:
+    """Both entries of the kernel run with the GIL released (numba ``nogil``). What it
+    buys is a speed (a step in a Dask worker, whose event loop thread competes for the
+    GIL, was 25 % slower without it; ``benchmarks/worker_step.py`` measures it), so this
+    guards the setting itself."""
+    for entry in (kernel._rollout_costs_parallel, kernel._rollout_costs_serial):
+        assert entry.targetoptions.get("nogil") is True, entry
+
+
 def test_controllers_in_two_python_threads_equal_sequential_runs() -> None:
     """The parallel kernel is entered by one Python thread at a time (LAUNCH_LOCK: the
     workqueue layer is not re-entrant)."""
