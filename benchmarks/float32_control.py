@@ -11,6 +11,13 @@ mean over seeds of each index (ISE, ITAE, IAE per angle, per-step convention):
 float32 passes when every mean lies within 5 % of float64's. Runs go to a process
 pool (``--workers``, one numba thread each). Prints one line per cell, the verdict,
 the wall time and the CPU model; one JSON line at the end.
+
+The reference spread (``--reference``, on by default): the same float64 runs with the
+initial roll angle 1 nrad off (:data:`NUDGE`), a change far below anything a controller
+should respond to. The sampling controllers' closed loops are chaotic at the rounding
+level (an elite set that changes by one sample changes the rest of the run), so the
+float64 means differ from themselves by this much too; the line beside the verdict
+says how much, so a float32 difference can be read against it.
 """
 
 from __future__ import annotations
@@ -34,26 +41,38 @@ from machine import cpu_model, loadavg  # noqa: E402
 TOLERANCE = 0.05
 """Largest relative difference of a float32 index mean from float64's."""
 
+NUDGE = 1e-9
+"""Offset of the initial roll angle of the reference-spread runs [rad]."""
+
 
 def _run(job: tuple[str, str, int, int, float, str]) -> tuple[tuple, dict[str, np.ndarray], str]:
-    name, dtype, cond, seed, duration, fmu = job
+    name, variant, cond, seed, duration, fmu = job
+    import dataclasses
+
     import numba
 
     numba.set_num_threads(1)
     from cosim.master import run_closed_loop
     from cosim.plant import FmuPlant
-    from cosim.scenario import condition
+    from cosim.scenario import InitialState, condition
     from rmcmpc.config import MCMPCConfig, RMCMPCConfig, apply_preset
     from rmcmpc.mcmpc import MCMPC
     from rmcmpc.rmcmpc import RMCMPC
 
     cls, cfg_cls = (MCMPC, MCMPCConfig) if name == "mcmpc" else (RMCMPC, RMCMPCConfig)
+    dtype = "float64" if variant == "nudged" else variant
     cfg = apply_preset(cfg_cls(seed=seed, dtype=dtype), "paper-fit")
-    r = run_closed_loop(FmuPlant(fmu), cls(cfg), condition(cond), duration=duration, seed=seed)
+    scen = condition(cond)
+    if variant == "nudged":
+        x0 = scen.initial_state
+        phi, theta, psi = x0.angles
+        scen = dataclasses.replace(
+            scen, initial_state=InitialState((phi + NUDGE, theta, psi), x0.rates))
+    r = run_closed_loop(FmuPlant(fmu), cls(cfg), scen, duration=duration, seed=seed)
     ind = r.indices()
     status = "ok" if r.complete and r.error is None and r.divergence() is None else (
         r.error or r.divergence() or "incomplete")
-    return (name, dtype, cond, seed), {"ISE": ind.ise, "ITAE": ind.itae, "IAE": ind.iae}, status
+    return (name, variant, cond, seed), {"ISE": ind.ise, "ITAE": ind.itae, "IAE": ind.iae}, status
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -63,6 +82,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--controllers", default="rmcmpc,mcmpc")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--no-reference", dest="reference", action="store_false",
+                    help="skip the reference spread (float64 with the start 1 nrad off)")
     args = ap.parse_args(argv)
     from plant_fmu.build import build_fmu
 
@@ -73,14 +94,15 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         fmu = str(build_fmu(Path(tmp)))
+        variants = ("float64", "float32") + (("nudged",) if args.reference else ())
         jobs = [(n, d, c, s, args.duration, fmu) for n in names for c in conds
-                for s in range(args.seeds) for d in ("float64", "float32")]
+                for s in range(args.seeds) for d in variants]
         with ProcessPoolExecutor(args.workers) as pool:
             results = list(pool.map(_run, jobs))
     wall = time.perf_counter() - t0
     by = {key: (ind, st) for key, ind, st in results}
     bad = [(k, st) for k, (_, st) in by.items() if st != "ok"]
-    worst = 0.0
+    worst = worst_ref = 0.0
     cells = []
     for n in names:
         for c in conds:
@@ -89,20 +111,32 @@ def main(argv: list[str] | None = None) -> int:
                 m32 = np.mean([by[(n, "float32", c, s)][0][idx] for s in range(args.seeds)], 0)
                 rel = np.abs(m32 / m64 - 1.0)
                 worst = max(worst, float(rel.max()))
-                cells.append({"controller": n, "condition": c, "index": idx,
-                              "float64": m64.tolist(), "float32": m32.tolist(),
-                              "rel_diff": rel.tolist()})
+                cell = {"controller": n, "condition": c, "index": idx,
+                        "float64": m64.tolist(), "float32": m32.tolist(),
+                        "rel_diff": rel.tolist()}
+                ref = ""
+                if args.reference:
+                    mr = np.mean([by[(n, "nudged", c, s)][0][idx] for s in range(args.seeds)], 0)
+                    rr = np.abs(mr / m64 - 1.0)
+                    worst_ref = max(worst_ref, float(rr.max()))
+                    cell |= {"float64_nudged": mr.tolist(), "ref_rel_diff": rr.tolist()}
+                    ref = f"; float64 nudged {100 * rr.max():.2f} %"
+                cells.append(cell)
                 print(f"[{cpu}] {n:6s} condition {c} {idx:4s} mean of {args.seeds} seeds "
                       f"(phi, theta, psi): float64 {np.array2string(m64, precision=4)}, "
                       f"float32 {np.array2string(m32, precision=4)}, largest difference "
-                      f"{100 * rel.max():.2f} %")
+                      f"{100 * rel.max():.2f} %{ref}")
     ok = worst <= TOLERANCE and not bad
     print(f"verdict: float32 {'controls as well as' if ok else 'does NOT control as well as'} "
           f"float64 (largest mean difference {100 * worst:.2f} %, tolerance "
           f"{100 * TOLERANCE:.0f} %; failed or diverged runs: {bad or 'none'})")
+    if args.reference:
+        print(f"reference spread: float64 against itself with the initial roll angle "
+              f"{NUDGE:g} rad off, largest mean difference {100 * worst_ref:.2f} %")
     print(f"[{cpu}] {len(jobs)} runs of {args.duration} s on {args.workers} workers: wall "
           f"{wall:.0f} s; load average {loadavg()}")
     print(json.dumps({"cpu": cpu, "worst_rel_diff": worst, "pass": ok, "wall_s": wall,
+                      "worst_ref_rel_diff": worst_ref if args.reference else None,
                       "cells": cells, "bad": [str(b) for b in bad]}))
     return 0 if ok else 1
 
