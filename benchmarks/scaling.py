@@ -8,11 +8,14 @@ Usage::
 P in {125, 250, 500, 1000, 2000, 4000} x H in {25, 50, 100, 200, 400}: median
 wall time of an MCMPC step (one sampling pass, rigid6) in a closed loop with the
 numpy rigid-body model, after 5 warm-up steps; each cell runs about
-``--budget`` / (P H) steps (15 to 300), so large cells run fewer steps, once timed
-by the wall clock and once by the process's CPU time (all threads: the work,
-steadier than the wall time on a shared machine). Writes ``scaling.csv`` and
-``scaling.png`` (log-log step time against P H, with the linear reference through
-the median CPU ns per sample-step) into ``--out``.
+``--budget`` / (P H) steps (15 to 300), so large cells run fewer steps. Wall time
+only: the process's CPU time is no measure of the work with 2 OpenMP threads (it
+counts the idle thread's spinning, and for steps shorter than the scheduler tick the
+other thread's time is booked late, so per-step medians undercount: the earlier CPU
+series bent upwards at P H = 2e5 on both development machines while the wall time
+stayed linear). Writes ``scaling.csv`` and ``scaling.png`` (log-log step time against
+P H, with the linear reference through the median wall ns per sample-step of the cells
+with P H >= 1e5, where the fixed cost of a step is small) into ``--out``.
 """
 
 from __future__ import annotations
@@ -20,7 +23,6 @@ from __future__ import annotations
 import argparse
 import csv
 import sys
-import time
 from pathlib import Path
 
 import rmcmpc.vector_width  # noqa: F401  (before numba: 512-bit vectors on AVX-512)
@@ -50,18 +52,14 @@ def main(argv: list[str] | None = None) -> int:
         for P in PS:
             steps = int(np.clip(args.budget / (P * H), 15, 300))
             ts = step_times("mcmpc", args.dtype, 1, P, H, args.threads, steps, 5)
-            cs = step_times("mcmpc", args.dtype, 1, P, H, args.threads, steps, 5,
-                            time.process_time)
-            med, cpu_med = float(np.median(ts)), float(np.median(cs))
+            med = float(np.median(ts))
             rows.append({"P": P, "H": H, "PH": P * H, "steps": steps,
                          "median_ms": round(med * 1e3, 4),
                          "p10_ms": round(float(np.percentile(ts, 10)) * 1e3, 4),
                          "p90_ms": round(float(np.percentile(ts, 90)) * 1e3, 4),
-                         "cpu_median_ms": round(cpu_med * 1e3, 4),
-                         "cpu_ns_per_sample_step": round(cpu_med * 1e9 / (P * H), 3)})
-            print(f"[{cpu}] P={P:5d} H={H:4d}: wall median {med * 1e3:8.3f} ms, CPU "
-                  f"{cpu_med * 1e3:8.3f} ms ({rows[-1]['cpu_ns_per_sample_step']:.2f} ns CPU per "
-                  f"sample-step, {steps} steps)")
+                         "ns_per_sample_step": round(med * 1e9 / (P * H), 3)})
+            print(f"[{cpu}] P={P:5d} H={H:4d}: wall median {med * 1e3:8.3f} ms "
+                  f"({rows[-1]['ns_per_sample_step']:.2f} ns per sample-step, {steps} steps)")
     args.out.mkdir(parents=True, exist_ok=True)
     with open(args.out / "scaling.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -75,15 +73,13 @@ def main(argv: list[str] | None = None) -> int:
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for H in HS:
         r = [x for x in rows if x["H"] == H]
-        line, = ax.loglog([x["PH"] for x in r], [x["cpu_median_ms"] for x in r], "o-", ms=4,
-                          label=f"H = {H}")
-        ax.loglog([x["PH"] for x in r], [x["median_ms"] for x in r], "x:", ms=4, lw=0.8,
-                  color=line.get_color())
+        ax.loglog([x["PH"] for x in r], [x["median_ms"] for x in r], "o-", ms=4,
+                  label=f"H = {H}")
     ph = np.array([min(x["PH"] for x in rows), max(x["PH"] for x in rows)], dtype=float)
-    ns = float(np.median([x["cpu_ns_per_sample_step"] for x in rows]))
+    ns = float(np.median([x["ns_per_sample_step"] for x in rows if x["PH"] >= 1e5]))
     ax.loglog(ph, ph * ns * 1e-6, "k--", lw=1, label=f"linear: {ns:.1f} ns x P H")
     ax.set_xlabel("P H (sample-steps per pass)")
-    ax.set_ylabel("MCMPC step, median [ms]: CPU (o), wall (x)")
+    ax.set_ylabel("MCMPC step, median wall time [ms]")
     ax.set_title(f"{cpu}, {args.threads} threads, {args.dtype}", fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
