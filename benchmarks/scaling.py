@@ -15,7 +15,10 @@ other thread's time is booked late, so per-step medians undercount: the earlier 
 series bent upwards at P H = 2e5 on both development machines while the wall time
 stayed linear). Writes ``scaling.csv`` and ``scaling.png`` (log-log step time against
 P H, with the linear reference through the median wall ns per sample-step of the cells
-with P H >= 1e5, where the fixed cost of a step is small) into ``--out``.
+with P H >= 1e5, where the fixed cost of a step is small) into ``--out``. The grid runs
+after ``--warm`` seconds of steps at P = 1000, H = 100: without that, the first cells
+(H = 25 and 50) came out 1.3-1.6x slower per sample-step than the same P H measured
+later, on both development machines.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from __future__ import annotations
 import argparse
 import csv
 import sys
+import time
 from pathlib import Path
 
 import rmcmpc.vector_width  # noqa: F401  (before numba: 512-bit vectors on AVX-512)
@@ -43,10 +47,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--dtype", default="float64")
     ap.add_argument("--budget", type=float, default=2e7, help="sample-steps per cell")
+    ap.add_argument("--warm", type=float, default=5.0, help="warm-up before the grid [s]")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "docs")
     args = ap.parse_args(argv)
     cpu = cpu_model()
     print(f"CPU: {cpu}; {args.threads} threads, {args.dtype}; load average {loadavg()}")
+    t_warm = time.perf_counter()
+    while time.perf_counter() - t_warm < args.warm:
+        step_times("mcmpc", args.dtype, 1, 1000, 100, args.threads, 100, 0)
     rows = []
     for H in HS:
         for P in PS:
