@@ -63,11 +63,12 @@ idle threads spin (:data:`GOMP_SPINCOUNT`), unless the user chose a layer or an 
 ``numba.config.THREADING_LAYER``). On a machine shared with other work, spinning
 threads compete with it: there use one thread or the workqueue layer. In a process
 forked after an OpenMP launch, where GNU OpenMP would abort, :func:`rollout_costs` runs
-its serial entry. The kernel releases the GIL while it runs (``nogil``): where another
-Python thread of the process wakes often, as a Dask worker's event loop does, that thread
-otherwise waited for the kernel to return and then held the controller's thread back for
-its own turn (a ``paper-fit`` RMCMPC step took 9.0-9.7 ms in a Dask worker against
-7.1 ms alone, on 1 thread of an AMD EPYC (Zen 3); 6.8-6.9 ms with ``nogil``). The
+its serial entry. The kernel runs with the GIL released for the whole call (``nogil``;
+numba already lets other threads run inside the parallel loop itself): where another
+Python thread of the process wakes often, as a Dask worker's event loop does, a step was
+otherwise slower (a ``paper-fit`` RMCMPC step took 9.0-9.7 ms in a Dask worker against
+7.1 ms alone, on 1 thread of an AMD EPYC (Zen 3); 6.8-6.9 ms with ``nogil``; where the
+time went is not pinned down, ``benchmarks/worker_step.py`` measures the effect). The
 workqueue layer must not be entered by two Python threads at once, so the sampling
 phases (:meth:`rmcmpc.phase.SamplingPhase.optimise`, the only caller of the kernel in
 the controllers) hold :data:`LAUNCH_LOCK` around their passes.
