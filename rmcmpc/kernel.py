@@ -850,13 +850,16 @@ def _rollout_costs_parallel(model, x0, mean, base, ref, wrap, W, R, sigma, kind,
 
 
 def _serial_twin(dispatcher, name: str):
-    """The same Python function compiled without ``parallel`` (prange runs as range), under
-    its own name so that its on-disk cache entry is its own; compiled on first use."""
+    """The same Python function compiled with the dispatcher's options but ``parallel``
+    (prange runs as range), under its own name so that its on-disk cache entry is its
+    own; compiled on first use."""
     f = dispatcher.py_func
+    options = {k: v for k, v in dispatcher.targetoptions.items()
+               if k not in ("parallel", "nopython")}  # njit implies nopython
     twin = pytypes.FunctionType(f.__code__, f.__globals__, name, f.__defaults__, f.__closure__)
     twin.__qualname__ = name
     twin.__doc__ = f"{f.__name__} on the calling thread (a process forked after OpenMP ran)."
-    return njit(fastmath=_FM, cache=True, nogil=True)(twin)
+    return njit(cache=True, **options)(twin)
 
 
 _rollout_costs_serial = _serial_twin(_rollout_costs_parallel, "_rollout_costs_serial")
