@@ -12,15 +12,26 @@ import os
 from pathlib import Path
 
 
-def cpu_model() -> str:
-    """The CPU model name from /proc/cpuinfo ("unknown CPU" where there is none)."""
+def _cpuinfo(field: str) -> str | None:
+    """The first value of ``field`` in /proc/cpuinfo (None where there is none)."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
+            if line.startswith(field):
                 return line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return "unknown CPU"
+    return None
+
+
+def cpu_model() -> str:
+    """The CPU model name from /proc/cpuinfo ("unknown CPU" where there is none)."""
+    return _cpuinfo("model name") or "unknown CPU"
+
+
+def fp_units() -> str:
+    """``"shared"`` where adds issue to the FMA units (Intel), ``"split"`` where two
+    further pipes take them (AMD Zen: FMA and multiply on FP0/FP1, add on FP2/FP3)."""
+    return "split" if _cpuinfo("vendor_id") == "AuthenticAMD" else "shared"
 
 
 def loadavg() -> str:

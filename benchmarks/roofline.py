@@ -15,7 +15,7 @@ Usage::
    rotated sin/cos, reciprocals) compiled alone, its vector floating-point instructions
    (add, sub, mul, FMA, min/max, round) weighted by how often they run, times the lanes
    of a vector, divided by the samples of a block. Which units they take depends on the
-   core (:func:`fp_units`): on Intel cores adds, multiplies and FMAs issue to the same
+   core (:func:`machine.fp_units`): on Intel cores adds, multiplies and FMAs issue to the same
    two FMA ports, so every lane operation takes one lane-slot of the FMA peak; AMD Zen
    cores have two FMA/multiply pipes and two more pipes for adds, so there the busier of
    the two pairs (FMAs and multiplies, or the rest) is what the peak bounds. The
@@ -52,7 +52,7 @@ import rmcmpc.vector_width  # noqa: F401  (before numba: 512-bit vectors on AVX-
 
 # isort: split
 import numpy as np
-from machine import cpu_model, loadavg, sampling_parser  # noqa: E402  (this folder is on the path)
+from machine import cpu_model, fp_units, loadavg, sampling_parser  # noqa: E402  (this folder is on the path)
 
 HERE = Path(__file__).resolve().parent
 TARGETS = {("rmcmpc", 3): 2.0, ("mcmpc", 3): 1.0, ("rmcmpc", 1): 1.2, ("mcmpc", 1): 0.6}
@@ -79,16 +79,6 @@ def fma_peak(runs: int = 3) -> dict[str, float]:
 _FP = re.compile(r"^\s*v(fn?m(add|sub)\d+|mul|add|sub|min|max|rndscale|round|div|sqrt)p[sd]\s")
 _FMA = re.compile(r"^\s*vfn?m(add|sub)\d+p[sd]\s")
 _MUL = re.compile(r"^\s*vmulp[sd]\s")
-
-
-def fp_units() -> str:
-    """``"shared"`` where adds issue to the FMA units (Intel), ``"split"`` where two
-    further pipes take them (AMD Zen: FMA and multiply on FP0/FP1, add on FP2/FP3)."""
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return "shared"
-    return "split" if "AuthenticAMD" in text else "shared"
 
 
 def bound_ops(ops: dict[str, float], units: str) -> float:
@@ -264,21 +254,22 @@ def main(argv: list[str] | None = None) -> int:
         ops = count_ops(dtype)
         t = pass_times(dtype, P, H)
         n = P * H
+        n_ops = bound_ops(ops, units)
         rate = ops["ops"] * n / t["rollouts"]
-        share = bound_ops(ops, units) * n / t["rollouts"] / peak_fma
+        share = n_ops * n / t["rollouts"] / peak_fma
         flop_share = ops["flops"] * n / t["rollouts"] / (2 * peak_fma)
         print(f"[{cpu}] {dtype} rigid6 fast path, from the assembly ({ops['vector_bits']}-bit): "
               f"{ops['ops']:.0f} FP operations per sample-step (vector instructions x lanes), of "
               f"which {ops['fmas']:.0f} FMA and {ops['muls']:.0f} multiply ({ops['flops']:.0f} "
-              f"flops); {bound_ops(ops, units):.0f} bound by the FMA peak")
+              f"flops); {n_ops:.0f} bound by the FMA peak")
         print(f"[{cpu}] {dtype} one pass P={P} H={H}, 1 thread: {t['pass'] * 1e3:.3f} ms CPU "
               f"({t['pass'] * 1e9 / n:.2f} ns per sample-step); draws {t['draws'] * 1e3:.3f} "
               f"ms, rollouts {t['rollouts'] * 1e3:.3f} ms ({t['rollouts'] * 1e9 / n:.2f} ns)")
         print(f"[{cpu}] {dtype} rollouts: {rate / 1e9:.1f} G FP operations/s, "
               f"{100 * share:.0f} % of the arithmetic issue rate ({100 * flop_share:.0f} % of "
               f"the FMA peak in flops)")
-        record[dtype] = {"ops": ops, "pass": t, "share_of_peak": share,
-                         "flop_share": flop_share}
+        record[dtype] = {"ops": ops, "bound_ops": n_ops, "pass": t, "share_of_peak": share,
+                         "flop_share": flop_share, "peak_fma": peak_fma}
     # breakdown of one control step on one thread
     el = elite_time(P, H)
     t64 = record["float64"]["pass"]  # type: ignore[index]
@@ -296,10 +287,9 @@ def main(argv: list[str] | None = None) -> int:
         rests[name] = rest
     # the arithmetic floor of the first target: RMCMPC at paper-fit is 2 phases x 3 passes
     for dtype in DTYPES:
-        peak_fma = peak["fma64_per_s" if dtype == "float64" else "fma32_per_s"]
         rec = record[dtype]
-        n_ops = bound_ops(rec["ops"], units)  # type: ignore[index]
-        roll = 6 * P * H * n_ops / (args.threads * peak_fma)
+        n_ops = rec["bound_ops"]  # type: ignore[index]
+        roll = 6 * P * H * n_ops / (args.threads * rec["peak_fma"])  # type: ignore[index]
         draws = 6 * rec["pass"]["draws"] / args.threads  # type: ignore[index]
         floor = roll + draws + rests["rmcmpc"]
         rec["floor_rmcmpc_paper_fit_s"] = floor  # type: ignore[index]
