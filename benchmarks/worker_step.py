@@ -39,9 +39,7 @@ from machine import cpu_model, loadavg, sampling_parser  # noqa: E402
 def median_step_ms(controller: str, samples: int, horizon: int, steps: int,
                    warmup: int) -> float:
     """Median wall time [ms] of a step (I = 3, float64, 1 thread) in the calling process."""
-    import sys
-
-    sys.path.insert(0, str(HERE))
+    sys.path.insert(0, str(HERE))  # a Dask worker did not run this module's top level
     from roofline import step_times
 
     return 1e3 * float(np.median(step_times(controller, "float64", 3, samples, horizon, 1,
@@ -77,8 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     a, b = float(np.median(plain)), float(np.median(worker))
     print(f"[{cpu}] {args.controller} P={args.samples} H={args.horizon} I=3 float64, 1 thread, "
           f"median of {args.rounds} rounds: {a:.2f} ms in a plain process, {b:.2f} ms in a "
-          f"Dask worker, "
-          f"ratio {b / a:.2f}; load average {loadavg()}")
+          f"Dask worker, ratio {b / a:.2f}; load average {loadavg()}")
     return 0
 
 
