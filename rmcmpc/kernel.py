@@ -30,10 +30,11 @@ Trigonometry: the rates need sin/cos of phi and theta at the four RK4 stages.
 Each block keeps sin/cos of its current angles; a stage's values are rotated
 from them by the stage's angle increment d (addition theorem with Taylor
 polynomials of sin d, cos d - 1, :func:`_rot`, no range reduction), and the
-next step's by the step's increment. The rotation is exact (< 2.5e-17) for
-|d| <= :data:`_ROT_MAX`; each lane sums its squared increments, and a block
-step in which any lane exceeds _ROT_MAX^2 is recomputed with range-reduced
-sin/cos (:func:`_step_exact`, from a copy of the previous states). The rates
+next step's by the step's increment. The rotation is exact (< 2.5e-17; in float32,
+with shorter polynomials, to float32's rounding) for |d| <= :data:`_ROT_MAX`; each
+lane sums its squared increments, and a block step in which any lane exceeds
+_ROT_MAX^2 is recomputed with range-reduced sin/cos (:func:`_step_exact`, from a
+copy of the previous states). The rates
 also need 1 / cos theta at each stage: instead of a division (4 per step cost
 more than the rest of the step on the development machine), :func:`_recip` refines
 the step's reciprocal by a division-free series, exact while the stage's cosine
@@ -234,7 +235,7 @@ def _flush_denormals(typingctx, like):
     """float32 on x86: make the calling thread flush denormals to zero (MXCSR FTZ and DAZ)
     and return its previous MXCSR for :func:`_restore_fp`; otherwise do nothing (0).
 
-    The float32 fast path's small terms (the e^8 of :func:`_recip`, the d^7 of :func:`_rot`
+    The float32 fast path's small terms (the e^4 of :func:`_recip`, the d^4 of :func:`_rot`
     near rest) underflow float32's range, and each denormal result costs the core a
     microcode assist: without this a float32 pass near rest took twice a float64 one.
     Flushed, those terms are 0 instead of below 1.2e-38, far under float32's rounding."""
@@ -287,12 +288,19 @@ def _rates(phi, th, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz):
 def _rot(s, c, d):
     """(sin(a + d), cos(a + d)) from s = sin a, c = cos a, by the addition theorem.
 
-    sin d and cos d - 1 are Taylor polynomials (to d^7 and d^6): truncation
-    error below 2.5e-17 for |d| <= _ROT_MAX = 1/32, no range reduction.
+    sin d and cos d - 1 are Taylor polynomials, no range reduction. float64: to d^7 and
+    d^6, truncation error below 2.5e-17 for |d| <= _ROT_MAX = 1/32. float32: to d^3 and
+    d^4, below 2.5e-10, far under float32's rounding (6e-8); the higher terms would
+    change no result and cost 4 operations a rotation.
     """
     d2 = d * d
-    cm1 = d2 * (_k(d, -0.5) + d2 * (_k(d, 1.0 / 24.0) - d2 * _k(d, 1.0 / 720.0)))
-    sd = d + (d * d2) * (_k(d, -1.0 / 6.0) + d2 * (_k(d, 1.0 / 120.0) - d2 * _k(d, 1.0 / 5040.0)))
+    if _single(d):
+        cm1 = d2 * (_k(d, -0.5) + d2 * _k(d, 1.0 / 24.0))
+        sd = d + (d * d2) * _k(d, -1.0 / 6.0)
+    else:
+        cm1 = d2 * (_k(d, -0.5) + d2 * (_k(d, 1.0 / 24.0) - d2 * _k(d, 1.0 / 720.0)))
+        sd = d + (d * d2) * (_k(d, -1.0 / 6.0)
+                             + d2 * (_k(d, 1.0 / 120.0) - d2 * _k(d, 1.0 / 5040.0)))
     return s + (s * cm1 + c * sd), c + (c * cm1 - s * sd)
 
 
@@ -300,13 +308,16 @@ def _rot(s, c, d):
 def _recip(c, r):
     """(1 / c, e) from r close to 1 / c, without a division: with e = 1 - c r,
     1 / c = r / (1 - e) = r (1 + e)(1 + e^2)(1 + e^4)(1 + e^8) + O(e^16), relative
-    error below 6e-20 for |e| <= :data:`_REC_MAX` (the caller checks e)."""
+    error below 6e-20 for |e| <= :data:`_REC_MAX` (the caller checks e); in float32
+    without the last factor, below 2.4e-10."""
     e = _k(c, 1.0) - c * r
     e2 = e * e
     e4 = e2 * e2
     q = r + r * e
     q = q + q * e2
     q = q + q * e4
+    if _single(c):
+        return q, e
     return q + q * (e4 * e4), e
 
 

@@ -51,6 +51,37 @@ def test_rotated_sincos_matches_libm_within_the_fast_path_bound() -> None:
     np.testing.assert_allclose(out[:, 1], np.cos(a + d), rtol=0, atol=5e-16)
 
 
+@njit(cache=True)
+def _single_rot_recip_array(s, c, d, r):
+    """float32 rotations of (s, c) by d and reciprocals of c refined from r."""
+    out = np.empty((s.size, 3), dtype=np.float32)
+    for k in range(s.size):
+        out[k, 0], out[k, 1] = kernel._rot(s[k], c[k], d[k])
+        out[k, 2] = kernel._recip(c[k], r[k])[0]
+    return out
+
+
+def test_float32_rotation_and_reciprocal_are_exact_to_float32_rounding() -> None:
+    # float32 takes shorter series than float64 (truncation below 2.5e-10): a term too few
+    # shows as an error of 1e-6 and more at the bound
+    rng = np.random.default_rng(4)
+    a = rng.uniform(-1.5, 1.5, 100_000)
+    d = rng.uniform(-kernel._ROT_MAX, kernel._ROT_MAX, a.size)
+    d[:2] = [kernel._ROT_MAX, -kernel._ROT_MAX]
+    s, c = np.sin(a).astype(np.float32), np.cos(a).astype(np.float32)
+    e = rng.uniform(-kernel._REC_MAX, kernel._REC_MAX, a.size)
+    e[:2] = [kernel._REC_MAX, -kernel._REC_MAX]
+    r = ((1.0 - e) / c.astype(np.float64)).astype(np.float32)  # 1 - c r = e, rounded
+    out = _single_rot_recip_array(s, c, d.astype(np.float32), r).astype(np.float64)
+    s64, c64, d64 = s.astype(np.float64), c.astype(np.float64), d.astype(np.float32)
+    exact_s = s64 * np.cos(d64) + c64 * np.sin(d64)
+    exact_c = c64 * np.cos(d64) - s64 * np.sin(d64)
+    ulp = float(np.finfo(np.float32).eps)
+    np.testing.assert_allclose(out[:, 0], exact_s, rtol=0, atol=3 * ulp)
+    np.testing.assert_allclose(out[:, 1], exact_c, rtol=0, atol=3 * ulp)
+    np.testing.assert_allclose(out[:, 2], 1.0 / c64, rtol=4 * ulp)
+
+
 def test_normal_pair_is_box_muller_of_its_uniforms_in_single_precision() -> None:
     """Each pair is (sqrt(-2 ln u1) cos a, sqrt(-2 ln u1) sin a) to float32 rounding, and
     the draws are the same bits whether made one sample at a time or a block at once."""
