@@ -111,18 +111,31 @@ _TWO_PI = 2.0 * np.pi
 _INV_TWO_PI = 1.0 / (2.0 * np.pi)
 _PI = np.pi
 
-# scratch rows of a block (each LANES long): the 9 states, a copy of the previous
-# step's states (for the exact fallback), the five propagated trig values (sin phi,
-# cos phi, sin theta, cos theta, 1 / cos theta), the structured noise e of the step, cost
-# and its compensation (float32), the per-lane step-size check. Constant row offsets:
-# LLVM needs them to see the lanes are independent and vectorise.
+# scratch rows of a block (LANES values each, ROW_STRIDE apart): the 9 states, a copy of
+# the previous step's states (for the exact fallback), the five propagated trig values
+# (sin phi, cos phi, sin theta, cos theta, 1 / cos theta), the structured noise e of the
+# step, cost and its compensation (float32), the per-lane step-size check; then what one
+# RK4 stage hands the next (rigid6): the RK4 sum k1 + 2 k2 + 2 k3 of the 6 rates, the
+# stage's sin phi, cos phi, sin theta, 1 / cos theta and angular rates, and the input
+# scaled by the inertia. Constant row offsets: LLVM needs them to see the lanes are
+# independent and vectorise.
 _XB = 9
 _T = 18
 _E = 23
 _JR = 26
 _JC = 27
 _CHK = 28
-NROWS = 29
+_S = 29
+_ST = 35
+_SW = 39
+_EX = 42
+NROWS = 45
+ROW_STRIDE = LANES + 8
+"""Elements from one scratch row to the next. Not LANES: with 256-byte float64 rows,
+rows 16 apart are 4 KiB apart, and a load from one waited on a pending store to the
+other (the core matches addresses by their low 12 bits first); a rollout pass took
+1.0-1.6x as long depending only on which rows the stage values were given."""
+_RS = ROW_STRIDE
 
 _ROT_MAX = 1.0 / 32.0
 """Largest angle increment |d| [rad] the Taylor rotation :func:`_rot` is exact for
@@ -350,71 +363,11 @@ def _rates_sj(sp, cp, st, ic, wx, wy, wz, ex, ey, ez, bx, by, bz):
 
 
 @njit(inline="always", cache=True)
-def _rk4_rigid_rot(x0, x1, x2, x3, x4, x5, sp, cp, st, ct, ic, u0, u1, u2, dt,
-                   ax, ay, az, ijx, ijy, ijz):
-    """RK4 step of the rigid model with the stage angles' sin/cos rotated from the
-    step's (sp, cp, st, ct) by :func:`_rot` and 1 / cos theta from the step's ic by
-    :func:`_recip`; also returns the rotated sin/cos and 1 / cos theta of the new
-    angles and chk = the sum of the squared angle increments and weighted reciprocal
-    residuals (the rotations and reciprocals are exact when chk <= _ROT_MAX2)."""
-    # the four stages written out, not looped: each value stays in a register and
-    # LLVM vectorises over the lanes (the last stage also differs)
-    h = _k(dt, 0.5) * dt
-    two = _k(dt, 2.0)
-    # the input is held over the step: scale it once, (a w w + u) / J = (a / J) w w + u / J
-    bx, by, bz = ax * ijx, ay * ijy, az * ijz
-    ex, ey, ez = u0 * ijx, u1 * ijy, u2 * ijz
-    k0, k1, k2, k3, k4, k5 = _rates_sj(sp, cp, st, ic, x3, x4, x5, ex, ey, ez, bx, by, bz)
-    s0, s1, s2, s3, s4, s5 = k0, k1, k2, k3, k4, k5
-    d0, d1 = h * k0, h * k1
-    chk = d0 * d0 + d1 * d1
-    sp_, cp_ = _rot(sp, cp, d0)
-    st_, ct_ = _rot(st, ct, d1)
-    ic_, e = _recip(ct_, ic)
-    chk += _k(e, _REC_W) * (e * e)
-    k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ic_, x3 + h * k3, x4 + h * k4,
-                                       x5 + h * k5, ex, ey, ez, bx, by, bz)
-    s0, s1, s2 = s0 + two * k0, s1 + two * k1, s2 + two * k2
-    s3, s4, s5 = s3 + two * k3, s4 + two * k4, s5 + two * k5
-    d0, d1 = h * k0, h * k1
-    chk += d0 * d0 + d1 * d1
-    sp_, cp_ = _rot(sp, cp, d0)
-    st_, ct_ = _rot(st, ct, d1)
-    ic_, e = _recip(ct_, ic)
-    chk += _k(e, _REC_W) * (e * e)
-    k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ic_, x3 + h * k3, x4 + h * k4,
-                                       x5 + h * k5, ex, ey, ez, bx, by, bz)
-    s0, s1, s2 = s0 + two * k0, s1 + two * k1, s2 + two * k2
-    s3, s4, s5 = s3 + two * k3, s4 + two * k4, s5 + two * k5
-    d0, d1 = dt * k0, dt * k1
-    chk += d0 * d0 + d1 * d1
-    sp_, cp_ = _rot(sp, cp, d0)
-    st_, ct_ = _rot(st, ct, d1)
-    ic_, e = _recip(ct_, ic)
-    chk += _k(e, _REC_W) * (e * e)
-    k0, k1, k2, k3, k4, k5 = _rates_sj(sp_, cp_, st_, ic_, x3 + dt * k3, x4 + dt * k4,
-                                       x5 + dt * k5, ex, ey, ez, bx, by, bz)
-    g = dt / _k(dt, 6.0)
-    y0 = x0 + g * (s0 + k0)
-    y1 = x1 + g * (s1 + k1)
-    d0, d1 = y0 - x0, y1 - x1
-    chk += d0 * d0 + d1 * d1
-    sp_, cp_ = _rot(sp, cp, d0)
-    st_, ct_ = _rot(st, ct, d1)
-    ic_, e = _recip(ct_, ic)
-    chk += _k(e, _REC_W) * (e * e)
-    return (
-        y0, y1, x2 + g * (s2 + k2), x3 + g * (s3 + k3), x4 + g * (s4 + k4),
-        x5 + g * (s5 + k5), sp_, cp_, st_, ct_, ic_, chk,
-    )
-
-
-@njit(inline="always", cache=True)
 def _rk4_lagged_rot(x0, x1, x2, x3, x4, x5, t0, t1, t2, sp, cp, st, ct, ic, u0, u1, u2, dt,
                     ax, ay, az, ijx, ijy, ijz, ita):
     """RK4 step of the lagged model with the stage angles' sin/cos rotated from the
     step's (sp, cp, st, ct) by :func:`_rot` and 1 / cos theta from the step's ic by
-    :func:`_recip` (as :func:`_rk4_rigid_rot`); also returns the new
+    :func:`_recip` (as :func:`_rigid_step` does); also returns the new
     angles' sin/cos and 1 / cos theta and the check chk (exact when <= _ROT_MAX2)."""
     # the four stages written out, not looped: each value stays in a register and
     # LLVM vectorises over the lanes (the last stage also differs)
@@ -609,13 +562,13 @@ def _cost_axis(d0, d1, d2, d3, d4, d5, v0, v1, v2, wt, rt):
 @njit(inline="always", cache=True)
 def _store6(b, row, ln, a0, a1, a2, a3, a4, a5):
     """Lane ln of rows row .. row + 5 of a block's scratch b = a0 .. a5 (states 0-5)."""
-    L = LANES
-    b[row * L + ln] = a0
-    b[(row + 1) * L + ln] = a1
-    b[(row + 2) * L + ln] = a2
-    b[(row + 3) * L + ln] = a3
-    b[(row + 4) * L + ln] = a4
-    b[(row + 5) * L + ln] = a5
+    RS = _RS
+    b[row * RS + ln] = a0
+    b[(row + 1) * RS + ln] = a1
+    b[(row + 2) * RS + ln] = a2
+    b[(row + 3) * RS + ln] = a3
+    b[(row + 4) * RS + ln] = a4
+    b[(row + 5) * RS + ln] = a5
 
 
 @njit(inline="always", cache=True)
@@ -623,12 +576,12 @@ def _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt, rt, axis_w):
     """Lane ln at the start of a fast-path horizon step: v = m + sg e (noise rows _E), the
     stage cost of the current state added, states 0-5 saved to rows _XB; returns
     (x0..x5, v0, v1, v2)."""
-    L = LANES
-    v0 = m0 + sg * b[_E * L + ln]
-    v1 = m1 + sg * b[(_E + 1) * L + ln]
-    v2 = m2 + sg * b[(_E + 2) * L + ln]
-    x0, x1, x2 = b[ln], b[L + ln], b[2 * L + ln]
-    x3, x4, x5 = b[3 * L + ln], b[4 * L + ln], b[5 * L + ln]
+    RS = _RS
+    v0 = m0 + sg * b[_E * RS + ln]
+    v1 = m1 + sg * b[(_E + 1) * RS + ln]
+    v2 = m2 + sg * b[(_E + 2) * RS + ln]
+    x0, x1, x2 = b[ln], b[RS + ln], b[2 * RS + ln]
+    x3, x4, x5 = b[3 * RS + ln], b[4 * RS + ln], b[5 * RS + ln]
     _store6(b, _XB, ln, x0, x1, x2, x3, x4, x5)
     _add_cost(b, ln, _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wr, wt, rt, axis_w))
     return x0, x1, x2, x3, x4, x5, v0, v1, v2
@@ -638,31 +591,115 @@ def _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt, rt, axis_w):
 def _end_step(b, ln, y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk):
     """Lane ln at the end of a fast-path step: states 0-5, the new angles' sin/cos and
     1 / cos theta (rows _T) and the step-size check (row _CHK) stored."""
-    L = LANES
+    RS = _RS
     _store6(b, 0, ln, y0, y1, y2, y3, y4, y5)
-    b[_T * L + ln] = c0
-    b[(_T + 1) * L + ln] = c1
-    b[(_T + 2) * L + ln] = c2
-    b[(_T + 3) * L + ln] = c3
-    b[(_T + 4) * L + ln] = c4
-    b[_CHK * L + ln] = chk
+    b[_T * RS + ln] = c0
+    b[(_T + 1) * RS + ln] = c1
+    b[(_T + 2) * RS + ln] = c2
+    b[(_T + 3) * RS + ln] = c3
+    b[(_T + 4) * RS + ln] = c4
+    b[_CHK * RS + ln] = chk
+
+
+@njit(inline="always", cache=True)
+def _stage_to(b, ln, c, k0, k1, k3, k4, k5, chk):
+    """Lane ln hands the next RK4 stage its inputs, the step's state advanced by c k:
+    sin/cos of the angles rotated by :func:`_rot` and 1 / cos theta refined by
+    :func:`_recip` (rows _ST), the angular rates x + c k (rows _SW). Returns chk plus
+    the squared angle increments and the weighted reciprocal residual."""
+    RS = _RS
+    d0, d1 = c * k0, c * k1
+    chk += d0 * d0 + d1 * d1
+    sp, cp = _rot(b[_T * RS + ln], b[(_T + 1) * RS + ln], d0)
+    st, ct = _rot(b[(_T + 2) * RS + ln], b[(_T + 3) * RS + ln], d1)
+    ic, e = _recip(ct, b[(_T + 4) * RS + ln])
+    chk += _k(e, _REC_W) * (e * e)
+    b[_ST * RS + ln] = sp
+    b[(_ST + 1) * RS + ln] = cp
+    b[(_ST + 2) * RS + ln] = st
+    b[(_ST + 3) * RS + ln] = ic
+    b[_SW * RS + ln] = b[3 * RS + ln] + c * k3
+    b[(_SW + 1) * RS + ln] = b[4 * RS + ln] + c * k4
+    b[(_SW + 2) * RS + ln] = b[5 * RS + ln] + c * k5
+    return chk
+
+
+@njit(inline="always", cache=True)
+def _stage_rates(b, ln, bx, by, bz):
+    """The rigid model's rates of lane ln at the stage inputs left by :func:`_stage_to`."""
+    RS = _RS
+    return _rates_sj(b[_ST * RS + ln], b[(_ST + 1) * RS + ln], b[(_ST + 2) * RS + ln],
+                     b[(_ST + 3) * RS + ln], b[_SW * RS + ln], b[(_SW + 1) * RS + ln],
+                     b[(_SW + 2) * RS + ln], b[_EX * RS + ln], b[(_EX + 1) * RS + ln],
+                     b[(_EX + 2) * RS + ln], bx, by, bz)
+
+
+@njit(inline="always", cache=True)
+def _middle_stage(b, c, two, bx, by, bz):
+    """RK4 stage 2 (c = dt / 2) or 3 (c = dt) of all lanes: k at the stage inputs, the
+    sum s += 2 k, the next stage's inputs at c k."""
+    RS = _RS
+    for ln in range(LANES):
+        k0, k1, k2, k3, k4, k5 = _stage_rates(b, ln, bx, by, bz)
+        _store6(b, _S, ln, b[_S * RS + ln] + two * k0, b[(_S + 1) * RS + ln] + two * k1,
+                b[(_S + 2) * RS + ln] + two * k2, b[(_S + 3) * RS + ln] + two * k3,
+                b[(_S + 4) * RS + ln] + two * k4, b[(_S + 5) * RS + ln] + two * k5)
+        b[_CHK * RS + ln] = _stage_to(b, ln, c, k0, k1, k3, k4, k5, b[_CHK * RS + ln])
 
 
 @njit(inline="always", cache=True)
 def _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dt, ax, ay, az,
                 ijx, ijy, ijz):
     """One horizon step of the rigid model for all lanes of a block, fast path: the stage
-    cost of the current state (mean m, base q, noise rows _E scaled by sg), then
-    :func:`_rk4_rigid_rot`; the previous states go to rows _XB, the check to row _CHK."""
+    cost of the current state (mean m, base q, noise rows _E scaled by sg), then an RK4
+    step with the stage angles' sin/cos rotated from the step's (rows _T) and 1 / cos
+    theta refined from the step's; the previous states go to rows _XB, the new sin/cos
+    to rows _T, the sum of the squared angle increments and weighted reciprocal
+    residuals to row _CHK (the rotations and reciprocals are exact when it is at most
+    _ROT_MAX2).
+
+    Each RK4 stage is its own loop over the lanes, handing the next one its values
+    through the scratch rows. One stage's chain (rates, angle increment, rotation,
+    reciprocal) is long, and a whole step of a lane is more instructions than an AMD
+    Zen 3 core's reorder window holds: with the step in one loop the core worked on
+    about one lane vector at a time, with a stage to a loop on several (the same bits;
+    a float64 pass 0.8-0.9x as long there)."""
     L = LANES
-    for ln in range(L):
+    RS = _RS
+    h = _k(dt, 0.5) * dt
+    two = _k(dt, 2.0)
+    # the input is held over the step: scale it once, (a w w + u) / J = (a / J) w w + u / J
+    bx, by, bz = ax * ijx, ay * ijy, az * ijz
+    for ln in range(L):  # stage 1, at the step's state
         x0, x1, x2, x3, x4, x5, v0, v1, v2 = _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt,
                                                           rt, axis_w)
-        y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk = _rk4_rigid_rot(
-            x0, x1, x2, x3, x4, x5, b[_T * L + ln], b[(_T + 1) * L + ln],
-            b[(_T + 2) * L + ln], b[(_T + 3) * L + ln], b[(_T + 4) * L + ln],
-            q0 + v0, q1 + v1, q2 + v2, dt, ax, ay, az, ijx, ijy, ijz)
-        _end_step(b, ln, y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk)
+        ex, ey, ez = (q0 + v0) * ijx, (q1 + v1) * ijy, (q2 + v2) * ijz
+        b[_EX * RS + ln] = ex
+        b[(_EX + 1) * RS + ln] = ey
+        b[(_EX + 2) * RS + ln] = ez
+        k0, k1, k2, k3, k4, k5 = _rates_sj(b[_T * RS + ln], b[(_T + 1) * RS + ln],
+                                           b[(_T + 2) * RS + ln], b[(_T + 4) * RS + ln],
+                                           x3, x4, x5, ex, ey, ez, bx, by, bz)
+        _store6(b, _S, ln, k0, k1, k2, k3, k4, k5)
+        b[_CHK * RS + ln] = _stage_to(b, ln, h, k0, k1, k3, k4, k5, _k(dt, 0.0))
+    _middle_stage(b, h, two, bx, by, bz)
+    _middle_stage(b, dt, two, bx, by, bz)
+    g = dt / _k(dt, 6.0)
+    for ln in range(L):  # stage 4 and the step's result
+        k0, k1, k2, k3, k4, k5 = _stage_rates(b, ln, bx, by, bz)
+        x0, x1 = b[ln], b[RS + ln]
+        y0 = x0 + g * (b[_S * RS + ln] + k0)
+        y1 = x1 + g * (b[(_S + 1) * RS + ln] + k1)
+        d0, d1 = y0 - x0, y1 - x1
+        chk = b[_CHK * RS + ln] + (d0 * d0 + d1 * d1)
+        sp, cp = _rot(b[_T * RS + ln], b[(_T + 1) * RS + ln], d0)
+        st, ct = _rot(b[(_T + 2) * RS + ln], b[(_T + 3) * RS + ln], d1)
+        ic, e = _recip(ct, b[(_T + 4) * RS + ln])
+        chk += _k(e, _REC_W) * (e * e)
+        _end_step(b, ln, y0, y1, b[2 * RS + ln] + g * (b[(_S + 2) * RS + ln] + k2),
+                  b[3 * RS + ln] + g * (b[(_S + 3) * RS + ln] + k3),
+                  b[4 * RS + ln] + g * (b[(_S + 4) * RS + ln] + k4),
+                  b[5 * RS + ln] + g * (b[(_S + 5) * RS + ln] + k5), sp, cp, st, ct, ic, chk)
 
 
 @njit(inline="always", cache=True)
@@ -670,20 +707,21 @@ def _lagged_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dt, ax, 
                  ijx, ijy, ijz, ita):
     """:func:`_rigid_step` for the lagged model (torque states in rows 6-8)."""
     L = LANES
+    RS = _RS
     for ln in range(L):
         x0, x1, x2, x3, x4, x5, v0, v1, v2 = _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt,
                                                           rt, axis_w)
-        t0, t1, t2 = b[6 * L + ln], b[7 * L + ln], b[8 * L + ln]
-        b[(_XB + 6) * L + ln] = t0
-        b[(_XB + 7) * L + ln] = t1
-        b[(_XB + 8) * L + ln] = t2
+        t0, t1, t2 = b[6 * RS + ln], b[7 * RS + ln], b[8 * RS + ln]
+        b[(_XB + 6) * RS + ln] = t0
+        b[(_XB + 7) * RS + ln] = t1
+        b[(_XB + 8) * RS + ln] = t2
         y0, y1, y2, y3, y4, y5, y6, y7, y8, c0, c1, c2, c3, c4, chk = _rk4_lagged_rot(
-            x0, x1, x2, x3, x4, x5, t0, t1, t2, b[_T * L + ln], b[(_T + 1) * L + ln],
-            b[(_T + 2) * L + ln], b[(_T + 3) * L + ln], b[(_T + 4) * L + ln],
+            x0, x1, x2, x3, x4, x5, t0, t1, t2, b[_T * RS + ln], b[(_T + 1) * RS + ln],
+            b[(_T + 2) * RS + ln], b[(_T + 3) * RS + ln], b[(_T + 4) * RS + ln],
             q0 + v0, q1 + v1, q2 + v2, dt, ax, ay, az, ijx, ijy, ijz, ita)
-        b[6 * L + ln] = y6
-        b[7 * L + ln] = y7
-        b[8 * L + ln] = y8
+        b[6 * RS + ln] = y6
+        b[7 * RS + ln] = y7
+        b[8 * RS + ln] = y8
         _end_step(b, ln, y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk)
 
 
@@ -691,20 +729,20 @@ def _lagged_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dt, ax, 
 def _add_cost(b, ln, c):
     """Add stage cost c to lane ln's sum: plain in float64, compensated (Kahan, the
     compensation in row _JC) in float32, so that float32 sums keep float32 accuracy."""
-    L = LANES
+    RS = _RS
     if _single(c):
-        y = c - b[_JC * L + ln]
-        t = b[_JR * L + ln] + y
-        b[_JC * L + ln] = (t - b[_JR * L + ln]) - y
-        b[_JR * L + ln] = t
+        y = c - b[_JC * RS + ln]
+        t = b[_JR * RS + ln] + y
+        b[_JC * RS + ln] = (t - b[_JR * RS + ln]) - y
+        b[_JR * RS + ln] = t
     else:
-        b[_JR * L + ln] += c
+        b[_JR * RS + ln] += c
 
 
 @njit(inline="always", cache=True)
 def _prev(b, r, ln):
     """State r of lane ln before the step (row _XB + r), as float64."""
-    return np.float64(b[(_XB + r) * LANES + ln])
+    return np.float64(b[(_XB + r) * _RS + ln])
 
 
 @njit(inline="always", fastmath=_FM, cache=True)
@@ -714,10 +752,11 @@ def _step_exact(model, b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, i
     from the previous states saved in rows _XB.. to the state rows, and the sin/cos
     of the new angles to rows _T.. (see rollout_costs)."""
     L = LANES
+    RS = _RS
     for ln in range(L):
-        u0 = base[i, 0] + (mean[i, 0] + sigma * np.float64(b[_E * L + ln]))
-        u1 = base[i, 1] + (mean[i, 1] + sigma * np.float64(b[(_E + 1) * L + ln]))
-        u2 = base[i, 2] + (mean[i, 2] + sigma * np.float64(b[(_E + 2) * L + ln]))
+        u0 = base[i, 0] + (mean[i, 0] + sigma * np.float64(b[_E * RS + ln]))
+        u1 = base[i, 1] + (mean[i, 1] + sigma * np.float64(b[(_E + 1) * RS + ln]))
+        u2 = base[i, 2] + (mean[i, 2] + sigma * np.float64(b[(_E + 2) * RS + ln]))
         if model == 0:
             y0, y1, y2, y3, y4, y5 = _rk4_rigid(
                 _prev(b, 0, ln), _prev(b, 1, ln), _prev(b, 2, ln), _prev(b, 3, ln),
@@ -727,17 +766,17 @@ def _step_exact(model, b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, i
                 _prev(b, 0, ln), _prev(b, 1, ln), _prev(b, 2, ln), _prev(b, 3, ln),
                 _prev(b, 4, ln), _prev(b, 5, ln), _prev(b, 6, ln), _prev(b, 7, ln),
                 _prev(b, 8, ln), u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz, ita)
-            b[6 * L + ln] = y6
-            b[7 * L + ln] = y7
-            b[8 * L + ln] = y8
+            b[6 * RS + ln] = y6
+            b[7 * RS + ln] = y7
+            b[8 * RS + ln] = y8
         _store6(b, 0, ln, y0, y1, y2, y3, y4, y5)
         sp, cp = sincos(y0)
         st, ct = sincos(y1)
-        b[_T * L + ln] = sp
-        b[(_T + 1) * L + ln] = cp
-        b[(_T + 2) * L + ln] = st
-        b[(_T + 3) * L + ln] = ct
-        b[(_T + 4) * L + ln] = 1.0 / ct
+        b[_T * RS + ln] = sp
+        b[(_T + 1) * RS + ln] = cp
+        b[(_T + 2) * RS + ln] = st
+        b[(_T + 3) * RS + ln] = ct
+        b[(_T + 4) * RS + ln] = 1.0 / ct
 
 
 def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair,
@@ -750,7 +789,7 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
     W (6, 6), R (3, 3) cost weights; sigma [N m]; kind 0 iid, 1 held, 2 ar1 (coefficient
     ar_coeff); key (uint64) noise stream and npair normal pairs per sample
     (:func:`rmcmpc.sampling.pair_count`); params (4,) J_xx, J_yy, J_zz [kg m^2], T_a [s];
-    dt [s]; buf (n_blocks, NROWS * LANES) scratch; nbuf (n_blocks, >= 2 npair, LANES)
+    dt [s]; buf (n_blocks, NROWS * ROW_STRIDE) scratch; nbuf (n_blocks, >= 2 npair, LANES)
     float32, out: the pass's i.i.d. normals (read back by :func:`elite_update`);
     costs (n_blocks * LANES,) out.
     """
@@ -766,6 +805,7 @@ def _rollout_costs_parallel(model, x0, mean, base, ref, wrap, W, R, sigma, kind,
     H = mean.shape[0]
     nblk = buf.shape[0]
     L = LANES
+    RS = _RS
     ax = params[1] - params[2]
     ay = params[2] - params[0]
     az = params[0] - params[1]
@@ -815,26 +855,26 @@ def _rollout_costs_parallel(model, x0, mean, base, ref, wrap, W, R, sigma, kind,
         fp = _flush_denormals(f)  # float32 only; the draws above keep IEEE denormals
         for ln in range(L):
             for r in range(NX):
-                b[r * L + ln] = x0[r]
-            b[_T * L + ln] = sp0
-            b[(_T + 1) * L + ln] = cp0
-            b[(_T + 2) * L + ln] = st0
-            b[(_T + 3) * L + ln] = ct0
-            b[(_T + 4) * L + ln] = ic0
-            b[_E * L + ln] = 0.0
-            b[(_E + 1) * L + ln] = 0.0
-            b[(_E + 2) * L + ln] = 0.0
-            b[_JR * L + ln] = 0.0
-            b[_JC * L + ln] = 0.0
+                b[r * RS + ln] = x0[r]
+            b[_T * RS + ln] = sp0
+            b[(_T + 1) * RS + ln] = cp0
+            b[(_T + 2) * RS + ln] = st0
+            b[(_T + 3) * RS + ln] = ct0
+            b[(_T + 4) * RS + ln] = ic0
+            b[_E * RS + ln] = 0.0
+            b[(_E + 1) * RS + ln] = 0.0
+            b[(_E + 2) * RS + ln] = 0.0
+            b[_JR * RS + ln] = 0.0
+            b[_JC * RS + ln] = 0.0
         for i in range(H):
             if kind != 1 or i == 0:  # e = a e + sqrt(1 - a^2) eps (ar1), e = eps (iid, held)
                 ca = _k(f, ar_coeff if kind == 2 and i > 0 else 0.0)
                 cc = _k(f, cz if kind == 2 and i > 0 else 1.0)
                 n0 = 3 * i
                 for ln in range(L):
-                    b[_E * L + ln] = ca * b[_E * L + ln] + cc * nb[n0, ln]
-                    b[(_E + 1) * L + ln] = ca * b[(_E + 1) * L + ln] + cc * nb[n0 + 1, ln]
-                    b[(_E + 2) * L + ln] = ca * b[(_E + 2) * L + ln] + cc * nb[n0 + 2, ln]
+                    b[_E * RS + ln] = ca * b[_E * RS + ln] + cc * nb[n0, ln]
+                    b[(_E + 1) * RS + ln] = ca * b[(_E + 1) * RS + ln] + cc * nb[n0 + 1, ln]
+                    b[(_E + 2) * RS + ln] = ca * b[(_E + 2) * RS + ln] + cc * nb[n0 + 2, ln]
             m0, m1, m2 = _k(f, mean[i, 0]), _k(f, mean[i, 1]), _k(f, mean[i, 2])
             q0, q1, q2 = _k(f, base[i, 0]), _k(f, base[i, 1]), _k(f, base[i, 2])
             fr = (_k(f, ref[i, 0]), _k(f, ref[i, 1]), _k(f, ref[i, 2]), _k(f, ref[i, 3]),
@@ -850,14 +890,14 @@ def _rollout_costs_parallel(model, x0, mean, base, ref, wrap, W, R, sigma, kind,
             # 90 deg): redo this block's step with full range-reduced sin/cos
             slow = False
             for ln in range(L):
-                if b[_CHK * L + ln] > _ROT_MAX2:
+                if b[_CHK * RS + ln] > _ROT_MAX2:
                     slow = True
             if slow:
                 _step_exact(model, b, mean, base, sigma, i, dt,
                             ax, ay, az, ijx, ijy, ijz, ita)
         _restore_fp(f, fp)
         for ln in range(L):
-            costs[p0 + ln] = np.float64(b[_JR * L + ln]) - np.float64(b[_JC * L + ln])
+            costs[p0 + ln] = np.float64(b[_JR * RS + ln]) - np.float64(b[_JC * RS + ln])
 
 
 def _serial_twin(dispatcher, name: str):
@@ -990,6 +1030,6 @@ def buffers(samples: int, horizon: int, dtype: str = "float64",
     rollouts run in the precision of buf, ``dtype`` (float64 or float32)."""
     nb = n_blocks(samples)
     rows = 2 * pair_count(0, horizon)
-    return (np.empty((nb, NROWS * LANES), dtype=np.dtype(dtype)),
+    return (np.empty((nb, NROWS * ROW_STRIDE), dtype=np.dtype(dtype)),
             np.empty((nb, rows, LANES), dtype=np.float32), np.empty(nb * LANES))
 
