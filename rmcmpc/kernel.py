@@ -16,10 +16,13 @@ not costed.
 
 Layout: samples are processed in blocks of :data:`LANES`, parallel over blocks
 (``prange``); each block keeps its states structure-of-arrays in one scratch
-row (component-major, lane-minor) and every inner loop runs over the lanes with
-no library calls (polynomial sin/cos from :mod:`rmcmpc.sampling`), so LLVM
-vectorises it. Each block first draws its i.i.d. normals from counters into its
-row of the float32 noise buffer (:func:`rmcmpc.sampling.fill_normals`); the
+row (component-major, lane-minor, :data:`ROW_STRIDE` apart) and every inner loop
+runs over the lanes with no library calls (polynomial sin/cos from
+:mod:`rmcmpc.sampling`), so LLVM vectorises it. In the rigid6 fast path each RK4
+stage is its own loop over the lanes (:func:`_rigid_step`), short enough that the
+core works on several lane vectors' chains at once. Each block first draws its
+i.i.d. normals from counters into its row of the float32 noise buffer
+(:func:`rmcmpc.sampling.fill_normals`); the
 elite update reads the elite samples' noise back from there. On AVX-512 CPUs
 :mod:`rmcmpc.vector_width` makes LLVM use 512-bit vectors (8 float64 lanes).
 The cost is accumulated in the loop (a short form when W couples each angle
