@@ -136,8 +136,9 @@ NROWS = 45
 ROW_STRIDE = LANES + 8
 """Elements from one scratch row to the next. Not LANES: with 256-byte float64 rows,
 rows 16 apart are 4 KiB apart, and a load from one waited on a pending store to the
-other (the core matches addresses by their low 12 bits first); a rollout pass took
-1.0-1.6x as long depending only on which rows the stage values were given."""
+other (4 KiB aliasing, the likely cause: the core matches addresses by their low 12
+bits first); a rollout pass took 1.0-1.6x as long depending only on which rows the
+stage values were given."""
 _RS = ROW_STRIDE
 
 _ROT_MAX = 1.0 / 32.0
@@ -307,7 +308,7 @@ def _rot(s, c, d):
     sin d and cos d - 1 are Taylor polynomials, no range reduction. float64: to d^7 and
     d^6, truncation error below 2.5e-17 for |d| <= _ROT_MAX = 1/32. float32: to d^3 and
     d^4, below 2.5e-10, far under float32's rounding (6e-8); the higher terms would
-    change no result and cost 4 operations a rotation.
+    lie below that rounding and cost 4 operations a rotation.
     """
     d2 = d * d
     if _single(d):
