@@ -72,8 +72,9 @@ def test_float32_rotation_and_reciprocal_are_exact_to_float32_rounding() -> None
     e = rng.uniform(-kernel._REC_MAX, kernel._REC_MAX, a.size)
     e[:2] = [kernel._REC_MAX, -kernel._REC_MAX]
     r = ((1.0 - e) / c.astype(np.float64)).astype(np.float32)  # 1 - c r = e, rounded
-    out = _single_rot_recip_array(s, c, d.astype(np.float32), r).astype(np.float64)
-    s64, c64, d64 = s.astype(np.float64), c.astype(np.float64), d.astype(np.float32)
+    d32 = d.astype(np.float32)
+    out = _single_rot_recip_array(s, c, d32, r).astype(np.float64)
+    s64, c64, d64 = s.astype(np.float64), c.astype(np.float64), d32.astype(np.float64)
     exact_s = s64 * np.cos(d64) + c64 * np.sin(d64)
     exact_c = c64 * np.cos(d64) - s64 * np.sin(d64)
     ulp = float(np.finfo(np.float32).eps)
