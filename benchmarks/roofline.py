@@ -105,7 +105,8 @@ def count_ops(dtype: str) -> dict[str, float]:
                            dt, a[0], a[1], a[2], ij[0], ij[1], ij[2])
 
     f = np.dtype(dtype).type
-    b = np.zeros(kernel.NROWS * kernel.ROW_STRIDE, dtype=dtype)
+    b = kernel.aligned_empty((kernel.NROWS * kernel.row_stride(dtype),), dtype)
+    b[:] = 0
     v3 = np.ones(3, dtype=dtype)
     probe(b, v3, v3, f(0.1), tuple(f(0) for _ in range(6)), f(1), tuple(f(1) for _ in range(21)),
           tuple(f(1) for _ in range(6)), f(0.002), v3, v3)

@@ -16,7 +16,7 @@ not costed.
 
 Layout: samples are processed in blocks of :data:`LANES`, parallel over blocks
 (``prange``); each block keeps its states structure-of-arrays in one scratch
-row (component-major, lane-minor, :data:`ROW_STRIDE` apart) and every inner loop
+row (component-major, lane-minor, :data:`ROW_STRIDES` apart) and every inner loop
 runs over the lanes with no library calls (polynomial sin/cos from
 :mod:`rmcmpc.sampling`), so LLVM vectorises it. In the rigid6 fast path each RK4
 stage is its own loop over the lanes (:func:`_rigid_step`), short enough that the
@@ -114,7 +114,7 @@ _TWO_PI = 2.0 * np.pi
 _INV_TWO_PI = 1.0 / (2.0 * np.pi)
 _PI = np.pi
 
-# scratch rows of a block (LANES values each, ROW_STRIDE apart): the 9 states, a copy of
+# scratch rows of a block (LANES values each, ROW_STRIDES apart): the 9 states, a copy of
 # the previous step's states (for the exact fallback), the five propagated trig values
 # (sin phi, cos phi, sin theta, cos theta, 1 / cos theta), the structured noise e of the
 # step, cost and its compensation (float32), the per-lane step-size check; then what one
@@ -133,13 +133,41 @@ _ST = 35
 _SW = 39
 _EX = 42
 NROWS = 45
-ROW_STRIDE = LANES + 8
-"""Elements from one scratch row to the next. Not LANES: with 256-byte float64 rows,
-rows 16 apart are 4 KiB apart, and a load from one waited on a pending store to the
-other (4 KiB aliasing, the likely cause: the core matches addresses by their low 12
-bits first); a rollout pass took 1.0-1.6x as long depending only on which rows the
-stage values were given."""
-_RS = ROW_STRIDE
+ROW_STRIDES = {"float64": LANES + 8, "float32": LANES + 16}
+"""Elements from one scratch row to the next, by precision: rows 320 bytes apart in float64,
+192 in float32. Two constraints, both measured on the development machines:
+
+* each row starts on a 64-byte cache line (with :func:`buffers`' alignment): an AVX-512
+  load or store that straddles two lines costs about two; float32 rows 160 bytes apart
+  (half of them straddling) made a float32 pass 1.14x as long as rows 192 apart (AMD
+  EPYC, Zen 5);
+* no two rows of a block are a multiple of 4 KiB apart: with 256-byte float64 rows,
+  rows 16 apart were 4 KiB apart and a load from one waited on a pending store to the
+  other (4 KiB aliasing, the likely cause: the core matches addresses by their low 12
+  bits first); a rollout pass took 1.0-1.6x as long depending only on which rows the
+  stage values were given (AMD EPYC, Zen 3).
+
+No single stride does both in both precisions (64-byte multiples with no 4 KiB multiple
+below NROWS rows: an odd number of 64-byte lines), hence one per precision."""
+
+
+def row_stride(dtype: str) -> int:
+    """:data:`ROW_STRIDES` of ``dtype`` (``"float64"`` or ``"float32"``)."""
+    return ROW_STRIDES[str(np.dtype(dtype))]
+
+
+@intrinsic
+def _row_stride(typingctx, b):
+    """:data:`ROW_STRIDES` of the precision of the scratch array b (a compile-time
+    constant: LLVM needs constant row offsets to see that the lanes are independent)."""
+    if not (isinstance(b, types.Array) and isinstance(b.dtype, types.Float)):
+        return None
+    rs = ROW_STRIDES["float32" if b.dtype.bitwidth == 32 else "float64"]
+
+    def codegen(context, builder, signature, args):
+        return context.get_constant(types.intp, rs)
+
+    return types.intp(b), codegen
 
 _ROT_MAX = 1.0 / 32.0
 """Largest angle increment |d| [rad] the Taylor rotation :func:`_rot` is exact for
@@ -566,7 +594,7 @@ def _cost_axis(d0, d1, d2, d3, d4, d5, v0, v1, v2, wt, rt):
 @njit(inline="always", cache=True)
 def _store6(b, row, ln, a0, a1, a2, a3, a4, a5):
     """Lane ln of rows row .. row + 5 of a block's scratch b = a0 .. a5 (states 0-5)."""
-    RS = _RS
+    RS = _row_stride(b)
     b[row * RS + ln] = a0
     b[(row + 1) * RS + ln] = a1
     b[(row + 2) * RS + ln] = a2
@@ -580,7 +608,7 @@ def _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt, rt, axis_w):
     """Lane ln at the start of a fast-path horizon step: v = m + sg e (noise rows _E), the
     stage cost of the current state added, states 0-5 saved to rows _XB; returns
     (x0..x5, v0, v1, v2)."""
-    RS = _RS
+    RS = _row_stride(b)
     v0 = m0 + sg * b[_E * RS + ln]
     v1 = m1 + sg * b[(_E + 1) * RS + ln]
     v2 = m2 + sg * b[(_E + 2) * RS + ln]
@@ -595,7 +623,7 @@ def _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt, rt, axis_w):
 def _end_step(b, ln, y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk):
     """Lane ln at the end of a fast-path step: states 0-5, the new angles' sin/cos and
     1 / cos theta (rows _T) and the step-size check (row _CHK) stored."""
-    RS = _RS
+    RS = _row_stride(b)
     _store6(b, 0, ln, y0, y1, y2, y3, y4, y5)
     b[_T * RS + ln] = c0
     b[(_T + 1) * RS + ln] = c1
@@ -611,7 +639,7 @@ def _stage_to(b, ln, c, k0, k1, k3, k4, k5, chk):
     sin/cos of the angles rotated by :func:`_rot` and 1 / cos theta refined by
     :func:`_recip` (rows _ST), the angular rates x + c k (rows _SW). Returns chk plus
     the squared angle increments and the weighted reciprocal residual."""
-    RS = _RS
+    RS = _row_stride(b)
     d0, d1 = c * k0, c * k1
     chk += d0 * d0 + d1 * d1
     sp, cp = _rot(b[_T * RS + ln], b[(_T + 1) * RS + ln], d0)
@@ -631,7 +659,7 @@ def _stage_to(b, ln, c, k0, k1, k3, k4, k5, chk):
 @njit(inline="always", cache=True)
 def _stage_rates(b, ln, bx, by, bz):
     """The rigid model's rates of lane ln at the stage inputs left by :func:`_stage_to`."""
-    RS = _RS
+    RS = _row_stride(b)
     return _rates_sj(b[_ST * RS + ln], b[(_ST + 1) * RS + ln], b[(_ST + 2) * RS + ln],
                      b[(_ST + 3) * RS + ln], b[_SW * RS + ln], b[(_SW + 1) * RS + ln],
                      b[(_SW + 2) * RS + ln], b[_EX * RS + ln], b[(_EX + 1) * RS + ln],
@@ -642,7 +670,7 @@ def _stage_rates(b, ln, bx, by, bz):
 def _middle_stage(b, c, two, bx, by, bz):
     """RK4 stage 2 (c = dt / 2) or 3 (c = dt) of all lanes: k at the stage inputs, the
     sum s += 2 k, the next stage's inputs at c k."""
-    RS = _RS
+    RS = _row_stride(b)
     for ln in range(LANES):
         k0, k1, k2, k3, k4, k5 = _stage_rates(b, ln, bx, by, bz)
         _store6(b, _S, ln, b[_S * RS + ln] + two * k0, b[(_S + 1) * RS + ln] + two * k1,
@@ -669,7 +697,7 @@ def _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dt, ax, a
     about one lane vector at a time, with a stage to a loop on several (the same bits;
     a float64 pass 0.8-0.9x as long there)."""
     L = LANES
-    RS = _RS
+    RS = _row_stride(b)
     h = _k(dt, 0.5) * dt
     two = _k(dt, 2.0)
     # the input is held over the step: scale it once, (a w w + u) / J = (a / J) w w + u / J
@@ -711,7 +739,7 @@ def _lagged_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dt, ax, 
                  ijx, ijy, ijz, ita):
     """:func:`_rigid_step` for the lagged model (torque states in rows 6-8)."""
     L = LANES
-    RS = _RS
+    RS = _row_stride(b)
     for ln in range(L):
         x0, x1, x2, x3, x4, x5, v0, v1, v2 = _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt,
                                                           rt, axis_w)
@@ -733,7 +761,7 @@ def _lagged_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dt, ax, 
 def _add_cost(b, ln, c):
     """Add stage cost c to lane ln's sum: plain in float64, compensated (Kahan, the
     compensation in row _JC) in float32, so that float32 sums keep float32 accuracy."""
-    RS = _RS
+    RS = _row_stride(b)
     if _single(c):
         y = c - b[_JC * RS + ln]
         t = b[_JR * RS + ln] + y
@@ -746,7 +774,7 @@ def _add_cost(b, ln, c):
 @njit(inline="always", cache=True)
 def _prev(b, r, ln):
     """State r of lane ln before the step (row _XB + r), as float64."""
-    return np.float64(b[(_XB + r) * _RS + ln])
+    return np.float64(b[(_XB + r) * _row_stride(b) + ln])
 
 
 @njit(inline="always", fastmath=_FM, cache=True)
@@ -756,7 +784,7 @@ def _step_exact(model, b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, i
     from the previous states saved in rows _XB.. to the state rows, and the sin/cos
     of the new angles to rows _T.. (see rollout_costs)."""
     L = LANES
-    RS = _RS
+    RS = _row_stride(b)
     for ln in range(L):
         u0 = base[i, 0] + (mean[i, 0] + sigma * np.float64(b[_E * RS + ln]))
         u1 = base[i, 1] + (mean[i, 1] + sigma * np.float64(b[(_E + 1) * RS + ln]))
@@ -793,7 +821,7 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
     W (6, 6), R (3, 3) cost weights; sigma [N m]; kind 0 iid, 1 held, 2 ar1 (coefficient
     ar_coeff); key (uint64) noise stream and npair normal pairs per sample
     (:func:`rmcmpc.sampling.pair_count`); params (4,) J_xx, J_yy, J_zz [kg m^2], T_a [s];
-    dt [s]; buf (n_blocks, NROWS * ROW_STRIDE) scratch; nbuf (n_blocks, >= 2 npair, LANES)
+    dt [s]; buf (n_blocks, NROWS * row_stride(dtype)) scratch, 64-byte aligned (:func:`buffers`); nbuf (n_blocks, >= 2 npair, LANES)
     float32, out: the pass's i.i.d. normals (read back by :func:`elite_update`);
     costs (n_blocks * LANES,) out.
     """
@@ -809,7 +837,6 @@ def _rollout_costs_parallel(model, x0, mean, base, ref, wrap, W, R, sigma, kind,
     H = mean.shape[0]
     nblk = buf.shape[0]
     L = LANES
-    RS = _RS
     ax = params[1] - params[2]
     ay = params[2] - params[0]
     az = params[0] - params[1]
@@ -850,6 +877,7 @@ def _rollout_costs_parallel(model, x0, mean, base, ref, wrap, W, R, sigma, kind,
     ic0 = 1.0 / ct0
     for blk in prange(nblk):
         b = buf[blk]
+        RS = _row_stride(b)  # here, not before the loop: inside it the rows stay constants
         nb = nbuf[blk]
         p0 = blk * L
         # the block's normals (sampling.fill_normals, no fastmath: the bits noise() gives).
@@ -1031,9 +1059,25 @@ def buffers(samples: int, horizon: int, dtype: str = "float64",
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(buf, nbuf, costs): the work arrays of :func:`rollout_costs` for P samples and
     horizon H (nbuf has room for the i.i.d. structure's ceil(3H / 2) pairs); the
-    rollouts run in the precision of buf, ``dtype`` (float64 or float32)."""
+    rollouts run in the precision of buf, ``dtype`` (float64 or float32). buf and nbuf
+    start on a cache line (see :data:`ROW_STRIDES`; numpy's own arrays start 16 bytes
+    in, and the kernel's vectors then straddle lines: a float64 pass 1.15x as long on
+    an AMD EPYC, Zen 5)."""
     nb = n_blocks(samples)
     rows = 2 * pair_count(0, horizon)
-    return (np.empty((nb, NROWS * ROW_STRIDE), dtype=np.dtype(dtype)),
-            np.empty((nb, rows, LANES), dtype=np.float32), np.empty(nb * LANES))
+    return (aligned_empty((nb, NROWS * row_stride(dtype)), dtype),
+            aligned_empty((nb, rows, LANES), "float32"), np.empty(nb * LANES))
 
+
+CACHE_LINE = 64
+"""Bytes; :func:`aligned_empty` aligns to it."""
+
+
+def aligned_empty(shape: tuple[int, ...], dtype: str) -> np.ndarray:
+    """np.empty(shape, dtype) starting on a CACHE_LINE boundary (a view of a slightly
+    larger byte array, which it keeps alive)."""
+    dt = np.dtype(dtype)
+    n = int(np.prod(shape)) * dt.itemsize
+    raw = np.empty(n + CACHE_LINE, dtype=np.uint8)
+    start = -raw.ctypes.data % CACHE_LINE
+    return raw[start:start + n].view(dt).reshape(shape)

@@ -237,6 +237,22 @@ def _normals(key, P: int, H: int) -> np.ndarray:
     return nbuf
 
 
+@pytest.mark.parametrize("dtype", ["float64", "float32"])
+def test_scratch_rows_start_on_cache_lines_and_never_4k_apart(dtype) -> None:
+    """Every scratch row of every block and every noise row starts on a cache line, and
+    no two rows of a block are a multiple of 4 KiB apart (kernel.ROW_STRIDES: a pass took
+    up to 1.15x as long otherwise)."""
+    for P, H in ((1, 1), (500, 100), (77, 13)):
+        buf, nbuf, _ = kernel.buffers(P, H, dtype)
+        row = kernel.row_stride(dtype) * buf.itemsize
+        starts = [buf[blk].ctypes.data + r * row for blk in range(buf.shape[0])
+                  for r in range(kernel.NROWS)]
+        assert all(a % kernel.CACHE_LINE == 0 for a in starts)
+        assert all(nbuf[blk, r].ctypes.data % kernel.CACHE_LINE == 0
+                   for blk in range(nbuf.shape[0]) for r in range(nbuf.shape[1]))
+        assert all(k * row % 4096 for k in range(1, kernel.NROWS))
+
+
 def test_kernel_wraps_angle_errors_and_weights_inputs() -> None:
     """H = 1: the cost is the stage cost of the measured state plus the input term."""
     x0 = np.array([3.0, -3.1, 0.2, 0.5, 0.0, -0.1])
