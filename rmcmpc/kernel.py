@@ -821,8 +821,9 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
     W (6, 6), R (3, 3) cost weights; sigma [N m]; kind 0 iid, 1 held, 2 ar1 (coefficient
     ar_coeff); key (uint64) noise stream and npair normal pairs per sample
     (:func:`rmcmpc.sampling.pair_count`); params (4,) J_xx, J_yy, J_zz [kg m^2], T_a [s];
-    dt [s]; buf (n_blocks, NROWS * row_stride(dtype)) scratch, 64-byte aligned (:func:`buffers`); nbuf (n_blocks, >= 2 npair, LANES)
-    float32, out: the pass's i.i.d. normals (read back by :func:`elite_update`);
+    dt [s]; buf (n_blocks, NROWS * row_stride(dtype)) scratch and nbuf (n_blocks,
+    >= 2 npair, LANES) float32, both from :func:`buffers` (aligned), nbuf out: the
+    pass's i.i.d. normals (read back by :func:`elite_update`);
     costs (n_blocks * LANES,) out.
     """
     (_rollout_costs_serial if _Fork.after_omp else _rollout_costs_parallel)(
