@@ -320,6 +320,20 @@ def normal_pair(c, ka, kb):
     return rad * a, rad * b
 
 
+@intrinsic
+def _lane_counter(typingctx, c0, ln, stride):
+    """c0 + ln * stride mod 2**32 in 32-bit integers (uint32)."""
+    if not all(isinstance(v, types.Integer) for v in (c0, ln, stride)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        i32 = llvm_ir.IntType(32)
+        a, b, s = (builder.trunc(v, i32) if v.type.width > 32 else v for v in args)
+        return builder.add(a, builder.mul(b, s))
+
+    return types.uint32(c0, ln, stride), codegen
+
+
 _LOW32 = np.uint64(0xFFFFFFFF)
 _ONE32 = np.uint32(1)
 
@@ -344,30 +358,40 @@ def fill_normals(key, p0, n, H, npair, out):
     Pair j of sample p has counter p 2H + j (mod 2**32). Compiled without fastmath and
     called, not inlined, by the kernel, so every caller gets the same bits.
 
-    Pairs j and j + 1 are made in one loop over the lanes: two independent chains of a
-    vector in flight. One pair's chain (hash, logarithm, square root) is longer than a
-    Zen 3 core's reorder window holds, so with one pair per loop the core waited on it
-    (1.35x slower there; the same bits either way).
+    Pairs j .. j + 3 are made in one loop over the lanes: four independent chains of a
+    vector in flight. One pair's chain (hash, logarithm, square root) is longer than the
+    core's reorder window holds: with one pair per loop a Zen 3 core waited on it (1.35x
+    as long as two), and on a Zen 5 core two took 1.12x as long as four (the same bits
+    either way). The lane counters are computed in 32-bit integers (numba's own
+    arithmetic widened them to 64 bits, a slower vector multiply: 1.04x there).
     """
     ka, kb = subkeys(key)
     stride = np.uint32(2 * H)
-    for j in range(0, npair - 1, 2):
+    j = 0
+    while j + 3 < npair:
         c0 = np.uint32((p0 * 2 * H + j) & 0xFFFFFFFF)
         for ln in range(n):
-            c = c0 + np.uint32(ln) * stride
+            c = _lane_counter(c0, ln, stride)
             z0, z1 = normal_pair(c, ka, kb)
             z2, z3 = normal_pair(c + _ONE32, ka, kb)
+            z4, z5 = normal_pair(c + np.uint32(2), ka, kb)
+            z6, z7 = normal_pair(c + np.uint32(3), ka, kb)
             out[2 * j, ln] = z0
             out[2 * j + 1, ln] = z1
             out[2 * j + 2, ln] = z2
             out[2 * j + 3, ln] = z3
-    if npair % 2 == 1:
-        j = npair - 1
+            out[2 * j + 4, ln] = z4
+            out[2 * j + 5, ln] = z5
+            out[2 * j + 6, ln] = z6
+            out[2 * j + 7, ln] = z7
+        j += 4
+    while j < npair:
         c0 = np.uint32((p0 * 2 * H + j) & 0xFFFFFFFF)
         for ln in range(n):
-            z0, z1 = normal_pair(c0 + np.uint32(ln) * stride, ka, kb)
+            z0, z1 = normal_pair(_lane_counter(c0, ln, stride), ka, kb)
             out[2 * j, ln] = z0
             out[2 * j + 1, ln] = z1
+        j += 1
 
 
 @njit(cache=True)
