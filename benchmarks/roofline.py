@@ -22,9 +22,11 @@ Usage::
    operations of the bound against the peak are the share of the machine's arithmetic
    issue rate; the share in flops (FMA = 2) is printed beside it. The noise
    structure's update (3 FMAs) and the draws are not counted.
-3. One sampling pass on one thread (CPU time, best of 5 x 50): the whole pass, the draws
+3. One sampling pass on one thread (CPU time, best of 40 x 10: on a shared host the
+   neighbours' load comes and goes over tens of milliseconds): the whole pass, the draws
    alone; rollouts = pass - draws; achieved rate and share of the peak.
-4. A control step on one thread, CPU time: draws, rollouts, elite update and weights
+4. A control step on one thread, CPU time (the fastest of the timed steps, against the
+   fastest passes): draws, rollouts, elite update and weights
    (per pass), and the rest of the step (Python, launch, copies) = step - passes.
 5. The arithmetic floor of RMCMPC at paper-fit: its rollouts at 100 % of the bound
    above on ``--threads`` cores, plus the draws and the rest of the step as measured.
@@ -163,11 +165,11 @@ def pass_times(dtype: str, samples: int, horizon: int) -> dict[str, float]:
     def best(fn) -> float:
         fn()
         out = np.inf
-        for _ in range(5):
+        for _ in range(40):
             t = time.process_time()
-            for _ in range(50):
+            for _ in range(10):
                 fn()
-            out = min(out, (time.process_time() - t) / 50)
+            out = min(out, (time.process_time() - t) / 10)
         return out
 
     t_pass = best(lambda: kernel.rollout_costs(*args))
@@ -276,8 +278,9 @@ def main(argv: list[str] | None = None) -> int:
     t64 = record["float64"]["pass"]  # type: ignore[index]
     rests: dict[str, float] = {}
     for name, passes in (("mcmpc", 1), ("rmcmpc", 2)):
-        st = float(np.median(step_times(name, "float64", 1, P, H, 1, args.steps, args.warmup,
-                                        time.process_time)))
+        # fastest step against the fastest passes (a median against a best went negative)
+        st = float(np.min(step_times(name, "float64", 1, P, H, 1, args.steps, args.warmup,
+                                     time.process_time)))
         rest = st - passes * (t64["pass"] + el)
         print(f"[{cpu}] breakdown of a {name} step, float64, I=1, 1 thread, CPU time: "
               f"{st * 1e3:.3f} ms "
