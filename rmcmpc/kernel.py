@@ -162,7 +162,7 @@ def _row_stride(typingctx, b):
     constant: LLVM needs constant row offsets to see that the lanes are independent)."""
     if not (isinstance(b, types.Array) and isinstance(b.dtype, types.Float)):
         return None
-    rs = ROW_STRIDES["float32" if b.dtype.bitwidth == 32 else "float64"]
+    rs = row_stride(str(b.dtype))
 
     def codegen(context, builder, signature, args):
         return context.get_constant(types.intp, rs)
