@@ -22,6 +22,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from machine import cpu_model, loadavg  # (this folder is on the path)
 
 from cosim.campaign import expand, parse_campaign, run_campaign
 from plant_fmu.build import ensure_fmu
@@ -53,8 +54,9 @@ def main(argv: list[str] | None = None) -> int:
     plant = ensure_fmu()
     runs = expand(campaign, plant)
     steps = int(round(args.duration / campaign.dt))
-    print(f"campaign: {len(runs)} runs of {steps} steps (P = {args.samples}, H = "
-          f"{args.horizon}, paper-fit, noise {args.noise})")
+    cpu = cpu_model()
+    print(f"[{cpu}] campaign: {len(runs)} runs of {steps} steps (P = {args.samples}, H = "
+          f"{args.horizon}, paper-fit, noise {args.noise}); load average {loadavg()}")
     folders: dict[int, Path] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for w in (int(v) for v in args.workers.split(",")):
@@ -67,8 +69,9 @@ def main(argv: list[str] | None = None) -> int:
                         for r in runs if r.spec.controller == ctrl]
                 per_step[ctrl] = 1e3 * float(np.mean(vals))
             run_sum = sum(o.record.wall_time for o in res.outcomes if o.record is not None)
-            print(f"{w} worker(s) x {res.threads} kernel thread(s): wall {res.wall_time:.1f} s, "
-                  f"sum of run wall times {run_sum:.1f} s, controller per step "
+            print(f"[{cpu}] {w} worker(s) x {res.threads} kernel thread(s): "
+                  f"wall {res.wall_time:.1f} s, sum of run wall times {run_sum:.1f} s, "
+                  "controller per step "
                   + ", ".join(f"{k} {v:.1f} ms" for k, v in per_step.items())
                   + (f", {len(res.failures)} FAILED" if res.failures else ""))
             folders[w] = out
