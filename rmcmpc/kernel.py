@@ -1,7 +1,8 @@
 """Compiled Monte Carlo rollouts of MCMPC and RMCMPC (numba).
 
 One kernel, :func:`rollout_costs`, serves both phases and both prediction
-models (one compiled specialisation per precision, cached on disk):
+models (one compiled specialisation per model and precision, each compiled on its
+first use and cached on disk):
 
 * nominal phase (MCMPC, Eq. 24): input u = M + sigma e, state error
   z = x - x_c (angles wrapped to (-pi, pi]), cost z^T Q_n z + u^T R_n u;
@@ -36,7 +37,7 @@ polynomials of sin d, cos d - 1, :func:`_rot`, no range reduction), and the
 next step's by the step's increment. The rotation is exact (< 2.5e-17; in float32,
 with shorter polynomials, to float32's rounding) for |d| <= :data:`_ROT_MAX`; each
 lane sums its squared increments, and a block step in which any lane exceeds
-_ROT_MAX^2 is recomputed with range-reduced sin/cos (:func:`_step_exact`, from a
+_ROT_MAX^2 is recomputed with range-reduced sin/cos (:func:`_exact_rigid_step`, from a
 copy of the previous states). The rates
 also need 1 / cos theta at each stage: instead of a division (4 per step cost
 more than the rest of the step on the development machine), :func:`_recip` refines
@@ -76,8 +77,17 @@ time went is not pinned down, ``benchmarks/worker_step.py`` measures the effect)
 workqueue layer must not be entered by two Python threads at once, so the sampling
 phases (:meth:`rmcmpc.phase.SamplingPhase.optimise`, the only caller of the kernel in
 the controllers) hold :data:`LAUNCH_LOCK` around their passes.
-Every compiled function here is self-contained (helpers are inlined), so that
-each on-disk cache entry stands alone.
+Helpers are inlined, apart from the block functions of :func:`rollout_costs` and the
+RK4 points of :func:`predict`, which numba links into their callers' code: each on-disk
+cache entry stands alone.
+
+Compile time: the model is a constant of each compiled function (a closure variable of
+:func:`_block_costs` and :func:`_predictor`, so numba drops the other model's branches
+before it inlines and types them), and numba's parallel passes see only a short loop
+around one call (:func:`_rollouts`). A first float64 RMCMPC step in a fresh process with
+an empty cache took 36 s, and float32's first use 22 s more (96 and 81 s when every
+specialisation held both models' code and the parallel loop held the block's; AMD EPYC,
+Zen 5, at 3.1 GHz).
 
 Caching: numba's on-disk cache is keyed on this file only; after editing
 :mod:`rmcmpc.sampling` (inlined here), touch this file to force a recompile.
@@ -88,7 +98,6 @@ from __future__ import annotations
 import os
 import platform
 import threading
-import types as pytypes
 
 from rmcmpc import vector_width  # noqa: F401  (before numba is imported)
 
@@ -179,6 +188,7 @@ which :func:`_recip` is exact; e is added to the step-size check as (e _ROT_MAX 
 _REC_MAX)^2, so a step within the check has |e| <= _REC_MAX."""
 _REC_W = (_ROT_MAX / _REC_MAX) ** 2
 MODEL_CODES = {"rigid6": 0, "lagged9": 1}
+_MODEL_NAMES = {code: name for name, code in MODEL_CODES.items()}
 
 _X86 = platform.machine().lower() in ("x86_64", "amd64")
 _FTZ_DAZ = 0x8040
@@ -777,38 +787,59 @@ def _prev(b, r, ln):
     return np.float64(b[(_XB + r) * _row_stride(b) + ln])
 
 
-@njit(inline="always", fastmath=_FM, cache=True)
-def _step_exact(model, b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, ita):
-    """One horizon step of one block with range-reduced sin/cos, in float64 whatever the
-    buffer's precision (the fast path's fallback):
-    from the previous states saved in rows _XB.. to the state rows, and the sin/cos
-    of the new angles to rows _T.. (see rollout_costs)."""
-    L = LANES
+@njit(inline="always", cache=True)
+def _exact_input(b, mean, base, sigma, i, ln):
+    """The input of lane ln at step i, in float64 (for the fallback step)."""
     RS = _row_stride(b)
-    for ln in range(L):
-        u0 = base[i, 0] + (mean[i, 0] + sigma * np.float64(b[_E * RS + ln]))
-        u1 = base[i, 1] + (mean[i, 1] + sigma * np.float64(b[(_E + 1) * RS + ln]))
-        u2 = base[i, 2] + (mean[i, 2] + sigma * np.float64(b[(_E + 2) * RS + ln]))
-        if model == 0:
-            y0, y1, y2, y3, y4, y5 = _rk4_rigid(
-                _prev(b, 0, ln), _prev(b, 1, ln), _prev(b, 2, ln), _prev(b, 3, ln),
-                _prev(b, 4, ln), _prev(b, 5, ln), u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz)
-        else:
-            y0, y1, y2, y3, y4, y5, y6, y7, y8 = _rk4_lagged(
-                _prev(b, 0, ln), _prev(b, 1, ln), _prev(b, 2, ln), _prev(b, 3, ln),
-                _prev(b, 4, ln), _prev(b, 5, ln), _prev(b, 6, ln), _prev(b, 7, ln),
-                _prev(b, 8, ln), u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz, ita)
-            b[6 * RS + ln] = y6
-            b[7 * RS + ln] = y7
-            b[8 * RS + ln] = y8
+    return (base[i, 0] + (mean[i, 0] + sigma * np.float64(b[_E * RS + ln])),
+            base[i, 1] + (mean[i, 1] + sigma * np.float64(b[(_E + 1) * RS + ln])),
+            base[i, 2] + (mean[i, 2] + sigma * np.float64(b[(_E + 2) * RS + ln])))
+
+
+@njit(inline="always", cache=True)
+def _exact_trig(b, ln, phi, th):
+    """The propagated trig values of lane ln (rows _T..) from its new angles [rad],
+    range-reduced (for the fallback step)."""
+    RS = _row_stride(b)
+    sp, cp = sincos(phi)
+    st, ct = sincos(th)
+    b[_T * RS + ln] = sp
+    b[(_T + 1) * RS + ln] = cp
+    b[(_T + 2) * RS + ln] = st
+    b[(_T + 3) * RS + ln] = ct
+    b[(_T + 4) * RS + ln] = 1.0 / ct
+
+
+@njit(inline="always", fastmath=_FM, cache=True)
+def _exact_rigid_step(b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz):
+    """One horizon step of one block of the rigid model with range-reduced sin/cos, in
+    float64 whatever the buffer's precision (the fast path's fallback): from the previous
+    states saved in rows _XB.. to the state rows, and the trig values of the new angles
+    to rows _T.. (see rollout_costs)."""
+    for ln in range(LANES):
+        u0, u1, u2 = _exact_input(b, mean, base, sigma, i, ln)
+        y0, y1, y2, y3, y4, y5 = _rk4_rigid(
+            _prev(b, 0, ln), _prev(b, 1, ln), _prev(b, 2, ln), _prev(b, 3, ln),
+            _prev(b, 4, ln), _prev(b, 5, ln), u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz)
         _store6(b, 0, ln, y0, y1, y2, y3, y4, y5)
-        sp, cp = sincos(y0)
-        st, ct = sincos(y1)
-        b[_T * RS + ln] = sp
-        b[(_T + 1) * RS + ln] = cp
-        b[(_T + 2) * RS + ln] = st
-        b[(_T + 3) * RS + ln] = ct
-        b[(_T + 4) * RS + ln] = 1.0 / ct
+        _exact_trig(b, ln, y0, y1)
+
+
+@njit(inline="always", fastmath=_FM, cache=True)
+def _exact_lagged_step(b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, ita):
+    """:func:`_exact_rigid_step` for the lagged model (torque states in rows 6-8)."""
+    RS = _row_stride(b)
+    for ln in range(LANES):
+        u0, u1, u2 = _exact_input(b, mean, base, sigma, i, ln)
+        y0, y1, y2, y3, y4, y5, y6, y7, y8 = _rk4_lagged(
+            _prev(b, 0, ln), _prev(b, 1, ln), _prev(b, 2, ln), _prev(b, 3, ln),
+            _prev(b, 4, ln), _prev(b, 5, ln), _prev(b, 6, ln), _prev(b, 7, ln),
+            _prev(b, 8, ln), u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz, ita)
+        b[6 * RS + ln] = y6
+        b[7 * RS + ln] = y7
+        b[8 * RS + ln] = y8
+        _store6(b, 0, ln, y0, y1, y2, y3, y4, y5)
+        _exact_trig(b, ln, y0, y1)
 
 
 def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair,
@@ -826,57 +857,65 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
     pass's i.i.d. normals (read back by :func:`elite_update`);
     costs (n_blocks * LANES,) out.
     """
-    (_rollout_costs_serial if _Fork.after_omp else _rollout_costs_parallel)(
-        model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair, params, dt,
-        buf, nbuf, costs)
+    _ROLLOUTS[int(model), not _Fork.after_omp](
+        x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair, params, dt, buf,
+        nbuf, costs)
 
 
-@njit(parallel=True, fastmath=_FM, cache=True, nogil=True)
-def _rollout_costs_parallel(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key,
-                            npair, params, dt, buf, nbuf, costs):
-    """:func:`rollout_costs`, in parallel over blocks."""
-    H = mean.shape[0]
-    nblk = buf.shape[0]
-    L = LANES
-    ax = params[1] - params[2]
-    ay = params[2] - params[0]
-    az = params[0] - params[1]
-    ijx = 1.0 / params[0]
-    ijy = 1.0 / params[1]
-    ijz = 1.0 / params[2]
-    ita = 1.0 / params[3]
-    # the fast path's constants in the buffer's precision (f: any value of that type)
-    f = buf[0, 0]
-    axf, ayf, azf = _k(f, ax), _k(f, ay), _k(f, az)
-    ijxf, ijyf, ijzf, itaf = _k(f, ijx), _k(f, ijy), _k(f, ijz), _k(f, ita)
-    sg, dtf, wr = _k(f, sigma), _k(f, dt), _k(f, wrap)
-    wt = (
-        _k(f, W[0, 0]), _k(f, 2 * W[0, 1]), _k(f, 2 * W[0, 2]), _k(f, 2 * W[0, 3]),
-        _k(f, 2 * W[0, 4]), _k(f, 2 * W[0, 5]),
-        _k(f, W[1, 1]), _k(f, 2 * W[1, 2]), _k(f, 2 * W[1, 3]), _k(f, 2 * W[1, 4]),
-        _k(f, 2 * W[1, 5]),
-        _k(f, W[2, 2]), _k(f, 2 * W[2, 3]), _k(f, 2 * W[2, 4]), _k(f, 2 * W[2, 5]),
-        _k(f, W[3, 3]), _k(f, 2 * W[3, 4]), _k(f, 2 * W[3, 5]),
-        _k(f, W[4, 4]), _k(f, 2 * W[4, 5]),
-        _k(f, W[5, 5]),
-    )
-    rt = (_k(f, R[0, 0]), _k(f, 2 * R[0, 1]), _k(f, 2 * R[0, 2]), _k(f, R[1, 1]),
-          _k(f, 2 * R[1, 2]), _k(f, R[2, 2]))
-    # W couples each angle with its own rate only and R is diagonal: the short cost
-    axis_w = True
-    for r in range(6):
-        for c in range(6):
-            if r != c and abs(r - c) != 3 and W[r, c] != 0.0:
-                axis_w = False
-    for r in range(3):
-        for c in range(3):
-            if r != c and R[r, c] != 0.0:
-                axis_w = False
-    cz = np.sqrt(1.0 - ar_coeff * ar_coeff)
-    sp0, cp0 = sincos(x0[0])
-    st0, ct0 = sincos(x0[1])
-    ic0 = 1.0 / ct0
-    for blk in prange(nblk):
+def _compiled(f, name: str, **options):
+    """f compiled by numba on first use, cached on disk, under ``name``: each function a
+    factory here makes needs a name of its own, which names its cache file."""
+    f.__name__ = f.__qualname__ = name
+    return njit(cache=True, **options)(f)
+
+
+def _block_costs(model: int):
+    """The costs of one block of :func:`rollout_costs`' samples (block ``blk``), compiled
+    for one prediction model (``model``, a value of :data:`MODEL_CODES`, is a constant of
+    the compiled code, which holds that model's path only); compiled on first use."""
+
+    def block(blk, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair, params,
+              dt, buf, nbuf, costs):
+        H = mean.shape[0]
+        L = LANES
+        ax = params[1] - params[2]
+        ay = params[2] - params[0]
+        az = params[0] - params[1]
+        ijx = 1.0 / params[0]
+        ijy = 1.0 / params[1]
+        ijz = 1.0 / params[2]
+        ita = 1.0 / params[3]
+        # the fast path's constants in the buffer's precision (f: any value of that type)
+        f = buf[0, 0]
+        axf, ayf, azf = _k(f, ax), _k(f, ay), _k(f, az)
+        ijxf, ijyf, ijzf, itaf = _k(f, ijx), _k(f, ijy), _k(f, ijz), _k(f, ita)
+        sg, dtf, wr = _k(f, sigma), _k(f, dt), _k(f, wrap)
+        wt = (
+            _k(f, W[0, 0]), _k(f, 2 * W[0, 1]), _k(f, 2 * W[0, 2]), _k(f, 2 * W[0, 3]),
+            _k(f, 2 * W[0, 4]), _k(f, 2 * W[0, 5]),
+            _k(f, W[1, 1]), _k(f, 2 * W[1, 2]), _k(f, 2 * W[1, 3]), _k(f, 2 * W[1, 4]),
+            _k(f, 2 * W[1, 5]),
+            _k(f, W[2, 2]), _k(f, 2 * W[2, 3]), _k(f, 2 * W[2, 4]), _k(f, 2 * W[2, 5]),
+            _k(f, W[3, 3]), _k(f, 2 * W[3, 4]), _k(f, 2 * W[3, 5]),
+            _k(f, W[4, 4]), _k(f, 2 * W[4, 5]),
+            _k(f, W[5, 5]),
+        )
+        rt = (_k(f, R[0, 0]), _k(f, 2 * R[0, 1]), _k(f, 2 * R[0, 2]), _k(f, R[1, 1]),
+              _k(f, 2 * R[1, 2]), _k(f, R[2, 2]))
+        # W couples each angle with its own rate only and R is diagonal: the short cost
+        axis_w = True
+        for r in range(6):
+            for c in range(6):
+                if r != c and abs(r - c) != 3 and W[r, c] != 0.0:
+                    axis_w = False
+        for r in range(3):
+            for c in range(3):
+                if r != c and R[r, c] != 0.0:
+                    axis_w = False
+        cz = np.sqrt(1.0 - ar_coeff * ar_coeff)
+        sp0, cp0 = sincos(x0[0])
+        st0, ct0 = sincos(x0[1])
+        ic0 = 1.0 / ct0
         b = buf[blk]
         RS = _row_stride(b)  # here, not before the loop: inside it the rows stay constants
         nb = nbuf[blk]
@@ -926,27 +965,48 @@ def _rollout_costs_parallel(model, x0, mean, base, ref, wrap, W, R, sigma, kind,
                 if b[_CHK * RS + ln] > _ROT_MAX2:
                     slow = True
             if slow:
-                _step_exact(model, b, mean, base, sigma, i, dt,
-                            ax, ay, az, ijx, ijy, ijz, ita)
+                if model == 0:  # (not "slow and model == 0": numba prunes constant tests)
+                    _exact_rigid_step(b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz)
+                else:
+                    _exact_lagged_step(b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy,
+                                       ijz, ita)
         _restore_fp(f, fp)
         for ln in range(L):
             costs[p0 + ln] = np.float64(b[_JR * RS + ln]) - np.float64(b[_JC * RS + ln])
 
-
-def _serial_twin(dispatcher, name: str):
-    """The same Python function compiled with the dispatcher's options but ``parallel``
-    (prange runs as range), under its own name so that its on-disk cache entry is its
-    own; compiled on first use."""
-    f = dispatcher.py_func
-    options = {k: v for k, v in dispatcher.targetoptions.items()
-               if k not in ("parallel", "nopython")}  # njit implies nopython
-    twin = pytypes.FunctionType(f.__code__, f.__globals__, name, f.__defaults__, f.__closure__)
-    twin.__qualname__ = name
-    twin.__doc__ = f"{f.__name__} on the calling thread (a process forked after OpenMP ran)."
-    return njit(cache=True, **options)(twin)
+    return _compiled(block, f"_block_costs_{_MODEL_NAMES[model]}", fastmath=_FM)
 
 
-_rollout_costs_serial = _serial_twin(_rollout_costs_parallel, "_rollout_costs_serial")
+_block_costs_rigid6 = _block_costs(0)
+_block_costs_lagged9 = _block_costs(1)
+
+
+def _rollouts(model: int, parallel: bool):
+    """:func:`rollout_costs` for one prediction model (a value of :data:`MODEL_CODES`),
+    parallel over blocks, or (``parallel`` False) on the calling thread, for a process
+    forked after OpenMP ran; compiled on first use. The parallel loop's body is one call,
+    so numba's parallel passes work on a short function (with the block's code in the
+    loop they took 20 s of the kernel's 38 s of compilation)."""
+
+    def kernel(x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair, params,
+               dt, buf, nbuf, costs):
+        for blk in prange(buf.shape[0]):
+            blk = np.int64(blk)  # one signature of the block function (prange: uint64)
+            if model == 0:  # rigid6
+                _block_costs_rigid6(blk, x0, mean, base, ref, wrap, W, R, sigma, kind,
+                                    ar_coeff, key, npair, params, dt, buf, nbuf, costs)
+            else:
+                _block_costs_lagged9(blk, x0, mean, base, ref, wrap, W, R, sigma, kind,
+                                     ar_coeff, key, npair, params, dt, buf, nbuf, costs)
+
+    mode = "parallel" if parallel else "serial"
+    return _compiled(kernel, f"_rollout_costs_{_MODEL_NAMES[model]}_{mode}",
+                     parallel=parallel, fastmath=_FM, nogil=True)
+
+
+_ROLLOUTS = {(code, parallel): _rollouts(code, parallel)
+             for code in MODEL_CODES.values() for parallel in (True, False)}
+"""The rollout kernels by (model code, parallel)."""
 
 
 @njit(fastmath=_FM, cache=True)
@@ -1010,38 +1070,69 @@ def elite_update(costs, P, n_elite, nbuf, kind, ar_coeff, sigma, mean, out_mean,
     return lam, n_used
 
 
-@njit(cache=True)
-def rk4_point(model, x, u, dt, params, out):
-    """One RK4 step of one state: x (9,) -> out (9,), input u (3,) [N m] held over dt [s]."""
-    ax = params[1] - params[2]
-    ay = params[2] - params[0]
-    az = params[0] - params[1]
-    ijx = 1.0 / params[0]
-    ijy = 1.0 / params[1]
-    ijz = 1.0 / params[2]
-    ita = 1.0 / params[3]
-    if model == 0:
-        y = _rk4_rigid(x[0], x[1], x[2], x[3], x[4], x[5], u[0], u[1], u[2], dt,
-                       ax, ay, az, ijx, ijy, ijz)
-        for j in range(6):
-            out[j] = y[j]
-        for j in range(6, 9):
-            out[j] = x[j]
-    else:
-        y9 = _rk4_lagged(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8],
-                         u[0], u[1], u[2], dt, ax, ay, az, ijx, ijy, ijz, ita)
-        for j in range(9):
-            out[j] = y9[j]
+@njit(inline="always", cache=True)
+def _point_constants(params):
+    """(ax, ay, az, ijx, ijy, ijz, ita) from params (4,) = J_xx, J_yy, J_zz, T_a."""
+    return (params[1] - params[2], params[2] - params[0], params[0] - params[1],
+            1.0 / params[0], 1.0 / params[1], 1.0 / params[2], 1.0 / params[3])
 
 
 @njit(cache=True)
-def predict(model, x0, U, dt, params, out):
-    """Nominal prediction (Eq. 30): out[0] = x0, out[i+1] = RK4(out[i], U[i]); out (H, 9)."""
-    H = U.shape[0]
+def _rk4_point_rigid6(x, u, dt, params, out):
+    """:func:`rk4_point` of the rigid model (states 6-8 copied)."""
+    ax, ay, az, ijx, ijy, ijz, _ = _point_constants(params)
+    y = _rk4_rigid(x[0], x[1], x[2], x[3], x[4], x[5], u[0], u[1], u[2], dt,
+                   ax, ay, az, ijx, ijy, ijz)
+    for j in range(6):
+        out[j] = y[j]
+    for j in range(6, 9):
+        out[j] = x[j]
+
+
+@njit(cache=True)
+def _rk4_point_lagged9(x, u, dt, params, out):
+    """:func:`rk4_point` of the lagged model."""
+    ax, ay, az, ijx, ijy, ijz, ita = _point_constants(params)
+    y = _rk4_lagged(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8],
+                    u[0], u[1], u[2], dt, ax, ay, az, ijx, ijy, ijz, ita)
     for j in range(9):
-        out[0, j] = x0[j]
-    for i in range(H - 1):
-        rk4_point(model, out[i], U[i], dt, params, out[i + 1])
+        out[j] = y[j]
+
+
+_RK4_POINTS = (_rk4_point_rigid6, _rk4_point_lagged9)
+"""By model code."""
+
+
+def _predictor(model: int):
+    """:func:`predict` compiled for one prediction model (a constant of the compiled code,
+    as in :func:`_block_costs`); compiled on first use."""
+
+    def predict(x0, U, dt, params, out):
+        for j in range(9):
+            out[0, j] = x0[j]
+        for i in range(U.shape[0] - 1):
+            if model == 0:
+                _rk4_point_rigid6(out[i], U[i], dt, params, out[i + 1])
+            else:
+                _rk4_point_lagged9(out[i], U[i], dt, params, out[i + 1])
+
+    return _compiled(predict, f"_predict_{_MODEL_NAMES[model]}")
+
+
+_PREDICTORS = tuple(_predictor(code) for code in sorted(_MODEL_NAMES))
+"""By model code."""
+
+
+def rk4_point(model, x, u, dt, params, out) -> None:
+    """One RK4 step of one state: x (9,) -> out (9,), input u (3,) [N m] held over dt [s];
+    model and params as :func:`model_constants` gives them."""
+    _RK4_POINTS[model](x, u, dt, params, out)
+
+
+def predict(model, x0, U, dt, params, out) -> None:
+    """Nominal prediction (Eq. 30): out[0] = x0, out[i+1] = RK4(out[i], U[i]); U (H, 3)
+    [N m], out (H, 9); model and params as :func:`model_constants` gives them."""
+    _PREDICTORS[model](x0, U, dt, params, out)
 
 
 def model_constants(model: str, params: QuadrotorParams) -> tuple[np.int64, np.ndarray]:

@@ -436,11 +436,12 @@ def test_kernel_runs_in_a_child_forked_after_a_parallel_launch() -> None:
 
 
 def test_kernel_entries_are_compiled_without_the_gil() -> None:
-    """Both entries of the kernel run with the GIL released (numba ``nogil``). What it
+    """Every entry of the kernel runs with the GIL released (numba ``nogil``). What it
     buys is a speed (a step in a Dask worker, whose event loop thread competes for the
     GIL, was 25 % slower without it; ``benchmarks/worker_step.py`` measures it), so this
     guards the setting itself."""
-    for entry in (kernel._rollout_costs_parallel, kernel._rollout_costs_serial):
+    assert len(kernel._ROLLOUTS) == 4  # (rigid6, lagged9) x (parallel, serial)
+    for entry in kernel._ROLLOUTS.values():
         assert entry.targetoptions.get("nogil") is True, entry
 
 
