@@ -324,6 +324,15 @@ def _restore_fp(typingctx, like, old):
 
 
 @njit(inline="always", cache=True)
+def _model_constants(params):
+    """(ax, ay, az, ijx, ijy, ijz, ita): the inertia differences [kg m^2] and reciprocal
+    inertias [1 / (kg m^2)] of :func:`_rates`, and 1 / T_a [1/s], from params (4,) =
+    J_xx, J_yy, J_zz [kg m^2], T_a [s] (see :func:`model_constants`)."""
+    return (params[1] - params[2], params[2] - params[0], params[0] - params[1],
+            1.0 / params[0], 1.0 / params[1], 1.0 / params[2], 1.0 / params[3])
+
+
+@njit(inline="always", cache=True)
 def _rates(phi, th, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz):
     sp, cp = sincos(phi)
     st, ct = sincos(th)
@@ -878,13 +887,7 @@ def _block_costs(model: int):
               dt, buf, nbuf, costs):
         H = mean.shape[0]
         L = LANES
-        ax = params[1] - params[2]
-        ay = params[2] - params[0]
-        az = params[0] - params[1]
-        ijx = 1.0 / params[0]
-        ijy = 1.0 / params[1]
-        ijz = 1.0 / params[2]
-        ita = 1.0 / params[3]
+        ax, ay, az, ijx, ijy, ijz, ita = _model_constants(params)
         # the fast path's constants in the buffer's precision (f: any value of that type)
         f = buf[0, 0]
         axf, ayf, azf = _k(f, ax), _k(f, ay), _k(f, az)
@@ -1070,17 +1073,10 @@ def elite_update(costs, P, n_elite, nbuf, kind, ar_coeff, sigma, mean, out_mean,
     return lam, n_used
 
 
-@njit(inline="always", cache=True)
-def _point_constants(params):
-    """(ax, ay, az, ijx, ijy, ijz, ita) from params (4,) = J_xx, J_yy, J_zz, T_a."""
-    return (params[1] - params[2], params[2] - params[0], params[0] - params[1],
-            1.0 / params[0], 1.0 / params[1], 1.0 / params[2], 1.0 / params[3])
-
-
 @njit(cache=True)
 def _rk4_point_rigid6(x, u, dt, params, out):
     """:func:`rk4_point` of the rigid model (states 6-8 copied)."""
-    ax, ay, az, ijx, ijy, ijz, _ = _point_constants(params)
+    ax, ay, az, ijx, ijy, ijz, _ = _model_constants(params)
     y = _rk4_rigid(x[0], x[1], x[2], x[3], x[4], x[5], u[0], u[1], u[2], dt,
                    ax, ay, az, ijx, ijy, ijz)
     for j in range(6):
@@ -1092,7 +1088,7 @@ def _rk4_point_rigid6(x, u, dt, params, out):
 @njit(cache=True)
 def _rk4_point_lagged9(x, u, dt, params, out):
     """:func:`rk4_point` of the lagged model."""
-    ax, ay, az, ijx, ijy, ijz, ita = _point_constants(params)
+    ax, ay, az, ijx, ijy, ijz, ita = _model_constants(params)
     y = _rk4_lagged(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8],
                     u[0], u[1], u[2], dt, ax, ay, az, ijx, ijy, ijz, ita)
     for j in range(9):
