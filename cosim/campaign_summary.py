@@ -19,7 +19,13 @@ import numpy as np
 
 from cosim.campaign_grid import id_value
 from cosim.indices import ANGLES, AXES, INDEX_NAMES
-from cosim.results import build_table, divergence_reasons, format_table_md
+from cosim.results import (
+    build_table,
+    divergence_reasons,
+    format_table_md,
+    timed_cells,
+    timed_columns,
+)
 
 if TYPE_CHECKING:
     from cosim.executor import CampaignResult
@@ -155,6 +161,9 @@ def write_summary(result: CampaignResult, out_dir: str | Path, *, title: str,
         head = ["run_id", "variant", "condition", "controller", "seed", "status", "reason"]
         head += [f"{n}_{a}" for n in INDEX_NAMES for a in ANGLES]
         head += [f"peak_u_{ax}" for ax in AXES] + ["wall_time_s"]
+        timed = timed_columns(o.record for o in result.outcomes if o.record is not None)
+        if timed:
+            head += ["deadline_misses", "truncated_steps"]
         w.writerow(head)
         for variant, outs in groups.items():
             recs = [o for o in outs if o.record is not None]
@@ -165,7 +174,7 @@ def write_summary(result: CampaignResult, out_dir: str | Path, *, title: str,
                 s = spec_of[o.run_id]
                 line = [o.run_id, variant_label(variant), s.condition, s.controller, s.seed]
                 if o.record is None:
-                    line += ["failed", o.error or ""] + [""] * 13
+                    line += ["failed", o.error or ""] + [""] * (15 if timed else 13)
                 else:
                     why = reasons[o.run_id]
                     line += ["diverged" if why else "done", why or ""]
@@ -177,6 +186,8 @@ def write_summary(result: CampaignResult, out_dir: str | Path, *, title: str,
                                  for i in range(3)]
                         line += [_num(float(v)) for v in ind.peak_u]
                     line.append(_num(o.record.wall_time))
+                    if timed:
+                        line += timed_cells(o.record)
                 w.writerow(line)
 
     n_runs, n_out = len(result.runs), len(result.outcomes)

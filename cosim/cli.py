@@ -189,12 +189,16 @@ def cmd_run(args: argparse.Namespace) -> int:
                  args.controller_map)
     label = controller_label(args.controller, args.controller_map)
     out = args.out or Path("results") / f"{label}-condition{args.condition}"
+    if args.rtf is not None and not args.realtime:
+        raise UsageError("--rtf sets the pace of --realtime; give --realtime too")
+    _set_threads(args.threads, timed=args.realtime or config.sampling.deadline is not None)
     _prepare_out(out)
     spec = RunSpec(controller=args.controller, condition=args.condition, plant=str(plant),
                    duration=args.duration, seed=args.seed, out_dir=str(out),
                    plant_map=None if args.plant_map is None else str(args.plant_map),
                    controller_map=None if args.controller_map is None else str(args.controller_map),
-                   options=config, step=args.step,
+                   options=config, step=args.step, realtime=args.realtime,
+                   rtf=1.0 if args.rtf is None else args.rtf,
                    **isolation_kwargs(args))  # type: ignore[arg-type]
     n = int(round(args.duration / spec.dt))
     bars: list[tqdm] = []  # shown from the first steps on: a refused start prints one line
@@ -219,10 +223,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         for line in result.plant.get("log", []):
             if not line.startswith("[ok]"):
                 print(f"cosim: plant log: {line}", file=sys.stderr)
+    if result.realtime is not None:
+        from cosim.realtime.record import summary_line
+
+        print(summary_line(result.realtime))
     why = result.divergence()
     if why:
         print(f"DIVERGED: {why}")
-    print(f"wrote {out / 'result.csv'}, {out / 'run.json'}, {out / 'attitude.png'}")
+    figures = ", ".join(str(out / f) for f in ("attitude.png", "compute.png")
+                        if f == "attitude.png" or result.realtime is not None)
+    print(f"wrote {out / 'result.csv'}, {out / 'run.json'}, {figures}")
     if result.interrupted:
         print(f"cosim: {result.error}; partial result written", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -232,12 +242,29 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _set_threads(threads: int | None, timed: bool) -> None:
+    """The compiled kernel's thread count of this process: ``threads``, or by default
+    :data:`cosim.realtime.REALTIME_THREADS` for a timed run (numba's own otherwise)."""
+    from cosim.realtime import REALTIME_THREADS
+
+    if threads is None and not timed:
+        return
+    from rmcmpc.runtime import set_threads
+
+    try:
+        set_threads(REALTIME_THREADS if threads is None else threads)
+    except ValueError as exc:
+        raise UsageError(f"--threads: {exc}") from None
+
+
 def _record_line(rec: RunRecord, reused: bool) -> str:
     """One line per finished run of ``cosim table``."""
     head = f"condition {rec.condition} {rec.controller} seed {rec.seed}: "
     head += "reused" if reused else f"{rec.wall_time:.1f} s"
     if rec.indices is not None:
         head += "; ISE per-step " + " ".join(f"{v:.4g}" for v in rec.indices.ise)
+    if rec.deadline_misses is not None:
+        head += f"; {rec.deadline_misses} deadline misses, {rec.truncated_steps} truncated steps"
     if rec.own_divergence:
         head += f"; DIVERGED ({rec.own_divergence.splitlines()[0][:200]})"
     return head

@@ -120,7 +120,7 @@ def _option_type(opt: Option) -> Callable[[str], object]:
         try:
             if opt.kind == "int":
                 value = int(text)
-            elif opt.kind in ("float", "nonneg", "interval"):
+            elif opt.kind in ("float", "nonneg", "interval", "optional"):
                 value = float(text)
             elif opt.kind == "gain" and text != AUTO:
                 parts = [float(x) for x in text.split(",")]
@@ -174,6 +174,19 @@ def _add_isolation_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--step-timeout", type=_positive_float, default=DEFAULT_STEP_TIMEOUT,
                    metavar="S", help="longest one plant step may take [s] before the isolated "
                    f"worker is killed and the run ends (default {DEFAULT_STEP_TIMEOUT:g})")
+
+
+def _add_realtime_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("real time (with --deadline S above: a deadline per control step)")
+    g.add_argument("--realtime", action="store_true",
+                   help="pace the loop on the wall clock: every communication step starts at "
+                        "its time on an absolute schedule; the deadline defaults to the "
+                        "control period less the master's measured share")
+    g.add_argument("--rtf", type=_positive_float, default=None, metavar="F",
+                   help="with --realtime: run F times faster than real time (default 1)")
+    g.add_argument("--threads", type=_positive_int, default=None, metavar="N",
+                   help="compiled-kernel threads (default: 1 with a deadline or --realtime, "
+                        "which holds up next to other work; else one per core)")
 
 
 def _add_cluster_options(p: argparse.ArgumentParser) -> None:
@@ -262,6 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_controller_options(run)
     _add_plant_option(run)
     _add_isolation_options(run)
+    _add_realtime_options(run)
     run.add_argument("--out", type=Path, default=None, metavar="DIR",
                      help="output folder (default results/<controller>-condition<N>)")
 

@@ -92,8 +92,9 @@ class Option:
     or ``"baselines"``; ``key``: its name in that table; ``flag``: its flat
     name, unique over all tables: the campaign ``[controller]`` key and,
     with ``-`` for ``_``, the command-line flag; ``kind``: ``float``,
-    ``nonneg``, ``int``, ``choice``, ``interval`` (in (-1, 1)), ``matrix``
-    or ``gain`` (``"auto"``, a number or 3); ``used_by``: the controllers
+    ``nonneg``, ``int``, ``choice``, ``interval`` (in (-1, 1)), ``matrix``,
+    ``gain`` (``"auto"``, a number or 3) or ``optional`` (absent, or a positive
+    number); ``used_by``: the controllers
     that use it; ``default``: Table 2's value.
     """
 
@@ -123,8 +124,10 @@ class Option:
         """The value in canonical form, or :class:`ConfigError` naming ``label`` (default path)."""
         label = label or f"{self.path}:"
         unit = self.unit
-        if self.kind == "float":
+        if self.kind == "float" or (self.kind == "optional" and value is not None):
             return v.positive_float(label, value, unit)
+        if self.kind == "optional":
+            return None
         if self.kind == "nonneg":
             return v.nonnegative_float(label, value, unit)
         if self.kind == "int":
@@ -193,6 +196,9 @@ class SamplingTable(_Table):
                            kind="interval", used_by=SAMPLING)
     dtype: str = _opt(_PAPER.dtype, "floating-point type of the compiled kernel",
                       kind="choice", choices=DTYPES, used_by=SAMPLING)
+    deadline: float | None = _opt(None, "longest a control step may take (MCMPC/RMCMPC "
+                                  "sample what fits; every step is checked against it); "
+                                  "absent: no deadline", "s", kind="optional")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -570,6 +576,8 @@ def _toml_value(val: Any) -> str:
 
 def _toml_line(key: str, val: Any, opt: Option) -> str:
     note = opt.help + (f" [{opt.unit}]" if opt.unit else "")
+    if val is None:  # an optional key left out: shown commented out
+        return f"# {key} = ...  # {note}"
     if opt.kind == "matrix" and _is_diagonal(val):
         return f"{key} = {_toml_value(tuple(np.diag(np.asarray(val)).tolist()))}  # {note}, " \
                "diagonal"

@@ -18,7 +18,8 @@ Variables (SI units):
 * parameters (fixed: set before initialisation): ``dt`` [s] (the control
   period and the only accepted communication step), and for the sampling
   controllers ``seed``, ``samples``, ``horizon``, ``iterations``, ``sigma``
-  [N m].
+  [N m] and ``deadline`` [s] (the longest a doStep's control step may take, as
+  ``[sampling] deadline``: the controller samples what fits; 0 for none).
 
 Step semantics: sample and hold, see :mod:`cosim.controller_slave`.
 """
@@ -47,7 +48,8 @@ MODEL_NAMES = {"rmcmpc": "RMCMPC", "mcmpc": "MCMPC", "lqr": "LQR", "smc": "SMC",
 PARTS = {"rmcmpc": controller_fmu.PARTS}
 """Diagnostics a controller's FMU puts on extra outputs, per axis."""
 SAMPLING_PARAMETERS = ("samples", "horizon", "iterations", "sigma")
-"""The sampling settings an exported sampling controller takes as parameters."""
+"""The sampling settings an exported sampling controller takes as parameters (and
+``deadline``, 0 for none)."""
 
 _UNIT = {"phi": "rad", "theta": "rad", "psi": "rad", "omega_x": "rad/s",
          "omega_y": "rad/s", "omega_z": "rad/s", "tau_x": "N.m", "tau_y": "N.m", "tau_z": "N.m"}
@@ -62,6 +64,8 @@ _PARAMETER_DOC = {
     "horizon": ("Integer", None, "prediction horizon H [steps of dt]"),
     "iterations": ("Integer", None, "sampling iterations I per control step"),
     "sigma": ("Real", "N.m", "standard deviation of the sampled moments"),
+    "deadline": ("Real", "s", "longest a control step may take (the controller samples what "
+                 "fits); 0: no deadline"),
 }
 
 
@@ -120,6 +124,7 @@ def _parameters(ctrl: Controller) -> dict[str, Any]:
         values["seed"] = int(cfg["seed"])
         for k in SAMPLING_PARAMETERS:
             values[k] = cfg[k]
+        values["deadline"] = cfg["deadline"] or 0.0  # FMI has no None: 0 is no deadline
     return values
 
 
@@ -203,6 +208,8 @@ def controller_from_spec(spec: Mapping[str, Any], values: Mapping[str, Any],
         overrides.update({k: values[k] for k in exported if k != "seed"})
         if "sigma" in changed or "iterations" in changed:
             overrides.pop("preset", None)
+    if overrides.get("deadline") == 0.0:
+        overrides["deadline"] = None
     config = None if spec["config_file"] is None else Path(resources) / spec["config_file"]
     ctrl = make_exported_controller(spec["controller"], seed, config, overrides)
     if ctrl.n_measured != len(spec["state_inputs"]):

@@ -56,7 +56,7 @@ def sampling_config(config: ControllerConfig, cls: type, seed: int = 0) -> Any:
         "sigma": s.sigma, "iterations": s.iterations, "Q_n": w.Q_n, "R_n": w.R_n,
         "model": config.model.name, "params": config.params(), "seed": seed,
         "noise": s.noise, "ar_coeff": s.ar_coeff, "dtype": s.dtype,
-        "preset": s.preset if same else None}
+        "preset": s.preset if same else None, "deadline": s.deadline}
     if any(f.name == "S_n" for f in dataclasses.fields(cls)):
         kwargs.update(S_n=w.S_n, Q_s=w.Q_s, R_s=w.R_s)
     return cls(**kwargs)

@@ -2,10 +2,10 @@
 
 :func:`run_spec` builds the controller (:func:`cosim.controllers.make_controller`,
 or a controller FMU), opens the plant (:func:`cosim.plant_process.open_plant`,
-with the run's start values), holds the command over the control period
-when the FMU's communication step is shorter (:class:`_HeldCommand`), scales
-the condition's disturbance for a plant variation, runs the closed loop
-(:func:`cosim.master.run_closed_loop`) and saves the result and the figure.
+with the run's start values), scales the condition's disturbance for a plant
+variation, runs the closed loop (:func:`cosim.master.run_closed_loop`, which
+holds the command over the control period when the FMU's communication step is
+shorter, and paces it with ``realtime``) and saves the result and the figures.
 :func:`run_one` reduces that to a small picklable
 :class:`cosim.results.RunRecord`: the unit a campaign (or a Dask worker)
 loops over.
@@ -18,15 +18,11 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
-
-import numpy as np
 
 from cosim.controller_config import ControllerConfig, check_period
 from cosim.controller_fmu import is_fmu_controller, load_fmu_controller
 from cosim.controllers import make_controller
 from cosim.master import run_closed_loop
-from cosim.plant import Plant
 from cosim.plant_process import DEFAULT_STEP_TIMEOUT, open_plant
 from cosim.results import RunRecord, RunResult, save_result
 from cosim.scenario import Condition, condition
@@ -52,6 +48,11 @@ class RunSpec:
     ``(("J_xx", 0.013), ...)`` set before initialisation (recorded in
     run.json under ``plant``); ``disturbance_scale`` multiplies the
     condition's disturbance amplitude (1.0: Table 2's 0.05 N m).
+
+    Real time: ``realtime`` paces the loop on the wall clock, ``rtf`` times
+    faster than real time; the deadline per control step is
+    ``options.sampling.deadline`` (default with ``realtime``: the period less the
+    master's share).
     """
 
     controller: str
@@ -69,35 +70,13 @@ class RunSpec:
     controller_map: str | None = None  # map of a controller FMU (controller "fmu:PATH.fmu")
     plant_process: str | None = None  # isolated | inprocess; None: see plant_process.open_plant
     step_timeout: float = DEFAULT_STEP_TIMEOUT  # [s] per plant step (isolated plants)
+    realtime: bool = False
+    rtf: float = 1.0
 
     @property
     def dt(self) -> float:
         """The control period [s] (``options.dt``)."""
         return self.options.dt
-
-
-class _HeldCommand:
-    """A plant stepped ``n`` communication steps of ``step`` [s] per control period.
-
-    The master's command and disturbance are held over the control period.
-    Everything but ``require``, ``start`` and ``do_step`` goes to the plant.
-    """
-
-    def __init__(self, plant: Plant, step: float, n: int) -> None:
-        self._plant, self._step, self._n = plant, step, n
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._plant, name)
-
-    def require(self, **kwargs: object) -> None:
-        self._plant.require(**{**kwargs, "dt": self._step})
-
-    def start(self, x0: np.ndarray, t0: float = 0.0, dt: float = 0.002) -> None:
-        self._plant.start(x0, t0, self._step)
-
-    def do_step(self, t: float, dt: float) -> None:
-        for i in range(self._n):
-            self._plant.do_step(t + i * self._step, self._step)
 
 
 def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> RunResult:
@@ -107,7 +86,7 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     controller file (path and SHA-256) under ``controller_config.options``.
     """
     step = spec.dt if spec.step is None else spec.step
-    n_sub = check_period(spec.dt, step)
+    check_period(spec.dt, step)
     cond = condition(spec.condition)
     if spec.disturbance_scale != 1.0:
         cond = _scale_disturbance(cond, spec.disturbance_scale)
@@ -118,11 +97,11 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
         ctrl = make_controller(spec.controller, spec.options, spec.seed)
     plant = open_plant(spec.plant, spec.plant_map, start_values=dict(spec.start_values),
                        mode=spec.plant_process, step_timeout=spec.step_timeout)
-    stepped: Plant = plant if n_sub == 1 else _HeldCommand(plant, step, n_sub)
     try:
-        result = run_closed_loop(stepped, ctrl, cond,
-                                 duration=spec.duration, dt=spec.dt, seed=spec.seed,
-                                 progress=progress)
+        result = run_closed_loop(plant, ctrl, cond, duration=spec.duration, dt=spec.dt,
+                                 seed=spec.seed, progress=progress, step=step,
+                                 deadline=spec.options.sampling.deadline,
+                                 realtime=spec.realtime, rtf=spec.rtf)
     finally:  # a controller FMU is freed even when the loop raises (e.g. Ctrl-C)
         if is_fmu_controller(spec.controller):
             ctrl.close()  # type: ignore[attr-defined]
@@ -134,9 +113,11 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     if spec.out_dir is not None:
         save_result(result, spec.out_dir)
         if spec.figure:
-            from cosim.figures import plot_run
+            from cosim.figures import plot_compute, plot_run
 
             plot_run(result, Path(spec.out_dir) / "attitude.png")
+            if result.realtime is not None:
+                plot_compute(result, Path(spec.out_dir) / "compute.png")
     return result
 
 

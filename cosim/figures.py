@@ -106,3 +106,45 @@ def plot_comparison(results: Sequence[RunResult], path: Path | str) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_compute(result: RunResult, path: Path | str) -> Path:
+    """Compute time per control step against its deadline (top) and the samples
+    evaluated per step (bottom, for a sampling controller), of a timed run
+    (``result.realtime_rows``); one PNG at ``path``."""
+    from cosim.realtime.record import REALTIME_COLUMNS
+
+    rows = result.realtime_rows
+    if rows is None:
+        raise ValueError("plot_compute needs a run with a deadline or pacing")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    k = result.n_steps
+    col = {c: i for i, c in enumerate(REALTIME_COLUMNS)}
+    samples = rows[:k, col["samples"]]
+    has_samples = bool(np.isfinite(samples).any())
+    fig, axes = plt.subplots(2 if has_samples else 1, 1, figsize=(9, 5.2 if has_samples else 3),
+                             sharex=True, squeeze=False)
+    ax = axes[0, 0]
+    t = result.t[:k]
+    ms = 1e3
+    ax.plot(t, result.compute_time[:k] * ms, lw=0.5, color="tab:blue", label="compute")
+    ax.plot(t, rows[:k, col["deadline_s"]] * ms, lw=1.0, color="tab:red", label="deadline")
+    missed = rows[:k, col["deadline_met"]] == 0.0
+    if missed.any():
+        ax.plot(t[missed], result.compute_time[:k][missed] * ms, "x", ms=4, color="tab:red",
+                label=f"missed ({int(missed.sum())})")
+    ax.set_ylabel("compute per step [ms]")
+    ax.legend(fontsize=8, loc="upper right")
+    ax.grid(True, alpha=0.3)
+    if has_samples:
+        ax = axes[1, 0]
+        ax.plot(t, samples, lw=0.5, color="tab:green")
+        ax.set_ylabel("samples evaluated")
+        ax.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.suptitle(_title(result) + " - compute time against the deadline", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -6,7 +6,20 @@ control steps. For k = 0..N-1, with t_k = t0 + k dt:
 1. y_k = plant.read() (recorded in row k),
 2. u_k = controller.step(t_k, y_k[:n_measured]) (timed with perf_counter),
 3. plant.write(u_k, d(t_k)), with d the condition's disturbance,
-4. plant.do_step(t_k, dt).
+4. plant.do_step over [t_k, t_k + dt): one communication step, or dt / step of
+   them when the FMU's communication step is shorter (command and disturbance
+   held).
+
+Real time (:mod:`cosim.realtime`): with ``deadline`` the controller's steps are
+bounded (:meth:`rmcmpc.interface.Controller.set_deadline`) and checked against it;
+with ``realtime`` every communication step starts on an absolute wall-clock
+schedule (:class:`cosim.realtime.pacer.Pacer`, ``rtf`` times faster than real
+time), and without a given deadline each control step's deadline is the period
+less the master's own recent share (plant steps, exchange, recording, wake-up).
+Either makes the run *timed*: before the loop the controller runs a few steps
+on the first measurement and is reset (its compilation and launch-time
+estimates happen before the clock starts, :func:`_warm_up`), and the
+per-step columns of :mod:`cosim.realtime.record` are kept.
 
 After the last step the outputs at t_N are read and recorded as a final
 state row (no command). The indices of method.md section 6 are computed over the
@@ -41,12 +54,20 @@ import numpy as np
 
 from cosim.plant import Plant, PlantRuntimeError, start_refusal
 from cosim.preflight import check_run_memory
+from cosim.realtime.pacer import Pacer
+from cosim.realtime.record import StepRecord, summarise
 from cosim.results import RunResult
 from cosim.scenario import Condition
+from rmcmpc.anytime import RecentTimes
 from rmcmpc.interface import Controller, ControllerError
 
 #: Steps between two calls of the progress callback.
 PROGRESS_EVERY = 50
+#: Controller steps run, and undone by a reset, before a timed loop starts: the first
+#: without a deadline (they compile and load code), the rest under it (they measure).
+WARM_UP_FREE, WARM_UP_STEPS = 2, 10
+#: The share of the period the master keeps for itself until it has measured its own.
+FIRST_MASTER_SHARE = 0.2
 
 
 class _CtrlC:
@@ -89,16 +110,25 @@ def run_closed_loop(
     t0: float = 0.0,
     seed: int | None = None,
     progress: Callable[[int], None] | None = None,
+    step: float | None = None,
+    deadline: float | None = None,
+    realtime: bool = False,
+    rtf: float = 1.0,
 ) -> RunResult:
     """Run ``controller`` against ``plant`` under ``condition`` for ``duration`` [s].
 
-    ``dt`` [s] is both the control period (must equal ``controller.dt``) and
-    the communication step of the FMU. ``progress``, when given, is called
-    with the number of steps done since its previous call (``tqdm.update``
-    fits). ``seed`` is only recorded. The plant instance is started here and
-    closed before returning. Raises ValueError for bad arguments and
-    :class:`cosim.plant.PlantLoadError` when the plant cannot serve this
-    controller and condition; run-time failures are returned, not raised.
+    ``dt`` [s] is the control period (must equal ``controller.dt``); ``step``
+    [s] the communication step of the FMU (default ``dt``; ``dt`` must be a
+    multiple of it). ``progress``, when given, is called with the number of
+    steps done since its previous call (``tqdm.update`` fits). ``seed`` is only
+    recorded. ``deadline`` [s]: the longest a controller step may take (None: the
+    controller's own, if any, else none, or with ``realtime`` the period less the
+    master's share); ``realtime``:
+    pace the loop on the wall clock, ``rtf`` times faster than real time. The
+    plant instance is started here and closed before returning. Raises
+    ValueError for bad arguments and :class:`cosim.plant.PlantLoadError` when
+    the plant cannot serve this controller and condition; run-time failures are
+    returned, not raised.
     """
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
@@ -107,11 +137,22 @@ def run_closed_loop(
     if abs(controller.dt - dt) > 1e-12 * dt:
         raise ValueError(f"controller {controller.name!r} runs at dt = {controller.dt} s, "
                          f"the master at dt = {dt} s")
+    h = dt if step is None else step
+    n_sub = round(dt / h) if h > 0 else 0
+    if not (math.isfinite(h) and h > 0 and n_sub >= 1 and abs(n_sub * h - dt) <= 1e-9 * dt):
+        raise ValueError(f"the control period {dt:g} s is not a multiple of the "
+                         f"communication step {h!r} s")
+    if deadline is None:
+        deadline = controller.deadline
+    if deadline is not None and not (math.isfinite(deadline) and deadline > 0):
+        raise ValueError(f"deadline must be a positive number of seconds, got {deadline!r}")
+    if not (math.isfinite(rtf) and rtf > 0):
+        raise ValueError(f"rtf must be a positive real-time factor, got {rtf!r}")
     n = check_run_memory(duration, dt, "duration")
     nm = int(controller.n_measured)
     x0 = condition.initial_state.x0
     plant.require(n_measured=nm, disturbance=not condition.disturbance.is_zero,
-                  initial_state=not condition.initial_state.is_zero, dt=dt)
+                  initial_state=not condition.initial_state.is_zero, dt=h)
 
     t_grid = t0 + np.arange(n + 1) * dt
     target = np.asarray(condition.target(t_grid), dtype=np.float64)
@@ -125,6 +166,13 @@ def run_closed_loop(
     u_s = np.full((n + 1, 3), np.nan)
     compute = np.full(n + 1, np.nan)
     has_parts = type(controller).diagnostics is not Controller.diagnostics
+    timed = realtime or deadline is not None
+    adaptive = realtime and deadline is None  # the deadline: period less the master's share
+    record = StepRecord(n) if timed else None
+    pacer = Pacer(h / rtf) if realtime else None
+    period = dt / rtf  # wall time of one control period when paced [s]
+    share = RecentTimes()  # the master's own time per control step [s]
+    step_deadline = deadline
 
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     rows = 0  # control rows kept (command written)
@@ -141,19 +189,31 @@ def run_closed_loop(
     ctrl_c = _CtrlC().__enter__()
     try:
         try:
-            plant.start(x0, t0, dt)
+            plant.start(x0, t0, h)
         except PlantRuntimeError as exc:  # start values the FMU refused are bad input
             refusal = start_refusal(plant.start_value_origins(), exc)
             if refusal is not None:
                 raise refusal from None
             raise
         y = plant.read()
+        if timed:
+            _warm_up(controller, np.array(y[:nm]), t0, condition, deadline, period)
         controller.reset(np.array(y[:nm]), t0, condition.target)
-        loop0 = perf()
+        controller.set_deadline(deadline)
+        late = 0.0
+        loop0 = pacer.start() if pacer is not None else perf()
         for k in range(n):
+            if pacer is not None:
+                late = pacer.wait(k * n_sub)
+            row0 = perf()
             t_now = float(t_grid[k])
             outputs[k] = y
             n_out = k + 1
+            if adaptive:
+                own = share.estimate(row0)
+                step_deadline = period * (1.0 - FIRST_MASTER_SHARE) if math.isnan(own) \
+                    else max(period - own, 0.05 * period)
+                controller.set_deadline(step_deadline)
             c0 = perf()
             u = controller.step(t_now, y[:nm])
             c1 = perf()
@@ -162,8 +222,8 @@ def run_closed_loop(
             if not (np.isfinite(command[k, 0]) and np.isfinite(command[k, 1])
                     and np.isfinite(command[k, 2])):
                 raise ControllerError(f"controller returned a non-finite command {command[k]}")
+            diag = controller.diagnostics() if has_parts or timed else {}
             if has_parts:
-                diag = controller.diagnostics()
                 if "u_n" in diag and "u_s" in diag:
                     u_n[k] = diag["u_n"]
                     u_s[k] = diag["u_s"]
@@ -172,12 +232,20 @@ def run_closed_loop(
             p0 = perf()
             plant.write(command[k], dist[k])
             rows = k + 1
-            plant.do_step(t_now, dt)
+            for j in range(n_sub):  # the command and disturbance held over dt
+                if pacer is not None and j > 0:
+                    late = max(late, pacer.wait(k * n_sub + j))
+                plant.do_step(t_now + j * h, h)
             y = plant.read()
             plant_time += perf() - p0
+            if record is not None:
+                record.put(k, diag, step_deadline, c1 - c0, late)
+                share.add(perf() - row0 - (c1 - c0))
             if progress is not None and rows - reported >= PROGRESS_EVERY:
                 progress(rows - reported)
                 reported = rows
+        if pacer is not None:
+            pacer.wait(n * n_sub)  # the end of the last period
         loop1 = perf()
         t_now = float(t_grid[n])
         outputs[n] = y
@@ -223,6 +291,15 @@ def run_closed_loop(
         "master": max(loop - ctrl_time - plant_time, 0.0) / steps,
         "loop_total_s": loop,
     }
+    realtime_summary = None
+    if record is not None:
+        from cosim.realtime.machine import machine_record
+
+        record.rows[rows:] = np.nan
+        realtime_summary = summarise(
+            record.rows, compute, rows, paced=realtime, rtf=rtf if realtime else None,
+            adaptive=adaptive, loop_wall_s=loop,
+            schedule_s=rows * dt / rtf if realtime else None, machine=machine_record())
     return RunResult(
         controller=controller.name,
         controller_config=dict(controller.describe()),
@@ -249,4 +326,21 @@ def run_closed_loop(
         wall_time=wall,
         started_utc=started,
         timing=timing,
+        realtime_rows=None if record is None else record.rows[:n_rows].copy(),
+        realtime=realtime_summary,
     )
+
+
+def _warm_up(controller: Controller, y0: np.ndarray, t0: float, condition: Condition,
+             deadline: float | None, period: float) -> None:
+    """Controller steps on the first measurement before a timed loop: :data:`WARM_UP_FREE`
+    without a deadline, then :data:`WARM_UP_STEPS` under the run's (the period's share when
+    none); the reset after it undoes them."""
+    controller.reset(y0, t0, condition.target)
+    controller.set_deadline(None)
+    for _ in range(WARM_UP_FREE):
+        controller.step(t0, y0)
+    controller.set_deadline(deadline if deadline is not None
+                            else period * (1.0 - FIRST_MASTER_SHARE))
+    for _ in range(WARM_UP_STEPS):
+        controller.step(t0, y0)

@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.indices import ANGLES, AXES, INDEX_NAMES, Indices, compute_indices
+from cosim.realtime.record import REALTIME_COLUMNS, REALTIME_UNITS
 
 STATE_COLUMNS = ("phi", "theta", "psi", "omega_x", "omega_y", "omega_z")
 OUTPUT_COLUMNS = STATE_COLUMNS + ("tau_x", "tau_y", "tau_z")
@@ -56,6 +57,7 @@ COLUMN_UNITS = {
     **{c: ("rad" if i < 3 else "rad/s") for i, c in enumerate(TARGET_COLUMNS)},
     **{c: "N m" for c in COMMAND_COLUMNS + U_N_COLUMNS + U_S_COLUMNS + DISTURBANCE_COLUMNS},
     COMPUTE_COLUMN: "s",
+    **REALTIME_UNITS,
 }
 DIVERGENCE_ANGLE_DEG = 90.0
 RESULT_CSV = "result.csv"
@@ -79,7 +81,9 @@ class RunResult:
 
     Arrays have ``n_rows`` rows: ``n_steps`` control rows, then at most one
     final state row. ``u_n`` and ``u_s`` are None for controllers that do
-    not report them.
+    not report them. ``realtime_rows`` (the columns of
+    :data:`cosim.realtime.record.REALTIME_COLUMNS`) and ``realtime`` (run.json's
+    object) are None for a run with neither deadline nor pacing.
     """
 
     controller: str
@@ -105,6 +109,8 @@ class RunResult:
     wall_time: float = float("nan")
     started_utc: str = ""
     timing: dict = field(default_factory=dict)
+    realtime_rows: np.ndarray | None = None
+    realtime: dict | None = None
 
     @property
     def n_rows(self) -> int:
@@ -159,7 +165,8 @@ class RunResult:
             cols += U_N_COLUMNS
         if self.u_s is not None:
             cols += U_S_COLUMNS
-        return cols + [*DISTURBANCE_COLUMNS, COMPUTE_COLUMN]
+        cols += [*DISTURBANCE_COLUMNS, COMPUTE_COLUMN]
+        return cols + list(REALTIME_COLUMNS) if self.realtime_rows is not None else cols
 
     def table(self) -> np.ndarray:
         """All rows as one array (n_rows, len(columns()))."""
@@ -169,6 +176,8 @@ class RunResult:
         if self.u_s is not None:
             parts.append(self.u_s)
         parts += [self.disturbance, self.compute_time[:, None]]
+        if self.realtime_rows is not None:
+            parts.append(self.realtime_rows)
         return np.hstack(parts)
 
     def summary(self) -> dict[str, object]:
@@ -200,6 +209,7 @@ class RunResult:
             "timing_s_per_step": self.timing,
             "wall_time_s": self.wall_time,
             "started_utc": self.started_utc,
+            "realtime": self.realtime,
             "rows": {
                 "n_steps": self.n_steps,
                 "final_state_row": self.n_rows > self.n_steps,
@@ -297,6 +307,8 @@ def load_result(out_dir: Path | str) -> RunResult:
         started_utc=meta["started_utc"],
         error_time=meta.get("error_time_s"),
         timing=meta.get("timing_s_per_step") or {},
+        realtime_rows=block(REALTIME_COLUMNS) if REALTIME_COLUMNS[0] in col else None,
+        realtime=meta.get("realtime"),
     )
 
 
@@ -309,6 +321,8 @@ class RunRecord:
 
     ``indices`` is None when the run recorded no control step.
     ``own_divergence`` is :meth:`RunResult.divergence` (incomplete or angle).
+    ``deadline_misses`` and ``truncated_steps``: of a timed run (deadline or pacing),
+    else None.
     """
 
     controller: str
@@ -322,6 +336,8 @@ class RunRecord:
     own_divergence: str | None
     wall_time: float
     out_dir: str | None = None
+    deadline_misses: int | None = None
+    truncated_steps: int | None = None
 
     @classmethod
     def from_result(
@@ -340,7 +356,27 @@ class RunRecord:
             own_divergence=result.divergence(),
             wall_time=result.wall_time,
             out_dir=None if out_dir is None else str(out_dir),
+            **realtime_counts(result.realtime),
         )
+
+
+def realtime_counts(realtime: dict | None) -> dict[str, int | None]:
+    """``deadline_misses`` and ``truncated_steps`` of run.json's ``realtime`` (None: untimed)."""
+    if realtime is None:
+        return {"deadline_misses": None, "truncated_steps": None}
+    return {"deadline_misses": int(realtime["deadline_misses"]),
+            "truncated_steps": int(realtime["truncated_steps"])}
+
+
+def timed_columns(records: Iterable[RunRecord]) -> bool:
+    """Whether a runs.csv of these records has the deadline columns (any run was timed)."""
+    return any(r.deadline_misses is not None for r in records)
+
+
+def timed_cells(record: RunRecord) -> list[str]:
+    """The ``deadline_misses`` and ``truncated_steps`` cells of one runs.csv row."""
+    return ["" if v is None else str(v) for v in (record.deadline_misses,
+                                                   record.truncated_steps)]
 
 
 def _index_vector(ind: Indices) -> np.ndarray:
@@ -524,6 +560,9 @@ def write_table(table: Table, out_dir: Path | str, title: str | None = None) -> 
             head += [f"{n}_{a}_{conv}" for n in INDEX_NAMES for a in ANGLES]
         head += [f"peak_u_{ax}" for ax in AXES]
         head += [f"max_abs_{a}_deg" for a in ANGLES] + ["wall_time_s", "out_dir"]
+        timed = timed_columns(table.records)
+        if timed:
+            head += ["deadline_misses", "truncated_steps"]
         w.writerow(head)
         for r, why in zip(table.records, table.reasons, strict=True):
             row = [r.condition, r.controller, r.seed, r.complete, why is not None, why or ""]
@@ -536,6 +575,8 @@ def write_table(table: Table, out_dir: Path | str, title: str | None = None) -> 
                 row += [_csv_num(v) for v in r.indices.peak_u]
             row += [_csv_num(v) for v in r.max_abs_angle_deg]
             row += [_csv_num(r.wall_time), r.out_dir or ""]
+            if timed:
+                row += timed_cells(r)
             w.writerow(row)
     return {"md": md, "csv": wide, "runs": runs}
 

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 from cosim.campaign_file import CampaignError
 from cosim.experiment import run_one
 from cosim.indices import ANGLES, Indices
-from cosim.results import RESULT_CSV, RUN_JSON, RunRecord, write_json
+from cosim.results import RESULT_CSV, RUN_JSON, RunRecord, realtime_counts, write_json
 
 if TYPE_CHECKING:
     from cosim.campaign_grid import CampaignRun
@@ -143,6 +143,7 @@ def load_record(run_dir: Path, condition: int) -> RunRecord:
         own_divergence=meta["divergence"],
         wall_time=math.nan if meta.get("wall_time_s") is None else float(meta["wall_time_s"]),
         out_dir=str(run_dir),
+        **realtime_counts(meta.get("realtime")),
     )
 
 

@@ -57,7 +57,10 @@ class MCMPCConfig:
     model: prediction model, ``rigid6`` (default) or ``lagged9``; params: its
     physical parameters; seed: random seed (int >= 0); noise: ``iid``,
     ``held`` or ``ar1`` (coefficient ar_coeff in (-1, 1)); dtype: one of DTYPES;
-    preset: name of the preset the sampling parameters came from, if any.
+    preset: name of the preset the sampling parameters came from, if any;
+    deadline: the longest a control step may take [s], or None (no limit: every
+    pass takes all P samples and results do not depend on the machine). Under a
+    deadline the controller samples what fits (:mod:`rmcmpc.anytime`).
     """
 
     # Table 2's values, a field a line: the same shape as QuadrotorParams only (dataclass fields).
@@ -76,6 +79,7 @@ class MCMPCConfig:
     ar_coeff: float = 0.9
     dtype: str = "float64"
     preset: str | None = None
+    deadline: float | None = None
 
     _matrices = {"Q_n": ((6, 6), "psd"), "R_n": ((3, 3), "psd")}
 
@@ -109,6 +113,8 @@ class MCMPCConfig:
         if self.dtype not in DTYPES:
             v.fail(f"{cls}.dtype", f"must be one of {DTYPES} (the kernel is compiled for these "
                    "only)", self.dtype)
+        if self.deadline is not None:
+            put("deadline", v.positive_float(f"{cls}.deadline", self.deadline, "s"))
         if self.preset is not None and self.preset not in PRESETS:
             v.fail(f"{cls}.preset", f"must be None or one of {tuple(PRESETS)}", self.preset)
         for name, (shape, definite) in self._matrices.items():

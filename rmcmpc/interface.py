@@ -68,13 +68,30 @@ class Controller(ABC):
         no valid command can be computed; never returns NaN.
         """
 
+    @property
+    def deadline(self) -> float | None:
+        """The longest a step may take [s], or None (no deadline)."""
+        return None
+
+    def set_deadline(self, seconds: float | None) -> None:
+        """Bound each later :meth:`step` to ``seconds`` [s] (None: no bound).
+
+        A controller whose step costs far less than a control period needs nothing
+        to meet it (the baselines); the sampling controllers sample what fits.
+        """
+        return None
+
     def diagnostics(self) -> dict[str, float | np.ndarray]:
         """Internal quantities of the last step, for logging (copies).
 
         Keys a master understands when present: ``u_n`` and ``u_s`` [N m],
         shape (3,) (RMCMPC's nominal and sliding-mode parts), ``x_n`` (the
-        nominal state, shape (6,)), ``lambda_n``, ``lambda_s`` and the elite
-        costs ``elite_costs_n``, ``elite_costs_s``.
+        nominal state, shape (6,)), ``lambda_n``, ``lambda_s``, the elite
+        costs ``elite_costs_n``, ``elite_costs_s``, and of a sampling controller's
+        last step ``samples`` (evaluated, all passes and phases), ``iterations``
+        (passes completed with all samples, the fewer of the two phases),
+        ``truncated`` and ``fallback`` (1.0 when a pass was cut short or skipped,
+        and when the previous plan was kept).
         """
         return {}
 

@@ -852,7 +852,7 @@ def _exact_lagged_step(b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, i
 
 
 def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair,
-                  params, dt, buf, nbuf, costs) -> None:
+                  params, dt, buf, nbuf, costs, blocks: tuple[int, int] | None = None) -> None:
     """Costs of all sampled input sequences of one sampling pass (see module docstring).
 
     model: 0 rigid6, 1 lagged9; x0 (9,) start state; mean, base (H, 3) [N m]
@@ -864,11 +864,15 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
     dt [s]; buf (n_blocks, NROWS * row_stride(dtype)) scratch and nbuf (n_blocks,
     >= 2 npair, LANES) float32, both from :func:`buffers` (aligned), nbuf out: the
     pass's i.i.d. normals (read back by :func:`elite_update`);
-    costs (n_blocks * LANES,) out.
+    costs (n_blocks * LANES,) out. blocks: the range [first, end) of blocks to compute
+    (default all): a block's costs and normals depend on its own samples only, so a
+    pass computed as several launches over consecutive ranges gives the same bits as
+    one launch.
     """
+    b0, b1 = (0, buf.shape[0]) if blocks is None else blocks
     _ROLLOUTS[int(model), not _Fork.after_omp](
         x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair, params, dt, buf,
-        nbuf, costs)
+        nbuf, costs, np.int64(b0), np.int64(b1))
 
 
 def _compiled(f, name: str, **options):
@@ -992,9 +996,9 @@ def _rollouts(model: int, parallel: bool):
     loop they took 20 s of the kernel's 38 s of compilation)."""
 
     def kernel(x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair, params,
-               dt, buf, nbuf, costs):
-        for blk in prange(buf.shape[0]):
-            blk = np.int64(blk)  # one signature of the block function (prange: uint64)
+               dt, buf, nbuf, costs, blk0, blk1):
+        for j in prange(blk1 - blk0):
+            blk = np.int64(blk0 + j)  # one signature of the block function (prange: uint64)
             if model == 0:  # rigid6
                 _block_costs_rigid6(blk, x0, mean, base, ref, wrap, W, R, sigma, kind,
                                     ar_coeff, key, npair, params, dt, buf, nbuf, costs)

@@ -18,9 +18,13 @@ control step a phase:
 
 from __future__ import annotations
 
+import time
+
+import numba
 import numpy as np
 
 from rmcmpc import kernel
+from rmcmpc.anytime import LaunchPlanner
 from rmcmpc.config import MCMPCConfig
 from rmcmpc.interface import ControllerError
 from rmcmpc.sampling import derive_keys, noise_code, pair_count
@@ -58,6 +62,8 @@ class SamplingPhase:
         self.elite_idx = np.zeros(cfg.elite, dtype=np.int64)
         self.elite_cost = np.zeros(cfg.elite)
         self._P, self._elite = np.int64(P), np.int64(cfg.elite)  # converted once, not per pass
+        self._blocks = kernel.n_blocks(P)
+        self.planner = LaunchPlanner()  # the machine's launch times: kept across runs
         self.reset()
 
     def reset(self) -> None:
@@ -65,44 +71,100 @@ class SamplingPhase:
         self.mean = np.zeros((self.cfg.horizon, 3))
         self.lam = np.nan
         self.n_used = 0
+        self._clear_counts()
 
-    def optimise(self, x0: np.ndarray, base: np.ndarray, ref: np.ndarray, step: int) -> np.ndarray:
+    def _clear_counts(self) -> None:
+        #: Of the last step: samples evaluated over all passes, passes completed with
+        #: all P samples, whether a pass was cut short or skipped, whether the
+        #: previous plan was kept (fewer than P* samples in the first pass), and the
+        #: time spent in the kernel's launches [s].
+        self.samples_done = 0
+        self.passes_done = 0
+        self.truncated = False
+        self.fallback = False
+        self.launch_time = 0.0
+
+    def optimise(self, x0: np.ndarray, base: np.ndarray, ref: np.ndarray, step: int,
+                 until: float | None = None) -> np.ndarray:
         """U* (H, 3) [N m] of control step ``step``: I sampling passes from state x0 (9,).
 
         base (H, 3): the input added to every sample (zero for the nominal
         phase, U_n* for the sliding-mode phase, Eq. 29); ref (H, 6): what the
         predicted states are compared with (x_c, Eq. 24; the nominal
-        prediction x_n, Eq. 28). The loop is in Python, not in a cached
-        compiled caller of the parallel kernel: numba's cache of such a
-        caller, written by several processes compiling at once (a campaign's
-        workers), can be inconsistent and crash (numba issue 4807).
+        prediction x_n, Eq. 28).
+
+        until: a :func:`time.perf_counter` time [s] by which sampling stops, or
+        None (every pass takes all P samples). Under it a pass stops after the
+        launches that fit (:class:`rmcmpc.anytime.LaunchPlanner`), its elite and
+        weights come from the samples evaluated, and the passes not yet begun
+        are skipped; a pass with fewer than P* samples changes nothing, so a first
+        pass that short keeps the previous plan shifted one step (the mean).
+
+        The loop is in Python, not in a cached compiled caller of the parallel
+        kernel: numba's cache of such a caller, written by several processes
+        compiling at once (a campaign's workers), can be inconsistent and crash
+        (https://github.com/numba/numba/issues/4807).
         """
+        self._clear_counts()
         with kernel.LAUNCH_LOCK:  # the workqueue layer is not re-entrant
             mean = self.mean.copy()
+            self.U[:, :] = mean
             keys = derive_keys(self.cfg.seed, step, self.cfg.iterations, self.phase)
-            for it, key in enumerate(keys):  # iterate I passes (method.md section 3)
-                self._sample_roll_out_and_cost(x0, mean, base, ref, key)
-                self._select_weight_and_average(mean, step, it)
+            for it, key in enumerate(keys):  # I sampling passes (method.md section 3)
+                n = self._sample_roll_out_and_cost(x0, mean, base, ref, key, until)
+                if n < self.cfg.samples:
+                    self.truncated = True
+                if n < self.cfg.elite:  # too few to weigh: U* stays the mean
+                    self.fallback = self.fallback or it == 0
+                    break
+                self._select_weight_and_average(mean, step, it, n)
+                self.samples_done += n
+                if n < self.cfg.samples:
+                    break  # the budget is spent: later passes are skipped
+                self.passes_done += 1
                 mean[:, :] = self.U  # the next pass samples around this pass's U*
+            if self.passes_done < self.cfg.iterations:
+                self.truncated = True
         return self.U.copy()
 
     def _sample_roll_out_and_cost(self, x0: np.ndarray, mean: np.ndarray, base: np.ndarray,
-                                  ref: np.ndarray, key: np.uint64) -> None:
-        """U^p = M + sigma e^p (Eqs. 18-19), rollouts (Eq. 23/29), costs J^p (Eq. 24/27)."""
+                                  ref: np.ndarray, key: np.uint64, until: float | None) -> int:
+        """U^p = M + sigma e^p (Eqs. 18-19), rollouts (Eq. 23/29), costs J^p (Eq. 24/27);
+        returns the number of samples evaluated (all P when ``until`` is None)."""
         cfg = self.cfg
-        kernel.rollout_costs(self.model, x0, mean, base, ref, self.wrap, self.W, self.R,
-                             cfg.sigma, self.kind, cfg.ar_coeff, key, self.npair, self.params,
-                             cfg.dt, self.buf, self.nbuf, self.costs)
+        args = (self.model, x0, mean, base, ref, self.wrap, self.W, self.R, cfg.sigma,
+                self.kind, cfg.ar_coeff, key, self.npair, self.params, cfg.dt, self.buf,
+                self.nbuf, self.costs)
+        if until is None:
+            t0 = time.perf_counter()
+            kernel.rollout_costs(*args)
+            self.launch_time += time.perf_counter() - t0
+            return cfg.samples
+        done = 0
+        threads = numba.get_num_threads()
+        while done < self._blocks:
+            n = self.planner.blocks(until, self._blocks - done, threads)
+            if n == 0:
+                break
+            t0 = time.perf_counter()
+            kernel.rollout_costs(*args, blocks=(done, done + n))
+            took = time.perf_counter() - t0
+            self.planner.record(took, n, threads)
+            self.launch_time += took
+            done += n
+        return min(done * kernel.LANES, cfg.samples)
 
-    def _select_weight_and_average(self, mean: np.ndarray, step: int, it: int) -> None:
-        """Elite P*, lambda (Eq. 26), weights exp(-J/lambda), U* (Eq. 25; Eq. 32)."""
+    def _select_weight_and_average(self, mean: np.ndarray, step: int, it: int,
+                                   n: int) -> None:
+        """Elite P*, lambda (Eq. 26), weights exp(-J/lambda), U* (Eq. 25; Eq. 32), from
+        the first n samples."""
         cfg = self.cfg
         lam, n_used = kernel.elite_update(
-            self.costs, self._P, self._elite, self.nbuf, self.kind, cfg.ar_coeff, cfg.sigma, mean,
-            self.U, self.elite_idx, self.elite_cost, self.scratch)
+            self.costs, np.int64(n), self._elite, self.nbuf, self.kind, cfg.ar_coeff,
+            cfg.sigma, mean, self.U, self.elite_idx, self.elite_cost, self.scratch)
         if n_used == 0:
             raise ControllerError(
-                f"{self.owner}: all {cfg.samples} {self.label} rollouts have non-finite costs at "
+                f"{self.owner}: all {n} {self.label} rollouts have non-finite costs at "
                 f"step {step} (sampling iteration {it}); the predicted state left the "
                 f"model's domain (|theta| -> 90 deg?)"
             )

@@ -23,8 +23,8 @@ import numpy as np
 from rmcmpc import kernel
 from rmcmpc.config import MCMPCConfig, RMCMPCConfig
 from rmcmpc.interface import ControllerError, Target, check_measurement, zero_target
-from rmcmpc.mcmpc import SamplingController
 from rmcmpc.phase import PHASE_NOMINAL, PHASE_SLIDING, SamplingPhase
+from rmcmpc.sampling_controller import SamplingController
 
 
 class NominalState:
@@ -102,8 +102,10 @@ class RMCMPC(SamplingController):
 
     def step(self, t: float, x: np.ndarray) -> np.ndarray:
         xm, ref = self._begin_step(t, x)
+        end = self._sampling_end()  # under a deadline: the nominal phase samples in the
+        half = None if end is None else (self._t_entry + end) / 2  # first half of the budget
         # 1. U_n* from the measured state, as MCMPC (Eqs. 18-26)
-        U_n = self._nominal.optimise(self._x9, self._no_base, ref, self._k)
+        U_n = self._nominal.optimise(self._x9, self._no_base, ref, self._k, half)
         # 2. nominal state x_n(k) (Eq. 31); x_n(0) = x(0) was set by reset
         if self._k > 0:
             self._x_n.advance(self._u_n_prev)
@@ -113,7 +115,7 @@ class RMCMPC(SamplingController):
         x_nom = self._x_n.predict(U_n)
         # 4.-6. U_s* around M_s from the measured state with input u_n* + u_s (Eq. 29),
         #       s = S_n (x_s - x_n) (Eq. 28), cost (Eq. 27), elite and weights (Eq. 32)
-        U_s = self._sliding.optimise(self._x9, U_n, x_nom, self._k)
+        U_s = self._sliding.optimise(self._x9, U_n, x_nom, self._k, end)
         # 7. apply u(k) = u_n*(k) + u_s*(k) (Eq. 33)
         u = U_n[0] + U_s[0]
         self._check_command(u)
@@ -128,6 +130,7 @@ class RMCMPC(SamplingController):
             "elite_costs_n": self._nominal.elite_costs(),
             "elite_costs_s": self._sliding.elite_costs(),
             "step": float(self._k),
+            **self._account((self._nominal, self._sliding)),
         }
         self._u_n_prev = U_n[0].copy()  # for the next step's Eq. 31
         self._nominal.shift()  # warm start of both means (Eqs. 20-21)

@@ -61,8 +61,12 @@ def test_example_file_loads_and_equals_the_defaults() -> None:
     assert c.file == str(EXAMPLE)
     assert c.file_sha256 == hashlib.sha256(EXAMPLE.read_bytes()).hexdigest()
     # it is a *full* example: every table and key of the schema is written in it
-    doc = tomllib.loads(EXAMPLE.read_text())
+    text = EXAMPLE.read_text()
+    doc = tomllib.loads(text)
     for opt in options():
+        if opt.kind == "optional":  # absent means "none": shown commented out
+            assert f"# {opt.key} = " in text, opt.path
+            continue
         assert (opt.key in doc) if not opt.table else (opt.key in doc[opt.table]), opt.path
 
 
@@ -117,7 +121,7 @@ def test_options_are_defined_once_and_everything_derives_from_them() -> None:
         # the old flags keep their names
         assert {"--samples", "--horizon", "--preset", "--sigma", "--iterations", "--model",
                 "--noise", "--ar-coeff", "--dtype", "--controller-config"} <= flags
-    assert accepted("lqr") == {"dt", "J_xx", "J_yy", "J_zz", "Q_lqr", "R_lqr"}
+    assert accepted("lqr") == {"dt", "J_xx", "J_yy", "J_zz", "Q_lqr", "R_lqr", "deadline"}
     assert "sigma" in accepted("mcmpc") and "S_n" not in accepted("mcmpc")
 
 

@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 
 from rmcmpc.config import MCMPCConfig, RMCMPCConfig
-from rmcmpc.mcmpc import MCMPC, PHASE_NOMINAL, PHASE_SLIDING
+from rmcmpc.mcmpc import MCMPC
+from rmcmpc.phase import PHASE_NOMINAL, PHASE_SLIDING
 from rmcmpc.rmcmpc import RMCMPC
 from rmcmpc.sampling import derive_key, noise
 

@@ -1,0 +1,71 @@
+"""Anytime sampling: how much of a sampling pass fits before a deadline.
+
+Under a deadline a phase runs each pass as one or more launches of the kernel over
+consecutive ranges of sample blocks (:func:`rmcmpc.kernel.rollout_costs` takes the
+range), and sizes every launch from what its recent launches took on this machine.
+The clock is :func:`time.perf_counter`, a monotonic clock.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+
+#: How many recent times a :class:`RecentTimes` keeps.
+WINDOW = 16
+#: A recent time older than this [s] is forgotten, so that an estimate raised by one
+#: pause (a compilation, a preemption) cannot stop a phase from sampling for long.
+MAX_AGE_S = 0.5
+
+
+class RecentTimes:
+    """The last :data:`WINDOW` durations of something [s], with a cautious estimate.
+
+    :meth:`estimate` is the second-highest of the durations seen in the last
+    :data:`MAX_AGE_S` seconds: one outlier is ignored, a lasting slowdown shows at
+    its second occurrence. NaN while fewer than two are known.
+    """
+
+    def __init__(self) -> None:
+        self._times: deque[tuple[float, float]] = deque(maxlen=WINDOW)
+
+    def add(self, seconds: float, now: float | None = None) -> None:
+        """Record one duration [s], taken at ``now`` (default: the clock now)."""
+        self._times.append((time.perf_counter() if now is None else now, float(seconds)))
+
+    def estimate(self, now: float | None = None) -> float:
+        """The second-highest recent duration [s] (NaN if fewer than two are recent)."""
+        now = time.perf_counter() if now is None else now
+        while self._times and now - self._times[0][0] > MAX_AGE_S:
+            self._times.popleft()
+        if len(self._times) < 2:
+            return math.nan
+        return sorted(d for _, d in self._times)[-2]
+
+
+class LaunchPlanner:
+    """How many sample blocks the next launch of a pass may take before ``until``.
+
+    A launch of n blocks on T threads takes about ceil(n / T) rounds; the planner
+    keeps the recent time of one round (:class:`RecentTimes`) and offers as many
+    rounds as fit in the time left. With no estimate yet it offers one round, which
+    then gives the first one.
+    """
+
+    def __init__(self) -> None:
+        self.round = RecentTimes()
+
+    def blocks(self, until: float, left: int, threads: int) -> int:
+        """Blocks (at most ``left``) for a launch starting now that should end by
+        ``until`` (a :func:`time.perf_counter` time [s]); 0 when none fits."""
+        now = time.perf_counter()
+        if now >= until or left <= 0:
+            return 0
+        per_round = self.round.estimate(now)
+        rounds = 1 if math.isnan(per_round) else int((until - now) / per_round)
+        return min(max(rounds, 0) * threads, left)
+
+    def record(self, seconds: float, blocks: int, threads: int) -> None:
+        """A launch of ``blocks`` blocks on ``threads`` threads took ``seconds``."""
+        self.round.add(seconds / max(-(-blocks // threads), 1))
