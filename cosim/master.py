@@ -18,8 +18,10 @@ time), and without a given deadline each control step's deadline is the period
 less the master's own recent share (plant steps, exchange, recording, wake-up).
 Either makes the run *timed*: before the loop the controller runs a few steps
 on the first measurement and is reset (its compilation and launch-time
-estimates happen before the clock starts, :func:`_warm_up`), and the
-per-step columns of :mod:`cosim.realtime.record` are kept.
+estimates happen before the clock starts, :func:`_warm_up`), Python's
+garbage collector is paused for the loop (a full collection can take longer than
+a period; it runs once before), and the per-step columns of
+:mod:`cosim.realtime.record` are kept.
 
 After the last step the outputs at t_N are read and recorded as a final
 state row (no command). The indices of method.md section 6 are computed over the
@@ -44,6 +46,7 @@ One whole experiment run (build controller and plant, run, save, plot) is
 from __future__ import annotations
 
 import datetime as _dt
+import gc
 import math
 import signal
 import threading
@@ -173,6 +176,7 @@ def run_closed_loop(
     period = dt / rtf  # wall time of one control period when paced [s]
     share = RecentTimes()  # the master's own time per control step [s]
     step_deadline = deadline
+    gc_was_on = gc.isenabled()
 
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     rows = 0  # control rows kept (command written)
@@ -200,6 +204,9 @@ def run_closed_loop(
             _warm_up(controller, np.array(y[:nm]), t0, condition, deadline, period)
         controller.reset(np.array(y[:nm]), t0, condition.target)
         controller.set_deadline(deadline)
+        if timed and gc_was_on:
+            gc.collect()
+            gc.disable()
         late = 0.0
         loop0 = pacer.start() if pacer is not None else perf()
         for k in range(n):
@@ -269,6 +276,8 @@ def run_closed_loop(
         interrupted = True
         error = f"interrupted (KeyboardInterrupt) at t = {t_now:.6g} s"
     finally:
+        if gc_was_on:
+            gc.enable()
         try:
             plant.close()
         finally:
