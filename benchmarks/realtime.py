@@ -17,6 +17,10 @@ Usage::
 3. ``--survey S``: RMCMPC paced for S simulated seconds under each thread setting
    (1 thread, 2 threads on OpenMP, 2 on the workqueue layer), quiet and loaded: misses,
    compute p99 and the mean samples a step took.
+4. What the anytime machinery costs: one sampling pass (P = 500, H = 100, rigid6,
+   float64) as one launch and split into 2, 4, 8 and 16 launches over consecutive block
+   ranges (the passes alternate; medians of 300 each, on 1 and 2 threads), and one
+   reading of the monotonic clock (:func:`time.perf_counter`).
 
 Prints Markdown tables (the performance page's) and one JSON line per run.
 """
@@ -74,6 +78,62 @@ def _iae(meta: dict) -> list[float]:
 
 def _ms(v: float | None) -> str:
     return "-" if v is None else f"{v * 1e3:.3f}"
+
+
+def split_cost(passes: int = 300) -> list[dict]:
+    """Median time of one pass as 1, 2, 4, 8 and 16 launches, on 1 and 2 threads."""
+    import numba
+    import numpy as np
+
+    from rmcmpc import kernel
+    from rmcmpc.models import QuadrotorParams
+    from rmcmpc.sampling import pair_count
+
+    P, H = 500, 100
+    model, params = kernel.model_constants("rigid6", QuadrotorParams())
+    buf, nbuf, costs = kernel.buffers(P, H)
+    nb = buf.shape[0]
+    x0 = np.zeros(kernel.NX)
+    x0[:3] = np.radians([40.0, -30.0, 20.0])
+    mean, base, ref = np.zeros((H, 3)), np.zeros((H, 3)), np.zeros((H, 6))
+    W, R = np.diag([1e3, 1e3, 1e3, 1.0, 1.0, 1.0]), np.eye(3) * 1e3
+    npair = np.int64(pair_count(0, H))
+
+    def run(splits: int) -> float:
+        edges = np.linspace(0, nb, splits + 1).round().astype(int)
+        t = time.perf_counter()
+        for a, b in zip(edges[:-1], edges[1:], strict=True):
+            kernel.rollout_costs(model, x0, mean, base, ref, 1.0, W, R, 0.01, np.int64(0), 0.9,
+                                 np.uint64(7), npair, params, 0.002, buf, nbuf, costs,
+                                 blocks=(int(a), int(b)))
+        return time.perf_counter() - t
+
+    out = []
+    for threads in (1, 2):
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        splits = (1, 2, 4, 8, 16)
+        for s_ in splits:
+            run(s_)
+        times: dict[int, list[float]] = {s_: [] for s_ in splits}
+        for _ in range(passes):
+            for s_ in splits:
+                times[s_].append(run(s_))
+        one = float(np.median(times[1]))
+        for s_ in splits:
+            med = float(np.median(times[s_]))
+            out.append({"threads": threads, "launches": s_, "pass_ms": med * 1e3,
+                        "ratio": med / one, "per_extra_launch_us":
+                        (med - one) / max(s_ - 1, 1) * 1e6})
+    return out
+
+
+def clock_cost(n: int = 1_000_000) -> float:
+    """Seconds per :func:`time.perf_counter` call (the loop's own time included)."""
+    pc = time.perf_counter
+    t = pc()
+    for _ in range(n):
+        pc()
+    return (pc() - t) / n
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -155,6 +215,14 @@ def main(argv: list[str] | None = None) -> int:
                       f" | {_ms(rt['compute_p50_s'])} / {_ms(rt['compute_p99_s'])} / "
                       f"{_ms(rt['compute_max_s'])} | {rt['samples_mean']:.0f} of 3000 |")
                 rows.append({"survey": name, "load": load, "cpu": cpu, **rt})
+    print("\nsplit launches: one sampling pass (P = 500, H = 100) as N launches\n")
+    print("| threads | launches | pass [ms] | x one launch | per extra launch [us] |")
+    print("|---|---|---|---|---|")
+    for r in split_cost():
+        print(f"| {r['threads']} | {r['launches']} | {r['pass_ms']:.3f} | {r['ratio']:.3f} | "
+              f"{r['per_extra_launch_us']:.1f} |")
+        rows.append({"split": True, "cpu": cpu, **r})
+    print(f"\none clock reading (time.perf_counter): {clock_cost() * 1e9:.0f} ns")
     print(f"\nload average at the end {loadavg()}")
     for r in rows:
         print(json.dumps(r))

@@ -212,6 +212,11 @@ def controller_from_spec(spec: Mapping[str, Any], values: Mapping[str, Any],
         overrides["deadline"] = None
     config = None if spec["config_file"] is None else Path(resources) / spec["config_file"]
     ctrl = make_exported_controller(spec["controller"], seed, config, overrides)
+    if ctrl.deadline is not None:  # as a timed cosim run: one kernel thread (docs/realtime.md)
+        from cosim.realtime import REALTIME_THREADS
+        from rmcmpc.runtime import set_threads
+
+        set_threads(REALTIME_THREADS)
     if ctrl.n_measured != len(spec["state_inputs"]):
         raise ValueError(f"the controller reads {ctrl.n_measured} states, the FMU has inputs "
                          f"for {len(spec['state_inputs'])}")
