@@ -1,5 +1,10 @@
 """FMI co-simulation of quadrotor attitude control (method.md sections 5, 6, 8).
 
+From Python, one call runs an experiment: :func:`cosim.simulate` returns a
+:class:`cosim.Result` (see :mod:`cosim.api`). Both load on first use, so
+``import cosim`` stays light (no fmpy, numba or matplotlib).
+
+* :mod:`cosim.api`: :func:`simulate` and :class:`Result`.
 * :mod:`cosim.plant`: the plant FMU, loaded and stepped through fmpy.
 * :mod:`cosim.scenario`: disturbances, targets, initial states and the
   paper's conditions 1-8.
@@ -19,3 +24,21 @@
   and :mod:`cosim.campaign_summary`.
 * :mod:`cosim.cli`: the ``cosim`` command line; :mod:`cosim.cli_parser`: its arguments.
 """
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from cosim.api import Result, simulate
+
+__all__ = ["Result", "simulate"]
+
+
+def __getattr__(name: str) -> Any:
+    """``cosim.simulate`` and ``cosim.Result``, imported from :mod:`cosim.api` on first use."""
+    if name in __all__:
+        from cosim import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'cosim' has no attribute {name!r}")

@@ -1,7 +1,8 @@
 """Figures like the paper's: attitude against target and commanded moments over time.
 
-Uses matplotlib's non-interactive Agg backend; every function writes one PNG
-and returns its path. Angles are plotted in degrees, moments in N m.
+Uses matplotlib's non-interactive Agg backend. :func:`run_figure` returns one
+run's figure; :func:`plot_run` and :func:`plot_comparison` write one PNG and
+return its path. Angles are plotted in degrees, moments in N m.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
 from cosim.results import RunResult  # noqa: E402
 
@@ -28,15 +30,17 @@ def _title(result: RunResult) -> str:
     return f"{result.controller.upper()}, {cond}, seed {result.seed}{status}"
 
 
-def plot_run(result: RunResult, path: Path | str) -> Path:
+def run_figure(result: RunResult) -> Figure:
     """Attitude against target (top), commanded moments (middle) and, when the
-    controller reports them, RMCMPC's u_n and u_s (bottom); one PNG at ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    controller reports them, RMCMPC's u_n and u_s (bottom).
+
+    The figure is not registered with pyplot: it is freed with its last reference.
+    """
     k = result.n_steps
     has_parts = result.u_n is not None and result.u_s is not None
     n_ax = 3 if has_parts else 2
-    fig, axes = plt.subplots(n_ax, 1, figsize=(9, 2.6 * n_ax + 0.6), sharex=True)
+    fig = Figure(figsize=(9, 2.6 * n_ax + 0.6))
+    axes = fig.subplots(n_ax, 1, sharex=True)
     ax = axes[0]
     att = np.degrees(result.attitude)
     tgt = np.degrees(result.target[:, :3])
@@ -67,8 +71,14 @@ def plot_run(result: RunResult, path: Path | str) -> Path:
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(_title(result), fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
+
+
+def plot_run(result: RunResult, path: Path | str) -> Path:
+    """The figure of :func:`run_figure` as one PNG at ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    run_figure(result).savefig(path, dpi=110)
     return path
 
 
