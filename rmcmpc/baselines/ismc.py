@@ -20,8 +20,8 @@ sampled at the control instants, angle differences wrapped). Then
 s_{k+1} - s_k = S_n (x_{k+1} - RK4(x_k, u_n(k), dt)) exactly: the one-step
 prediction error of the nominal model, which u_s drives back to zero.
 
-Default gains and why
----------------------
+Default gains and why:
+
 Q, R: those of the LQR baseline (:mod:`rmcmpc.baselines.lqr`; poles at
 -3.56 +- 3.51j, -3.39 +- 3.35j, -2.90 +- 2.87j rad/s, zeta 0.71), so that
 ISMC = LQR + disturbance rejection and the two are directly comparable.

@@ -6,8 +6,8 @@ with the weights Q (6x6) and R (3x3). Law, tracking the target:
 
     u = -K (x - x_c)        (angle errors wrapped; the target rates are zero, method.md section 5)
 
-Default weights and why
------------------------
+Default weights and why:
+
 Q = diag(1e3, 1e3, 1e3, 1, 1, 1) is Table 2's Q_n. Table 2's R_n = 1e3 I3 is
 *not* kept: with it the angle gain is sqrt(q/r) = 1 N m/rad, so the 40 deg
 initial roll error of conditions 1-4 asks for 0.70 N m, 3.5 times the ~0.2

@@ -21,8 +21,8 @@ target rates as zero (method.md section 5), so x_c' has non-zero angle component
 for the moving target; on s = 0 the angles then follow the target through the
 first-order lag e_angle' = -1.25 e_angle that S_n imposes (time constant 0.8 s).
 
-Default gains and why
----------------------
+Default gains and why:
+
 * K = 60 rad/s on every axis dominates the disturbance bound 0.05 N m of
   Table 2 through S_n g: 8 * 0.05 / J = 40, 36.4, 26.7 rad/s for the x, y, z
   axes, margins 1.50, 1.65, 2.25. In moments the switching term reaches at
