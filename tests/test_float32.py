@@ -1,7 +1,7 @@
 """float32 rollouts (``dtype = "float32"``) control like float64: a reduced closed-loop check.
 
 The full check (conditions 1 and 2, 10 s, 5 seeds, P = 500, H = 100) is
-``benchmarks/float32_control.py``; its result is quoted in the README.
+``benchmarks/float32_control.py``; its result is on the performance page (docs/performance.md).
 """
 
 from __future__ import annotations

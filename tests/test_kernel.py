@@ -328,7 +328,7 @@ def test_noise_kind_codes() -> None:
 
 FLOAT32_RTOL = 2e-4
 """Documented agreement of the float32 rollouts' costs with float64 (relative, each
-sample), over H = 12 steps from steep states (theta = 1.2 rad); see the README."""
+sample), over H = 12 steps from steep states (theta = 1.2 rad); see docs/performance.md."""
 
 
 @pytest.mark.parametrize("dtype", ["float64", "float32"])

@@ -1,6 +1,6 @@
 """The sampling noise structures have the statistics they claim, within sampling error.
 
-Claims (rmcmpc.sampling, README "Sampling variants"), per sample p, horizon
+Claims (rmcmpc.sampling, docs/controller-file.md "Sampling variants"), per sample p, horizon
 step i and axis a, unit variance (the controller multiplies by sigma):
 
 * iid:  E e = 0, Var e = 1, corr(e_i, e_j) = 0 for i != j;

@@ -172,14 +172,14 @@ def test_mapped_rejects_bad_scale_directly() -> None:
         Mapped("")
 
 
-def test_readme_example_is_the_deg_map() -> None:
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    section = readme[readme.index("## Third-party plant FMUs"):]
+def test_documented_example_is_the_deg_map() -> None:
+    page = (Path(__file__).resolve().parents[1] / "docs" / "plants.md").read_text()
+    section = page[page.index("# Third-party plants and maps"):]
     block = section[section.index("```toml") + len("```toml"):]
     block = block[: block.index("```")]
     import tomllib
 
-    example = PlantMap.from_dict(tomllib.loads(block), source="README")
+    example = PlantMap.from_dict(tomllib.loads(block), source="docs/plants.md")
     shipped = PlantMap.from_toml(MAPS["deg"])
     for table in ("outputs", "inputs", "initial", "start"):
         assert dict(getattr(example, table)) == dict(getattr(shipped, table)), table
