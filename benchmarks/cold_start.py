@@ -10,7 +10,7 @@ compiles what the ones before it left uncompiled, so the first child's time is a
 compile of the default controller and the others' the extra cost of their dtype or model
 on first use; their sum is a cold compile of all of them. One more child repeats the first
 with the cache warm. Prints these with the CPU model, its clock (``fma_peak.c``'s
-dependent multiply chain) and the load average: a compile is as slow as the host's hour.
+dependent multiply chain) and the load average: a compile's time moves with both.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Does float32 control as well as float64? Issue 11's closed-loop check.
+"""Does float32 control as well as float64? The closed-loop check over seeds.
 
 Usage::
 

@@ -1,5 +1,5 @@
 """Roofline of the compiled kernel on this machine, the breakdown of a control step, and
-the targets table of issue 11, all measured in one run.
+the step times against their targets (docs/performance.md), all measured in one run.
 
 Usage::
 
@@ -58,7 +58,8 @@ from machine import cpu_model, fp_units, loadavg, sampling_parser  # noqa: E402 
 
 HERE = Path(__file__).resolve().parent
 TARGETS = {("rmcmpc", 3): 2.0, ("mcmpc", 3): 1.0, ("rmcmpc", 1): 1.2, ("mcmpc", 1): 0.6}
-"""Issue 11's targets [ms per step] by (controller, iterations)."""
+"""The step-time targets [ms per step] by (controller, iterations): 2 ms, RMCMPC at
+``paper-fit``, is real time at dt = 2 ms."""
 
 
 def fma_peak(runs: int = 3) -> dict[str, float]:

@@ -293,7 +293,6 @@ class IsolatedPlant:
         self._proc = self._send = self._recv = None
         self._state = "closed"
 
-    # The context-manager protocol as FmuPlant's: this class mirrors it, with no shared base.
     def __enter__(self) -> IsolatedPlant:
         return self
 

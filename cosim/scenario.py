@@ -208,7 +208,6 @@ class TargetShape(ABC):
         """JSON-serialisable description, for results."""
 
 
-# The same form as Disturbance / NoDisturbance on purpose: two interfaces, one per plant input.
 @dataclass(frozen=True)
 class ZeroTarget(TargetShape):
     """x_c(t) = 0 (hover, level)."""

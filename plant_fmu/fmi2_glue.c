@@ -78,9 +78,8 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 
 /* ----------------------------------------------------------- life cycle */
 
-/* Here and below each API function is a thin wrapper of the same shape as
- * its twin in fmi3_glue.c (on purpose: the FMI 2.0 names and types around
- * the shared logic in glue_core.c). */
+/* Each API function below puts the FMI 2.0 names and types around the
+ * shared logic in glue_core.c. */
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation,
@@ -176,8 +175,7 @@ fmi2Status fmi2Reset(fmi2Component c)
 
 /* ------------------------------------------------------------ get and set */
 
-/* One getter and setter per FMI 2.0 type, alike on purpose: C has no
- * generic copy between the typed arrays; the checks are in glue_core.c. */
+/* One getter and setter per FMI 2.0 type; the checks are in glue_core.c. */
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[])

@@ -74,9 +74,8 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
 
 /* ----------------------------------------------------------- life cycle */
 
-/* Here and below each API function is a thin wrapper of the same shape as
- * its twin in fmi2_glue.c (on purpose: the FMI 3.0 names and types around
- * the shared logic in glue_core.c). */
+/* Each API function below puts the FMI 3.0 names and types around the
+ * shared logic in glue_core.c. */
 
 /* Log through the master's callback before an instance exists. */
 static void log_without_instance(fmi3InstanceEnvironment env, fmi3LogMessageCallback logger,
@@ -255,8 +254,7 @@ static int check_access(GlueInstance *g, const char *function, const fmi3ValueRe
     return 1;
 }
 
-/* One getter and setter per FMI 3.0 type the model has, alike on purpose:
- * C has no generic copy between the typed arrays. */
+/* One getter and setter per FMI 3.0 type the model has. */
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, fmi3Float64 values[], size_t nValues)
 {

@@ -148,7 +148,7 @@ static int check_state(const GlueInstance *g, const double *x, char *msg, size_t
 }
 
 /* One classic RK4 step of size h on x (in place); inputs held.  The four
- * stages are written out (the same shape on purpose: the standard form). */
+ * stages are written out in the standard form. */
 static int rk4_step(GlueInstance *g, double *x, double h, char *msg, size_t len)
 {
     const int n = MODEL_INFO.n_states;

@@ -152,8 +152,7 @@ int model_check_state(const double *v, const double *x, char *msg, size_t msg_le
     return 0;
 }
 
-/* The outputs are the state, one line a variable (the same shape as
- * model_initial_state on purpose: explicit names beat an index map). */
+/* The outputs are the state, one line a variable. */
 void model_outputs(const double *x, double *v)
 {
     v[VR_PHI] = x[X_PHI];

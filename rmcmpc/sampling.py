@@ -359,11 +359,10 @@ def fill_normals(key, p0, n, H, npair, out):
     called, not inlined, by the kernel, so every caller gets the same bits.
 
     Pairs j .. j + 3 are made in one loop over the lanes: four independent chains of a
-    vector in flight. One pair's chain (hash, logarithm, square root) is longer than the
-    core's reorder window holds: with one pair per loop a Zen 3 core waited on it (1.35x
-    as long as two), and on a Zen 5 core two took 1.12x as long as four (the same bits
-    either way). The lane counters are computed in 32-bit integers (numba's own
-    arithmetic widened them to 64 bits, a slower vector multiply: 1.04x there).
+    vector in flight, since one pair's chain (hash, logarithm, square root) is longer than
+    a core's reorder window holds (the bits do not depend on it). The lane counters are
+    computed in 32-bit integers: numba's own arithmetic widens them to 64 bits, a slower
+    vector multiply.
     """
     ka, kb = subkeys(key)
     stride = np.uint32(2 * H)

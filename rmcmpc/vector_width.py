@@ -2,7 +2,7 @@
 
 LLVM's tuning for many Intel cores with AVX-512 (Ice Lake, Rocket Lake, Sapphire
 Rapids, ...) prefers 256-bit vectors, which halves the width of the kernel's loops
-there (measured on a Xeon with AVX-512: 1.4x slower sampling passes). numba reads
+there (slower sampling passes: see docs/performance.md, "Vector width"). numba reads
 its CPU features once, when it is imported, from ``NUMBA_CPU_FEATURES``; so this
 module, imported by :mod:`rmcmpc.sampling` and :mod:`rmcmpc.kernel` before they
 import numba, sets that variable to the host's features plus

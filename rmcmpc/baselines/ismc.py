@@ -79,8 +79,6 @@ class ISMCConfig(SwitchingConfig):
     params: QuadrotorParams = field(default_factory=QuadrotorParams)
     Q: Matrix = field(default_factory=lqr_q_default)
     R: Matrix = field(default_factory=lqr_r_default)
-    # S_n, K, phi_b declared again as in SMCConfig: a shared dataclass base would move them
-    # before Q and R and change the positional order (dt, params, Q, R, S_n, K, phi_b).
     S_n: Matrix = field(default_factory=sliding_matrix_default)
     K: Vector3 = SWITCHING_GAIN_DEFAULT
     phi_b: Vector3 = BOUNDARY_LAYER_DEFAULT
