@@ -48,6 +48,11 @@ class Result:
     config: dict[str, Any]
     run: RunResult
 
+    def __repr__(self) -> str:
+        cond = self.run.condition.get("number", self.run.condition.get("name"))
+        return (f"Result(controller={self.run.controller!r}, condition={cond!r}, "
+                f"seed={self.run.seed!r}, rows={self.data.shape[0]}, complete={self.complete})")
+
     @property
     def complete(self) -> bool:
         """True when the run reached its duration (False: plant or controller error)."""

@@ -74,6 +74,16 @@ def test_result_config_plot_and_save(tmp_path: Path) -> None:
     assert (folder / "result.csv").is_file() and (folder / "run.json").is_file()
 
 
+def test_controller_file_under_the_options(tmp_path: Path) -> None:
+    path = tmp_path / "vehicle.toml"
+    path.write_text("[model]\nJ_xx = 0.013\n\n[sampling]\nsamples = 24\nhorizon = 8\n")
+    result = cosim.simulate("mcmpc", 1, duration=0.01, controller_config=path, horizon=5)
+    assert result.config["model"]["J_xx"] == 0.013
+    assert (result.config["sampling"]["samples"], result.config["sampling"]["horizon"]) == (24, 5)
+    assert result.config["file"]["path"] == str(path)
+    assert repr(result) == "Result(controller='mcmpc', condition=1, seed=0, rows=6, complete=True)"
+
+
 def test_rmcmpc_reports_its_parts() -> None:
     result = cosim.simulate("rmcmpc", 2, duration=0.01, samples=16, horizon=4)
     names = result.data.dtype.names

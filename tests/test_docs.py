@@ -95,9 +95,11 @@ def test_api_reference_comes_from_the_docstrings(site: Path) -> None:
 
 def test_changelog_page_includes_the_changelog(site: Path) -> None:
     html = (site / "changelog.html").read_text(encoding="utf-8")
-    first_entry = next(line for line in (ROOT / "CHANGELOG.md").read_text().splitlines()
-                       if line.startswith("- "))
-    assert first_entry[2:].split("`")[0].strip() in html
+    headings = [line[3:].strip() for line in (ROOT / "CHANGELOG.md").read_text().splitlines()
+                if line.startswith("## ")]
+    assert headings
+    for heading in headings:
+        assert heading in html
 
 
 def test_the_checker_finds_a_broken_link(tmp_path: Path) -> None:
