@@ -13,9 +13,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 
-pytest.importorskip("sphinx")
-pytest.importorskip("myst_parser")
-
 
 class _Links(HTMLParser):
     """The ``href``/``src`` targets and the ``id`` (and ``name``) anchors of one HTML page."""
