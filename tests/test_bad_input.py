@@ -1,6 +1,6 @@
 """Bad input to the command line: one line on stderr, exit status 2, no traceback,
-and nothing run (issue 12's list: --out, run length and memory, seeds, start
-values of a plant map, unsafe zip entries)."""
+and nothing run (--out, run length and memory, seeds, start values of a plant map,
+unsafe zip entries)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""An interrupted session keeps the runs that finished while it shut down (issue 12, item 7)."""
+"""An interrupted table or campaign keeps the runs that finished while it shut down."""
 
 from __future__ import annotations
 

@@ -228,7 +228,7 @@ def test_trajectories_equal_the_fmi2_build_to_the_last_bit(both) -> None:
     assert np.abs(out[3][:101, :3] - ref[:, :3]).max() < 1e-6  # fmt: skip
 
 
-# The FMI 3.0 twin of test_plant_fmu's two FMU-state tests, alike on purpose (fmi3 call names).
+# FMU states of the FMI 3.0 build, through fmi3's call names.
 def test_fmu_state_and_serialization(unzipped3) -> None:
     dt = 0.005
     a = Plant3(unzipped3, name="a")
