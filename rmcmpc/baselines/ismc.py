@@ -20,8 +20,8 @@ sampled at the control instants, angle differences wrapped). Then
 s_{k+1} - s_k = S_n (x_{k+1} - RK4(x_k, u_n(k), dt)) exactly: the one-step
 prediction error of the nominal model, which u_s drives back to zero.
 
-Default gains and why
----------------------
+Default gains and why:
+
 Q, R: those of the LQR baseline (:mod:`rmcmpc.baselines.lqr`; poles at
 -3.56 +- 3.51j, -3.39 +- 3.35j, -2.90 +- 2.87j rad/s, zeta 0.71), so that
 ISMC = LQR + disturbance rejection and the two are directly comparable.
@@ -79,8 +79,6 @@ class ISMCConfig(SwitchingConfig):
     params: QuadrotorParams = field(default_factory=QuadrotorParams)
     Q: Matrix = field(default_factory=lqr_q_default)
     R: Matrix = field(default_factory=lqr_r_default)
-    # S_n, K, phi_b declared again as in SMCConfig: a shared dataclass base would move them
-    # before Q and R and change the positional order (dt, params, Q, R, S_n, K, phi_b).
     S_n: Matrix = field(default_factory=sliding_matrix_default)
     K: Vector3 = SWITCHING_GAIN_DEFAULT
     phi_b: Vector3 = BOUNDARY_LAYER_DEFAULT
