@@ -138,8 +138,8 @@ def _option_type(opt: Option) -> Callable[[str], object]:
 def _add_controller_options(p: argparse.ArgumentParser) -> None:
     """The controller flags, derived from :mod:`cosim.controller_config` (matrices: file only)."""
     p.add_argument("--controller-config", type=Path, default=None, metavar="FILE.toml",
-                   help="controller file (see README, examples/controller.toml); the flags "
-                        "below override its values, which override Table 2")
+                   help="controller file (docs/controller-file.md, examples/controller.toml); "
+                        "the flags below override its values, which override Table 2")
     p.add_argument("--step", type=_positive_float, default=None, metavar="S",
                    help="communication step of the FMU [s] (default: the control period dt, "
                         "which must be a multiple of it)")
@@ -204,7 +204,7 @@ def _add_plant_option(p: argparse.ArgumentParser) -> None:
                    help="plant FMU (default: the project's quadrotor FMU, built on first use)")
     p.add_argument("--plant-map", type=Path, default=None, metavar="MAP.toml",
                    help="plant map of a third-party FMU: which of its variables and units "
-                        "stand for ours (see README; `cosim inspect` suggests one)")
+                        "stand for ours (docs/plants.md; `cosim inspect` suggests one)")
     p.add_argument("--controller-map", type=Path, default=None, metavar="MAP.toml",
                    help="controller map of a controller FMU (--controller fmu:PATH.fmu)")
 
@@ -232,7 +232,6 @@ def _add_export_parsers(sub: argparse._SubParsersAction) -> None:
     """``cosim export-controller`` and ``cosim export-system``."""
     from cosim.controller_export import MODEL_NAMES
 
-    # Declared in full like build_parser's subcommands (alike in shape on purpose: own help).
     p = sub.add_parser("export-controller", help="a controller as an FMI 2.0 Co-Simulation "
                        "FMU (pythonfmu; needs Python with this package where it runs)")
     p.add_argument("--controller", required=True, choices=tuple(MODEL_NAMES))
@@ -260,8 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="cosim", description="RMCMPC quadrotor attitude control in FMI "
                      "co-simulation (Masuda and Uchiyama, Actuators 2024).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    # Each subcommand declares its options in full (alike in shape on purpose: defaults and
-    # help differ per command); the groups they share are the _add_*_options helpers.
+    # The groups of options several subcommands share are the _add_*_options helpers.
 
     run = sub.add_parser("run", help="one closed-loop run: indices, result.csv, run.json, "
                          "attitude.png")
@@ -307,7 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     campaign = sub.add_parser("campaign", help="a grid of seeds x conditions x controllers x "
                               "settings x plant variations on Dask (resumable); summary.md/csv")
     campaign.add_argument("spec", type=Path, metavar="SPEC.toml",
-                          help="campaign file (see README, examples/campaign.toml)")
+                          help="campaign file (docs/campaigns.md, examples/campaign.toml)")
     _add_cluster_options(campaign)
     campaign.add_argument("--out", type=Path, default=None, metavar="DIR",
                           help="output folder (default results/<campaign name>)")

@@ -63,7 +63,7 @@ class MCMPCConfig:
     deadline the controller samples what fits (:mod:`rmcmpc.anytime`).
     """
 
-    # Table 2's values, a field a line: the same shape as QuadrotorParams only (dataclass fields).
+    # Table 2's values
     dt: float = 0.002
     horizon: int = 100
     samples: int = 500

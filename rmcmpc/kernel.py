@@ -1,96 +1,31 @@
 """Compiled Monte Carlo rollouts of MCMPC and RMCMPC (numba).
 
-One kernel, :func:`rollout_costs`, serves both phases and both prediction
-models (one compiled specialisation per model and precision, each compiled on its
-first use and cached on disk):
+:func:`rollout_costs` costs every sampled input sequence of one sampling pass, for both
+phases and both prediction models: the nominal phase (Eq. 24: u = M + sigma e, error
+x - x_c with wrapped angles, cost z^T Q_n z + u^T R_n u) and the sliding-mode phase
+(Eq. 27: input u_n* + u_s, error x - x_n, W = S_n^T Q_s S_n). The cost sums i = 0..H-1
+over the state before the input v(k+i) is applied; x(k+H) is not costed; trajectories
+are never stored. :func:`elite_update` selects the elite and averages (Eqs. 25-26, 32).
 
-* nominal phase (MCMPC, Eq. 24): input u = M + sigma e, state error
-  z = x - x_c (angles wrapped to (-pi, pi]), cost z^T Q_n z + u^T R_n u;
-* sliding-mode phase (RMCMPC, Eq. 27): input u_n* + u_s with u_s = M_s + sigma e,
-  z = x - x_n (no wrapping), cost s^T Q_s s + u_s^T R_s u_s with s = S_n z,
-  i.e. z^T (S_n^T Q_s S_n) z, so the kernel takes W = S_n^T Q_s S_n.
+Samples run in blocks of :data:`LANES`, parallel over blocks (``prange``), a block's
+states structure-of-arrays in one scratch row per component, every inner loop over the
+lanes with no library calls, so LLVM vectorises it. A block's results depend on its own
+samples only: they do not depend on the thread count, and a pass computed as several
+launches over ranges of blocks (the anytime controller, :mod:`rmcmpc.anytime`) gives the
+same bits as one launch. sin/cos of the angles are propagated by rotation (:func:`_rot`)
+and 1 / cos theta by a division-free series (:func:`_recip`), exact within
+:data:`_ROT_MAX`; a block step outside it is recomputed with range-reduced functions.
+``dtype`` float32 runs states and stage costs in float32, each sample's cost Kahan-summed.
+``fastmath`` is limited to contraction, reciprocals and signed zeros, so NaN and inf
+propagate and are detected.
 
-Cost indexing (Eq. 24/27 as printed): J = sum_{i=0}^{H-1} z(k+i)^T W z(k+i)
-+ v(k+i)^T R v(k+i), where z(k+i) uses the state at k+i *before* the input
-v(k+i) is applied (i = 0 is the measured state itself); the state x(k+H) is
-not costed.
-
-Layout: samples are processed in blocks of :data:`LANES`, parallel over blocks
-(``prange``); each block keeps its states structure-of-arrays in one scratch
-row (component-major, lane-minor, :data:`ROW_STRIDES` apart) and every inner loop
-runs over the lanes with no library calls (polynomial sin/cos from
-:mod:`rmcmpc.sampling`), so LLVM vectorises it. In the rigid6 fast path each RK4
-stage is its own loop over the lanes (:func:`_rigid_step`), short enough that the
-core works on several lane vectors' chains at once. Each block first draws its
-i.i.d. normals from counters into its row of the float32 noise buffer
-(:func:`rmcmpc.sampling.fill_normals`); the
-elite update reads the elite samples' noise back from there. On AVX-512 CPUs
-:mod:`rmcmpc.vector_width` makes LLVM use 512-bit vectors (8 float64 lanes).
-The cost is accumulated in the loop (a short form when W couples each angle
-with its own rate only and R is diagonal, as Table 2's weights do);
-trajectories are never stored.
-
-Trigonometry: the rates need sin/cos of phi and theta at the four RK4 stages.
-Each block keeps sin/cos of its current angles; a stage's values are rotated
-from them by the stage's angle increment d (addition theorem with Taylor
-polynomials of sin d, cos d - 1, :func:`_rot`, no range reduction), and the
-next step's by the step's increment. The rotation is exact (< 2.5e-17; in float32,
-with shorter polynomials, to float32's rounding) for |d| <= :data:`_ROT_MAX`; each
-lane sums its squared increments, and a block step in which any lane exceeds
-_ROT_MAX^2 is recomputed with range-reduced sin/cos (:func:`_exact_rigid_step`, from a
-copy of the previous states). The rates
-also need 1 / cos theta at each stage: instead of a division (4 per step cost
-more than the rest of the step on the development machine), :func:`_recip` refines
-the step's reciprocal by a division-free series, exact while the stage's cosine
-is within 1/16 (relative) of the step's; that residual enters the same check.
-Which path a block takes depends on its own samples only, so the results do not
-depend on the thread count.
-
-Precision (``dtype``): the scratch buffer's type sets the precision of the fast
-path (states, RK4, rotations, stage costs): float64, or float32, where every
-constant and input is converted (:func:`_k`) so that no operation is promoted
-to float64, and each sample's cost is summed with Kahan compensation
-(:func:`_add_cost`). The fallback step runs in float64 in both, and the costs
-handed to the elite update are float64. In float32 each block's rollouts (not its
-draws) run with denormals flushed to zero (:func:`_flush_denormals`, x86 only; the
-thread's floating-point state is restored after the block): the series' highest terms
-underflow float32 near rest, and each denormal cost a microcode assist.
-
-Floating point: ``fastmath`` is limited to FMA contraction, reciprocal
-division and signed zeros, so NaN/inf propagate and are detected, and each
-sample's arithmetic does not depend on the thread that computes it.
-
-Threading: importing this module makes numba prefer its OpenMP threading layer
-(:data:`THREADING_LAYERS`; waking the workqueue layer's sleeping threads cost about
-0.1 ms a launch, which was a third of an RMCMPC step) and bounds how long OpenMP's
-idle threads spin (:data:`GOMP_SPINCOUNT`), unless the user chose a layer or an order
-(``NUMBA_THREADING_LAYER``, ``NUMBA_THREADING_LAYER_PRIORITY`` or
-``numba.config.THREADING_LAYER``). On a machine shared with other work, spinning
-threads compete with it: there use one thread or the workqueue layer. In a process
-forked after an OpenMP launch, where GNU OpenMP would abort, :func:`rollout_costs` runs
-its serial entry. The kernel runs with the GIL released for the whole call (``nogil``;
-numba already lets other threads run inside the parallel loop itself): where another
-Python thread of the process wakes often, as a Dask worker's event loop does, a step was
-otherwise slower (a ``paper-fit`` RMCMPC step took 9.0-9.7 ms in a Dask worker against
-7.1 ms alone, on 1 thread of an AMD EPYC (Zen 3); 6.8-6.9 ms with ``nogil``; where the
-time went is not pinned down, ``benchmarks/worker_step.py`` measures the effect). The
-workqueue layer must not be entered by two Python threads at once, so the sampling
-phases (:meth:`rmcmpc.phase.SamplingPhase.optimise`, the only caller of the kernel in
-the controllers) hold :data:`LAUNCH_LOCK` around their passes.
-Helpers are inlined, apart from the block functions of :func:`rollout_costs` and the
-RK4 points of :func:`predict`, which numba links into their callers' code: each on-disk
-cache entry stands alone.
-
-Compile time: the model is a constant of each compiled function (a closure variable of
-:func:`_block_costs` and :func:`_predictor`, so numba drops the other model's branches
-before it inlines and types them), and numba's parallel passes see only a short loop
-around one call (:func:`_rollouts`). A first float64 RMCMPC step in a fresh process with
-an empty cache took 36 s, and float32's first use 22 s more (96 and 81 s when every
-specialisation held both models' code and the parallel loop held the block's; AMD EPYC,
-Zen 5, at 3.1 GHz).
-
-Caching: numba's on-disk cache is keyed on this file only; after editing
-:mod:`rmcmpc.sampling` (inlined here), touch this file to force a recompile.
+Threading: importing this module prefers numba's OpenMP layer (:data:`THREADING_LAYERS`)
+with bounded spinning (:data:`GOMP_SPINCOUNT`) unless the user chose a layer; a process
+forked after OpenMP ran uses the serial entry. The kernel releases the GIL; callers hold
+:data:`LAUNCH_LOCK`. Each model is a constant of its compiled functions (one
+specialisation per model and precision, compiled on first use and cached on disk;
+numba's cache is keyed on this file only: touch it after editing :mod:`rmcmpc.sampling`).
+Measured speed and compile times are on the performance page (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -143,21 +78,11 @@ _SW = 39
 _EX = 42
 NROWS = 45
 ROW_STRIDES = {"float64": LANES + 8, "float32": LANES + 16}
-"""Elements from one scratch row to the next, by precision: rows 320 bytes apart in float64,
-192 in float32. Two constraints, both measured on the development machines:
-
-* each row starts on a 64-byte cache line (with :func:`buffers`' alignment): an AVX-512
-  load or store that straddles two lines costs about two; float32 rows 160 bytes apart
-  (half of them straddling) made a float32 pass 1.14x as long as rows 192 apart (AMD
-  EPYC, Zen 5);
-* no two rows of a block are a multiple of 4 KiB apart: with 256-byte float64 rows,
-  rows 16 apart were 4 KiB apart and a load from one waited on a pending store to the
-  other (4 KiB aliasing, the likely cause: the core matches addresses by their low 12
-  bits first); a rollout pass took 1.0-1.6x as long depending only on which rows the
-  stage values were given (AMD EPYC, Zen 3).
-
-No single stride does both in both precisions (64-byte multiples with no 4 KiB multiple
-below NROWS rows: an odd number of 64-byte lines), hence one per precision."""
+"""Elements from one scratch row to the next, by precision (320 bytes in float64, 192 in
+float32): each row starts on a 64-byte cache line (a vector load across two lines costs
+about two), and no two rows of a block are a multiple of 4 KiB apart (a load would wait
+on a store to the other row: 4 KiB aliasing). No one stride does both in both
+precisions, hence one per precision."""
 
 
 def row_stride(dtype: str) -> int:
@@ -198,8 +123,7 @@ zero (DAZ, bit 6)."""
 THREADING_LAYERS = ["omp", "workqueue", "tbb"]
 """numba's threading layers in the order tried (the first that loads is used) when the user
 has chosen neither a layer nor an order: OpenMP, whose threads spin briefly between
-launches, then the workqueue (its threads sleep, and waking them cost about 0.1 ms a
-launch on the development machine, 6 launches a step)."""
+launches, then the workqueue (its threads sleep, and waking them costs a launch more)."""
 
 GOMP_SPINCOUNT = "100000"
 """How long GNU OpenMP's idle threads spin before they sleep, unless the environment sets
@@ -710,11 +634,9 @@ def _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dt, ax, a
     _ROT_MAX2).
 
     Each RK4 stage is its own loop over the lanes, handing the next one its values
-    through the scratch rows. One stage's chain (rates, angle increment, rotation,
-    reciprocal) is long, and a whole step of a lane is more instructions than an AMD
-    Zen 3 core's reorder window holds: with the step in one loop the core worked on
-    about one lane vector at a time, with a stage to a loop on several (the same bits;
-    a float64 pass 0.8-0.9x as long there)."""
+    through the scratch rows: a whole step of a lane is more instructions than a core's
+    reorder window holds, and a stage to a loop lets it work on several lane vectors'
+    chains at once (the same bits)."""
     L = LANES
     RS = _row_stride(b)
     h = _k(dt, 0.5) * dt
@@ -1153,8 +1075,7 @@ def buffers(samples: int, horizon: int, dtype: str = "float64",
     horizon H (nbuf has room for the i.i.d. structure's ceil(3H / 2) pairs); the
     rollouts run in the precision of buf, ``dtype`` (float64 or float32). buf and nbuf
     start on a cache line (see :data:`ROW_STRIDES`; numpy's own arrays start 16 bytes
-    in, and the kernel's vectors then straddle lines: a float64 pass 1.15x as long on
-    an AMD EPYC, Zen 5)."""
+    in, and the kernel's vectors would then straddle lines)."""
     nb = n_blocks(samples)
     rows = 2 * pair_count(0, horizon)
     return (aligned_empty((nb, NROWS * row_stride(dtype)), dtype),

@@ -56,7 +56,6 @@ class NominalState:
 class RMCMPC(SamplingController):
     """Robust MCMPC; ``RMCMPC(RMCMPCConfig(...))``."""
 
-    # Every controller's header (name, config_type, config checked by the base): same shape only.
     name = "rmcmpc"
     config_type = RMCMPCConfig
 

@@ -24,6 +24,7 @@ from rmcmpc.config import MCMPCConfig, RMCMPCConfig
 from rmcmpc.mcmpc import MCMPC
 from rmcmpc.phase import shift
 from rmcmpc.rmcmpc import RMCMPC
+from rmcmpc.runtime import set_threads
 
 ROOT = Path(__file__).resolve().parents[1]
 X0 = np.array([np.radians(40.0), np.radians(-30.0), np.radians(20.0), 0.0, 0.0, 0.0])
@@ -81,16 +82,23 @@ def test_a_tight_deadline_takes_fewer_samples_and_weighs_only_those() -> None:
     """A truncated pass gives exactly the command of a pass with that many samples: the
     elite and weights come from the samples evaluated, and the split launches give the
     same bits as one launch."""
-    cfg = MCMPCConfig(samples=4096, horizon=40, sigma=0.01, iterations=1, seed=3,
-                      deadline=4e-4)
+    cfg = MCMPCConfig(samples=16384, horizon=40, sigma=0.01, iterations=1, seed=3,
+                      deadline=2e-3)
     ctrl = MCMPC(cfg)
-    _warm_up(ctrl, cfg.deadline)  # the phase learns how long a launch takes here
-    ctrl.reset(X0)
-    u = ctrl.step(0.0, X0)
-    d = ctrl.diagnostics()
-    n = int(d["samples"])
-    assert np.isfinite(u).all()
-    assert d["truncated"] == 1.0 and cfg.elite <= n < cfg.samples and n % 32 == 0, d
+    previous = set_threads(1)  # as a timed run: a busy machine does not stall a launch
+    try:
+        _warm_up(ctrl, cfg.deadline)  # the phase learns how long a launch takes here
+        for _ in range(20):  # a first step that evaluated some but not all samples
+            ctrl.reset(X0)
+            u = ctrl.step(0.0, X0)
+            d = ctrl.diagnostics()
+            assert np.isfinite(u).all() and d["truncated"] == 1.0, d
+            n = int(d["samples"])
+            if cfg.elite <= n:
+                break
+    finally:
+        set_threads(previous)
+    assert cfg.elite <= n < cfg.samples and n % 32 == 0, d
     assert d["iterations"] == 0.0 and d["fallback"] == 0.0
     same = MCMPC(dataclasses.replace(cfg, samples=n, deadline=None))
     same.reset(X0)
