@@ -133,7 +133,7 @@ def simulate(controller: str, condition: int, duration: float = 30.0, seed: int 
              plant: str | Path | None = None, plant_map: str | Path | None = None,
              controller_config: str | Path | None = None, *, step: float | None = None,
              plant_process: str | None = None, controller_map: str | Path | None = None,
-             **options: object) -> Result:
+             realtime: bool = False, rtf: float = 1.0, **options: object) -> Result:
     """Run ``controller`` on the paper's condition ``condition`` (1-8) and return the record.
 
     Parameters are those of ``cosim run``: ``controller`` is ``rmcmpc``,
@@ -144,8 +144,11 @@ def simulate(controller: str, condition: int, duration: float = 30.0, seed: int 
     ``controller_config``: a controller file (TOML); ``step``: the FMU's
     communication step [s] (default the control period); ``plant_process``:
     ``"isolated"`` or ``"inprocess"`` (default: isolated for a given ``plant``,
-    in-process for ours). ``options``: controller options by their flat names
-    (``samples=100``, ``horizon=20``, ``preset="paper-fit"``, ``J_xx=0.013``,
+    in-process for ours); ``realtime``: pace the loop on the wall clock, ``rtf``
+    times faster than real time (``cosim run --realtime --rtf F``; the kernel's
+    threads are this process's, see :func:`rmcmpc.runtime.set_threads`).
+    ``options``: controller options by their flat names (``samples=100``,
+    ``horizon=20``, ``preset="paper-fit"``, ``J_xx=0.013``, ``deadline=0.0015``,
     and the weight matrices, e.g. ``Q_n=[...]``), over the controller file.
 
     Raises ValueError, one line naming the argument, for a bad argument; a run
@@ -174,6 +177,9 @@ def simulate(controller: str, condition: int, duration: float = 30.0, seed: int 
     check_sampling_memory(config.sampling.samples, config.sampling.horizon)
     if step is not None:
         check_period(config.dt, step)
+    if not (isinstance(rtf, (int, float)) and not isinstance(rtf, bool) and rtf > 0
+            and rtf < float("inf")):
+        raise ValueError(f"rtf must be a positive real-time factor, got {rtf!r}")
     if plant is None:
         from plant_fmu.build import ensure_fmu
 
@@ -199,7 +205,7 @@ def simulate(controller: str, condition: int, duration: float = 30.0, seed: int 
                    out_dir=None, figure=False,
                    plant_map=None if plant_map is None else str(plant_map),
                    controller_map=None if controller_map is None else str(controller_map),
-                   plant_process=plant_process)
+                   plant_process=plant_process, realtime=bool(realtime), rtf=float(rtf))
     run = run_spec(spec)
     return Result(data=_structured(run), indices=run.indices().to_dict(),
                   config=config.to_dict(), run=run)

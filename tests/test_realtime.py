@@ -246,3 +246,15 @@ def test_the_exported_controller_takes_its_deadline() -> None:
     plain = controller_spec("mcmpc", 0, None, {"samples": 64, "horizon": 8})
     start = {v["name"]: v["start"] for v in plain["variables"] if v["kind"] == "parameter"}
     assert start["deadline"] == 0.0
+
+
+def test_simulate_takes_the_real_time_settings(quadrotor_fmu: Path) -> None:
+    import cosim
+
+    r = cosim.simulate("lqr", 2, duration=0.2, plant=quadrotor_fmu, plant_process="inprocess",
+                       realtime=True, rtf=2.0, deadline=1e-3)
+    assert set(REALTIME_COLUMNS) <= set(r.data.dtype.names)
+    assert np.all(r.data["deadline_s"][:100] == 1e-3)
+    assert r.run.realtime["paced"] and r.run.realtime["loop_wall_s"] >= 0.1 * 0.999
+    with pytest.raises(ValueError, match="rtf"):
+        cosim.simulate("lqr", 2, duration=0.2, plant=quadrotor_fmu, rtf=0.0)
