@@ -239,15 +239,18 @@ def run_closed_loop(
             p0 = perf()
             plant.write(command[k], dist[k])
             rows = k + 1
+            waited = 0.0  # in the held sub-steps' waits: not the master's own time
             for j in range(n_sub):  # the command and disturbance held over dt
                 if pacer is not None and j > 0:
+                    w0 = perf()
                     late = max(late, pacer.wait(k * n_sub + j))
+                    waited += perf() - w0
                 plant.do_step(t_now + j * h, h)
             y = plant.read()
-            plant_time += perf() - p0
+            plant_time += perf() - p0 - waited
             if record is not None:
                 record.put(k, diag, step_deadline, c1 - c0, late)
-                share.add(perf() - row0 - (c1 - c0))
+                share.add(perf() - row0 - (c1 - c0) - waited)
             if progress is not None and rows - reported >= PROGRESS_EVERY:
                 progress(rows - reported)
                 reported = rows
