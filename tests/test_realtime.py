@@ -175,7 +175,7 @@ def test_a_paced_run_lasts_its_schedule(quadrotor_fmu: Path, rtf: float,
     assert wall * 0.999 <= rt["loop_wall_s"] <= wall * 1.5, rt
     assert rt["schedule_s"] == pytest.approx(wall)
     assert rt["steps"] == 200 and rt["deadline_rule"].startswith("the period")
-    assert 0 < rt["deadline_s"] < 0.002 / rtf
+    assert 0.25 * 0.002 / rtf < rt["deadline_s"] < 0.002 / rtf  # the sub-steps' waits excluded
     # the same trajectory as the unpaced run: pacing changes when, not what
     free = run_spec(dataclasses.replace(spec, realtime=False))
     np.testing.assert_array_equal(result.outputs, free.outputs)
