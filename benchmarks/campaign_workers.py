@@ -24,7 +24,9 @@ from pathlib import Path
 import numpy as np
 from machine import cpu_model, loadavg  # (this folder is on the path)
 
-from cosim.campaign import expand, parse_campaign, run_campaign
+from cosim.campaign.grid import expand
+from cosim.campaign.run import run_campaign
+from cosim.campaign.spec import parse_campaign
 from plant_fmu.build import ensure_fmu
 
 

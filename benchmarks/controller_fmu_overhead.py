@@ -2,7 +2,7 @@
 
 Runs the same closed loop (our plant FMU, condition 2) with the native
 controller and with its exported FMU driven through
-:class:`cosim.controller_fmu.FmuController`, and prints the controller's
+:class:`cosim.fmi.controller.FmuController`, and prints the controller's
 median compute time per step (the master times ``controller.step``) and the
 difference: the FMI round trip (fmi2SetReal, fmi2DoStep, fmi2GetReal through
 pythonfmu's embedded Python) per step. Both are stepped in turn on the same
@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 from machine import cpu_model  # noqa: E402  (this folder is on the path)
 
-from cosim.controller_export import export_controller
-from cosim.controller_fmu import FmuController
 from cosim.controllers import make_controller
+from cosim.fmi.controller import FmuController
+from cosim.fmi.export import export_controller
 from cosim.master import run_closed_loop
-from cosim.plant import FmuPlant
+from cosim.plant.fmu import FmuPlant
 from cosim.scenario import condition
 from plant_fmu.build import ensure_fmu
 from rmcmpc.interface import Controller, Target, zero_target

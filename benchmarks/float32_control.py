@@ -56,7 +56,7 @@ def _run(job: tuple[str, str, int, int, float, str]) -> tuple[tuple, dict[str, n
 
     numba.set_num_threads(1)
     from cosim.master import run_closed_loop
-    from cosim.plant import FmuPlant
+    from cosim.plant.fmu import FmuPlant
     from cosim.scenario import InitialState, condition
     from rmcmpc.config import MCMPCConfig, RMCMPCConfig, apply_preset
     from rmcmpc.mcmpc import MCMPC

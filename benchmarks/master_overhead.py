@@ -17,7 +17,7 @@ import argparse
 import numpy as np
 
 from cosim.master import run_closed_loop
-from cosim.plant import FmuPlant
+from cosim.plant.fmu import FmuPlant
 from cosim.scenario import condition
 from plant_fmu.build import ensure_fmu
 from rmcmpc.interface import Controller, Target, zero_target

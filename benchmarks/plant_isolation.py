@@ -1,8 +1,8 @@
 """Per-step cost of plant isolation: the plant FMU in a worker process against in-process.
 
 Runs the project's plant FMU for N steps with a cheap PD controller
-(benchmarks/master_overhead.py), alternately in-process (cosim.plant.FmuPlant)
-and isolated (cosim.plant_process.IsolatedPlant: one pipe round trip per
+(benchmarks/master_overhead.py), alternately in-process (cosim.plant.fmu.FmuPlant)
+and isolated (cosim.plant.isolation.IsolatedPlant: one pipe round trip per
 step), in one invocation, and prints the plant's per-step wall time (write,
 doStep, read, and for the isolated plant the round trip) of each, the
 difference and the CPU model. With ``--hang S``, it also times ``cosim run``
@@ -27,8 +27,8 @@ from machine import cpu_model  # noqa: E402  (this folder is on the path)
 from master_overhead import CheapPD
 
 from cosim.master import run_closed_loop
-from cosim.plant import FmuPlant
-from cosim.plant_process import IsolatedPlant
+from cosim.plant.fmu import FmuPlant
+from cosim.plant.isolation import IsolatedPlant
 from cosim.scenario import condition
 from plant_fmu.build import ensure_fmu
 

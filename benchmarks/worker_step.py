@@ -6,7 +6,7 @@ Usage::
                                      [--warmup 20] [--samples 500] [--horizon 100]
 
 ``cosim table`` and ``cosim campaign`` run each closed loop as a task in a Dask worker
-(:func:`cosim.executor.local_cluster`: one process per core, one kernel thread), whose
+(:func:`cosim.campaign.executor.local_cluster`: one process per core, one kernel thread), whose
 event loop thread shares the process with the controller. This measures the median wall
 time of a ``paper-fit``-sized step (I = 3, float64, the rigid6 model in the loop, 1 kernel
 thread) in a plain process (spawned, no other threads) and in a worker of such a cluster,
@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     from dask.distributed import Client
 
-    from cosim.executor import local_cluster
+    from cosim.campaign.executor import local_cluster
 
     cpu = cpu_model()
     print(f"CPU: {cpu}; load average {loadavg()}")

@@ -5,7 +5,7 @@ From Python, one call runs an experiment: :func:`cosim.simulate` returns a
 ``import cosim`` stays light (no fmpy, numba or matplotlib).
 
 * :mod:`cosim.api`: :func:`simulate` and :class:`Result`.
-* :mod:`cosim.plant`: the plant FMU, loaded and stepped through fmpy.
+* :mod:`cosim.plant.fmu`: the plant FMU, loaded and stepped through fmpy.
 * :mod:`cosim.scenario`: disturbances, targets, initial states and the
   paper's conditions 1-8.
 * :mod:`cosim.master`: the co-simulation master (``run_closed_loop``).
@@ -18,10 +18,10 @@ From Python, one call runs an experiment: :func:`cosim.simulate` returns a
   file (TOML) and its validation.
 * :mod:`cosim.controllers`: the registry of controller names and
   ``make_controller(name, config, seed)``.
-* :mod:`cosim.campaign`: campaigns on Dask; the file, the grid, the run
-  folders, the executor and the summaries are :mod:`cosim.campaign_file`,
-  :mod:`cosim.campaign_grid`, :mod:`cosim.run_store`, :mod:`cosim.executor`
-  and :mod:`cosim.campaign_summary`.
+* :mod:`cosim.campaign.run`: campaigns on Dask; the file, the grid, the run
+  folders, the executor and the summaries are :mod:`cosim.campaign.spec`,
+  :mod:`cosim.campaign.grid`, :mod:`cosim.campaign.store`, :mod:`cosim.campaign.executor`
+  and :mod:`cosim.campaign.summary`.
 * :mod:`cosim.cli`: the ``cosim`` command line; :mod:`cosim.cli_parser`: its arguments.
 """
 

@@ -106,9 +106,9 @@ def _config(controller: str, controller_config: str | Path | None,
     option the controller does not use or a bad value raises ValueError naming it.
     """
     from cosim.controller_config import FLAGS, build_config, load_controller_config, nest
-    from cosim.controller_fmu import is_fmu_controller
     from cosim.controllers import unused_options
-    from cosim.names import did_you_mean
+    from cosim.fmi.controller import is_fmu_controller
+    from cosim.plant.names import did_you_mean
 
     checked: dict[str, object] = {}
     for name, value in flat.items():
@@ -156,11 +156,11 @@ def simulate(controller: str, condition: int, duration: float = 30.0, seed: int 
     ``complete`` False and its ``error``.
     """
     from cosim.controller_config import check_period
-    from cosim.controller_fmu import is_fmu_controller
     from cosim.controllers import CONTROLLERS
     from cosim.experiment import RunSpec, run_spec
-    from cosim.plant import FmuPlant
-    from cosim.plant_map import PlantMap
+    from cosim.fmi.controller import is_fmu_controller
+    from cosim.plant.fmu import FmuPlant
+    from cosim.plant.maps import PlantMap
     from cosim.preflight import check_run_memory, check_sampling_memory
     from cosim.scenario import CONDITION_NUMBERS
     from cosim.scenario import condition as make_condition

@@ -27,7 +27,7 @@ from cosim.cli_parser import (
     build_parser,
 )
 from cosim.controller_config import ConfigError, options
-from cosim.controller_fmu import controller_label, is_fmu_controller
+from cosim.fmi.controller import controller_label, is_fmu_controller
 
 if TYPE_CHECKING:
     from cosim.controller_config import ControllerConfig
@@ -122,9 +122,9 @@ def _controller_config(args: argparse.Namespace, names: Sequence[str]) -> Contro
 def _check_controller(name: str, config: ControllerConfig, seed: int,
                       step: float | None, controller_map: Path | None = None) -> None:
     from cosim.controller_config import check_period
-    from cosim.controller_fmu import load_fmu_controller
     from cosim.controllers import make_controller
-    from cosim.plant import PlantLoadError
+    from cosim.fmi.controller import load_fmu_controller
+    from cosim.plant.fmu import PlantLoadError
 
     if is_fmu_controller(name):  # a controller FMU takes no options but dt (see [start])
         try:
@@ -145,10 +145,10 @@ def _check_plant(plant: Path, plant_map: Path | None = None,
                  config: ControllerConfig | None = None, step: float | None = None,
                  controller_map: Path | None = None) -> None:
     """Load the plant (and its map) and check it serves every controller x condition."""
-    from cosim.controller_fmu import load_fmu_controller
     from cosim.controllers import make_controller
-    from cosim.plant import FmuPlant, PlantLoadError, unsafe_zip_entries
-    from cosim.plant_map import PlantMap
+    from cosim.fmi.controller import load_fmu_controller
+    from cosim.plant.fmu import FmuPlant, PlantLoadError, unsafe_zip_entries
+    from cosim.plant.maps import PlantMap
     from cosim.scenario import condition
 
     try:
@@ -299,10 +299,10 @@ def cmd_table(args: argparse.Namespace) -> int:
                 **isolation_kwargs(args))  # type: ignore[arg-type]
         for c in args.conditions for ctrl in args.controllers for s in seeds
     ]
-    from cosim.campaign_file import CampaignError
-    from cosim.campaign_grid import CampaignRun
-    from cosim.executor import execute_runs
-    from cosim.run_store import RunOutcome
+    from cosim.campaign.executor import execute_runs
+    from cosim.campaign.grid import CampaignRun
+    from cosim.campaign.spec import CampaignError
+    from cosim.campaign.store import RunOutcome
 
     def show(o: RunOutcome) -> None:
         line = (_record_line(o.record, o.resumed) if o.record is not None
@@ -352,8 +352,8 @@ def cmd_build_plant(args: argparse.Namespace) -> int:
 
 def cmd_inspect(args: argparse.Namespace) -> int:
     """``cosim inspect FILE.fmu``: identity, variables and a suggested plant map."""
-    from cosim.fmu_inspect import inspect_fmu
-    from cosim.plant import PlantLoadError
+    from cosim.plant.fmu import PlantLoadError
+    from cosim.plant.inspection import inspect_fmu
 
     try:
         print(inspect_fmu(args.fmu), end="")
@@ -380,15 +380,15 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    """``cosim identify PLANT.fmu``: see :mod:`cosim.identify`.
+    """``cosim identify PLANT.fmu``: see :mod:`cosim.plant.identify`.
 
     Exit 0: identified, the TOML written to ``--out`` or printed; 1: refused
     (the plant is not this kind of vehicle, or it failed in an experiment);
     2: bad arguments or files.
     """
-    from cosim.identify import IdentificationError, identify, write_model
-    from cosim.plant import FmuPlant, PlantRuntimeError
-    from cosim.plant_map import PlantMap
+    from cosim.plant.fmu import FmuPlant, PlantRuntimeError
+    from cosim.plant.identify import IdentificationError, identify, write_model
+    from cosim.plant.maps import PlantMap
 
     out = args.out
     if out is not None and (out.is_dir() or not out.parent.is_dir()):
@@ -417,9 +417,9 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
-    """``cosim campaign SPEC.toml``: see :func:`cosim.campaign.campaign_command`."""
-    from cosim.campaign import campaign_command
-    from cosim.campaign_file import CampaignError
+    """``cosim campaign SPEC.toml``: see :func:`cosim.campaign.run.campaign_command`."""
+    from cosim.campaign.run import campaign_command
+    from cosim.campaign.spec import CampaignError
 
     try:
         return campaign_command(args.spec, scheduler=args.scheduler, workers=args.workers,
@@ -429,9 +429,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
 
 def cmd_export_controller(args: argparse.Namespace) -> int:
-    """``cosim export-controller``: write the FMU (:mod:`cosim.controller_export`), print
+    """``cosim export-controller``: write the FMU (:mod:`cosim.fmi.export`), print
     its path."""
-    from cosim.controller_export import ExportError, export_controller
+    from cosim.fmi.export import ExportError, export_controller
 
     _controller_config(args, [args.controller])  # flags and file checked: one line, exit 2
     try:
@@ -445,10 +445,10 @@ def cmd_export_controller(args: argparse.Namespace) -> int:
 
 
 def cmd_export_system(args: argparse.Namespace) -> int:
-    """``cosim export-system``: write the SSP package (:mod:`cosim.fmi_system`), print its
+    """``cosim export-system``: write the SSP package (:mod:`cosim.fmi.system`), print its
     path."""
-    from cosim.fmi_system import PairError, export_system, system_pair
-    from cosim.plant import PlantLoadError
+    from cosim.fmi.system import PairError, export_system, system_pair
+    from cosim.plant.fmu import PlantLoadError
     from cosim.scenario import condition
     from plant_fmu.build import ensure_fmu
 
@@ -490,7 +490,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("cosim: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:
-        from cosim.plant import PlantLoadError
+        from cosim.plant.fmu import PlantLoadError
         from plant_fmu.build import BuildError
 
         if isinstance(exc, PlantLoadError):

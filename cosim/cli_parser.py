@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from cosim.controller_config import AUTO, ConfigError, Option, options
-from cosim.controller_fmu import is_fmu_controller
 from cosim.controllers import controller_names
+from cosim.fmi.controller import is_fmu_controller
 from cosim.scenario import CONDITION_NUMBERS, parse_condition_list
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -163,7 +163,7 @@ def _add_controller_options(p: argparse.ArgumentParser) -> None:
 
 
 def _add_isolation_options(p: argparse.ArgumentParser) -> None:
-    from cosim.plant_process import DEFAULT_STEP_TIMEOUT, PLANT_PROCESS_MODES
+    from cosim.plant.isolation import DEFAULT_STEP_TIMEOUT, PLANT_PROCESS_MODES
 
     g = p.add_argument_group("plant isolation")
     g.add_argument("--plant-process", choices=PLANT_PROCESS_MODES, default=None,
@@ -210,7 +210,7 @@ def _add_plant_option(p: argparse.ArgumentParser) -> None:
 
 
 def _add_identify_parser(sub: argparse._SubParsersAction) -> None:
-    from cosim.identify import MODEL_CHOICES
+    from cosim.plant.identify import MODEL_CHOICES
 
     p = sub.add_parser("identify", help="fit the prediction model (inertias, actuator lag) to a "
                        "plant FMU; write a controller-file [model] table")
@@ -230,7 +230,7 @@ def _add_identify_parser(sub: argparse._SubParsersAction) -> None:
 
 def _add_export_parsers(sub: argparse._SubParsersAction) -> None:
     """``cosim export-controller`` and ``cosim export-system``."""
-    from cosim.controller_export import MODEL_NAMES
+    from cosim.fmi.export import MODEL_NAMES
 
     p = sub.add_parser("export-controller", help="a controller as an FMI 2.0 Co-Simulation "
                        "FMU (pythonfmu; needs Python with this package where it runs)")

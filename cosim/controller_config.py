@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.names import did_you_mean
+from cosim.plant.names import did_you_mean
 from cosim.scenario import PAPER_DISTURBANCE
 from rmcmpc import validate as v
 from rmcmpc.baselines.common import check_sliding_matrix, lqr_q_default, lqr_r_default

@@ -1,7 +1,7 @@
 """One experiment run: a picklable :class:`RunSpec` built into a controller and a plant.
 
 :func:`run_spec` builds the controller (:func:`cosim.controllers.make_controller`,
-or a controller FMU), opens the plant (:func:`cosim.plant_process.open_plant`,
+or a controller FMU), opens the plant (:func:`cosim.plant.isolation.open_plant`,
 with the run's start values), scales the condition's disturbance for a plant
 variation, runs the closed loop (:func:`cosim.master.run_closed_loop`, which
 holds the command over the control period when the FMU's communication step is
@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from cosim.controller_config import ControllerConfig, check_period
-from cosim.controller_fmu import is_fmu_controller, load_fmu_controller
 from cosim.controllers import make_controller
+from cosim.fmi.controller import is_fmu_controller, load_fmu_controller
 from cosim.master import run_closed_loop
-from cosim.plant_process import DEFAULT_STEP_TIMEOUT, open_plant
+from cosim.plant.isolation import DEFAULT_STEP_TIMEOUT, open_plant
 from cosim.results import RunRecord, RunResult, save_result
 from cosim.scenario import Condition, condition
 from rmcmpc.interface import Controller
@@ -39,7 +39,7 @@ class RunSpec:
     [s], None for the control period (the control period must be a multiple
     of it; the command is held over the control period); ``plant``: path of
     the FMU, run in its own process or in this one by ``plant_process`` (see
-    :func:`cosim.plant_process.open_plant`) with ``step_timeout`` [s];
+    :func:`cosim.plant.isolation.open_plant`) with ``step_timeout`` [s];
     ``out_dir``: where to save ``result.csv``, ``run.json`` and (with
     ``figure``) ``attitude.png``, or None to save nothing.
 
@@ -90,7 +90,7 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     cond = condition(spec.condition)
     if spec.disturbance_scale != 1.0:
         cond = _scale_disturbance(cond, spec.disturbance_scale)
-    if is_fmu_controller(spec.controller):  # fmu:PATH.fmu, see cosim.controller_fmu
+    if is_fmu_controller(spec.controller):  # fmu:PATH.fmu, see cosim.fmi.controller
         ctrl: Controller = load_fmu_controller(spec.controller, spec.controller_map, dt=spec.dt,
                                                seed=spec.seed)
     else:

@@ -27,7 +27,7 @@ After the last step the outputs at t_N are read and recorded as a final
 state row (no command). The indices of method.md section 6 are computed over the
 N control rows only (15,000 for the paper's 30 s at 2 ms).
 
-A run that fails (:class:`cosim.plant.PlantRuntimeError`,
+A run that fails (:class:`cosim.plant.fmu.PlantRuntimeError`,
 :class:`rmcmpc.interface.ControllerError`) or is interrupted (Ctrl-C) keeps
 every row recorded so far and returns with ``complete=False`` and ``error``
 (what happened, at which time). A control row is kept once its command has
@@ -36,8 +36,8 @@ command followed, they become the final state row. A Ctrl-C that lands inside
 the plant's step is an interrupt even when the plant reports it as its own
 failure (a pythonfmu plant returns fmi2Fatal); a native in-process step
 cannot be interrupted, the Ctrl-C takes effect when it returns (an isolated
-plant, :mod:`cosim.plant_process`, is interrupted at once). Start values the
-FMU refuses at initialisation are bad input (:func:`cosim.plant.start_refusal`).
+plant, :mod:`cosim.plant.isolation`, is interrupted at once). Start values the
+FMU refuses at initialisation are bad input (:func:`cosim.plant.fmu.start_refusal`).
 
 One whole experiment run (build controller and plant, run, save, plot) is
 :mod:`cosim.experiment`.
@@ -55,7 +55,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from cosim.plant import Plant, PlantRuntimeError, start_refusal
+from cosim.plant.fmu import Plant, PlantRuntimeError, start_refusal
 from cosim.preflight import check_run_memory
 from cosim.realtime.pacer import Pacer
 from cosim.realtime.record import StepRecord, summarise
@@ -129,7 +129,7 @@ def run_closed_loop(
     master's share); ``realtime``:
     pace the loop on the wall clock, ``rtf`` times faster than real time. The
     plant instance is started here and closed before returning. Raises
-    ValueError for bad arguments and :class:`cosim.plant.PlantLoadError` when
+    ValueError for bad arguments and :class:`cosim.plant.fmu.PlantLoadError` when
     the plant cannot serve this controller and condition; run-time failures are
     returned, not raised.
     """

@@ -11,7 +11,7 @@ compares both with our master (``cosim run``) for the same controller, seed
 and condition. libcosim exchanges values after every step (Jacobi), so the
 controller's command reaches the plant one step later than in ``cosim run``;
 the comparison runs our master with that one step of delay
-(:class:`cosim.fmi_system.OneStepDelay`) and also shows the plain difference.
+(:class:`cosim.fmi.system.OneStepDelay`) and also shows the plain difference.
 Needs the test extra (libcosimpy, pythonfmu): pip install -e ".[test]".
 """
 
@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.controller_export import MODEL_NAMES, export_controller
 from cosim.controllers import make_controller
-from cosim.fmi_system import OneStepDelay, export_system, run_libcosim, run_ssp, system_pair
+from cosim.fmi.export import MODEL_NAMES, export_controller
+from cosim.fmi.system import OneStepDelay, export_system, run_libcosim, run_ssp, system_pair
 from cosim.master import run_closed_loop
-from cosim.plant import FmuPlant
+from cosim.plant.fmu import FmuPlant
 from cosim.scenario import condition
 from plant_fmu.build import ensure_fmu
 

@@ -38,10 +38,10 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from third_party.fmus import MAPS, build_plant  # noqa: E402
 
-from cosim.identify import identify, write_model  # noqa: E402
 from cosim.master import run_closed_loop  # noqa: E402
-from cosim.plant import FmuPlant  # noqa: E402
-from cosim.plant_map import PlantMap  # noqa: E402
+from cosim.plant.fmu import FmuPlant  # noqa: E402
+from cosim.plant.identify import identify, write_model  # noqa: E402
+from cosim.plant.maps import PlantMap  # noqa: E402
 from cosim.results import save_result  # noqa: E402
 from cosim.scenario import condition  # noqa: E402
 from rmcmpc.baselines.ismc import ISMC, ISMCConfig  # noqa: E402

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cosim.master import run_closed_loop
-from cosim.plant import FmuPlant
+from cosim.plant.fmu import FmuPlant
 from cosim.scenario import condition
 from rmcmpc.baselines.ismc import ISMC
 from rmcmpc.baselines.lqr import LQR

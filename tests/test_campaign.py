@@ -19,21 +19,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.campaign import run_campaign
-from cosim.campaign_file import CampaignError, load_campaign, parse_campaign
-from cosim.campaign_grid import expand
-from cosim.campaign_summary import SUMMARY_CSV, SUMMARY_MD
-from cosim.controller_config import ControllerConfig
-from cosim.executor import (
+from cosim.campaign.executor import (
     RUN_TASK,
     cluster_size,
     execute_runs,
     expected_cost,
     longest_first,
 )
+from cosim.campaign.grid import expand
+from cosim.campaign.run import run_campaign
+from cosim.campaign.spec import CampaignError, load_campaign, parse_campaign
+from cosim.campaign.store import FAILED_JSON, SPEC_JSON
+from cosim.campaign.summary import SUMMARY_CSV, SUMMARY_MD
+from cosim.controller_config import ControllerConfig
 from cosim.experiment import run_spec
 from cosim.results import RESULT_CSV, RUN_JSON
-from cosim.run_store import FAILED_JSON, SPEC_JSON
 
 TINY = {"samples": 32, "horizon": 8}
 
@@ -129,7 +129,7 @@ def test_campaign_file_errors_are_one_clear_line(doc: dict, needle: str) -> None
 
 
 def test_controller_file_inline_tables_and_matrices(tmp_path: Path, quadrotor_fmu: Path) -> None:
-    from cosim.run_store import check_existing, spec_document
+    from cosim.campaign.store import check_existing, spec_document
 
     vehicle = tmp_path / "vehicle.toml"
     vehicle.write_text("[model]\nJ_xx = 0.013\n[sampling]\nsamples = 64\n")
@@ -437,7 +437,7 @@ def compile_in_worker():
 if __name__ == "__main__":
     import os
     from dask.distributed import Client
-    from cosim.executor import local_cluster
+    from cosim.campaign.executor import local_cluster
 
     before = os.environ.get("NUMBA_NUM_THREADS")
     cluster = local_cluster(1, 1)

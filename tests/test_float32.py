@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cosim.master import run_closed_loop
-from cosim.plant import FmuPlant
+from cosim.plant.fmu import FmuPlant
 from cosim.scenario import condition
 from rmcmpc.config import ConfigError, MCMPCConfig, RMCMPCConfig
 from rmcmpc.mcmpc import MCMPC

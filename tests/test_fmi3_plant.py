@@ -1,4 +1,4 @@
-"""FMI 3.0 Co-Simulation plants in the master (cosim.plant, cosim.fmu_inspect, the CLI).
+"""FMI 3.0 Co-Simulation plants in the master (cosim.plant.fmu, cosim.plant.inspection, the CLI).
 
 The FMI 3.0 build of our plant (``quadrotor_fmu3``) against the FMI 2.0 build
 (``quadrotor_fmu``): the closed loop gives the same result to the last bit
@@ -20,10 +20,10 @@ from third_party.fmus import broken_copy, sub
 
 from cosim.cli import main
 from cosim.controllers import make_controller
-from cosim.fmu_inspect import SUGGESTION_HEADER, inspect_fmu
 from cosim.master import run_closed_loop
-from cosim.plant import FmuPlant, PlantLoadError, PlantRuntimeError
-from cosim.plant_map import PlantMap
+from cosim.plant.fmu import FmuPlant, PlantLoadError, PlantRuntimeError
+from cosim.plant.inspection import SUGGESTION_HEADER, inspect_fmu
+from cosim.plant.maps import PlantMap
 from cosim.results import RESULT_CSV
 from cosim.scenario import condition
 
@@ -115,9 +115,9 @@ def test_closed_loop_equals_fmi2_with_start_values(
 def test_table_and_campaign_take_an_fmi3_plant(
     fmus: dict[int, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from cosim.campaign import run_campaign
-    from cosim.campaign_file import parse_campaign
-    from cosim.campaign_grid import expand
+    from cosim.campaign.grid import expand
+    from cosim.campaign.run import run_campaign
+    from cosim.campaign.spec import parse_campaign
     from cosim.experiment import run_spec
 
     tables = cli_per_build(fmus, tmp_path, ["table", "--conditions", "1", "--controllers", "lqr",

@@ -14,12 +14,12 @@ import pytest
 from third_party.fmus import PD_MAP, build_pd_controller
 
 from cosim.cli import main
-from cosim.controller_export import export_controller
-from cosim.controller_fmu import ControllerMap, FmuController
 from cosim.controllers import make_controller
-from cosim.fmi_system import OneStepDelay, run_libcosim, run_ssp, system_pair
+from cosim.fmi.controller import ControllerMap, FmuController
+from cosim.fmi.export import export_controller
+from cosim.fmi.system import OneStepDelay, run_libcosim, run_ssp, system_pair
 from cosim.master import run_closed_loop
-from cosim.plant import FmuPlant
+from cosim.plant.fmu import FmuPlant
 from cosim.scenario import condition
 
 SMALL = {"samples": 20, "horizon": 8}  # a short RMCMPC: the kernel's cost is not the point here

@@ -1,4 +1,4 @@
-"""``cosim identify``: the prediction model fitted to a plant FMU (cosim.identify).
+"""``cosim identify``: the prediction model fitted to a plant FMU (cosim.plant.identify).
 
 * Our FMU: Table 2 recovered to 1e-4 relative (the experiments restore the
   saved FMU state, and that gives what fresh instances give).
@@ -22,14 +22,14 @@ import pytest
 from third_party.fmus import MAPS, build_plant
 
 from cosim.cli import main
-from cosim.identify import (
+from cosim.plant.fmu import FmuPlant, PlantRuntimeError
+from cosim.plant.identify import (
     IdentificationError,
     excitation_experiments,
     identify,
     run_experiments,
 )
-from cosim.plant import FmuPlant, PlantRuntimeError
-from cosim.plant_map import PlantMap
+from cosim.plant.maps import PlantMap
 from rmcmpc.models import QuadrotorParams
 
 TABLE2 = QuadrotorParams()

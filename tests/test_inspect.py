@@ -1,4 +1,4 @@
-"""``cosim inspect``: the FMU report and the suggested plant map (cosim.fmu_inspect)."""
+"""``cosim inspect``: the FMU report and the suggested plant map (cosim.plant.inspection)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 from third_party.fmus import MAPS, broken_copy, build_all, sub
 
-from cosim.fmu_inspect import SUGGESTION_HEADER, inspect_fmu
-from cosim.plant import FmuPlant, PlantLoadError
-from cosim.plant_map import PlantMap
+from cosim.plant.fmu import FmuPlant, PlantLoadError
+from cosim.plant.inspection import SUGGESTION_HEADER, inspect_fmu
+from cosim.plant.maps import PlantMap
 
 
 @pytest.fixture(scope="module")

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from cosim.campaign_grid import CampaignRun
-from cosim.executor import execute_runs
+from cosim.campaign.executor import execute_runs
+from cosim.campaign.grid import CampaignRun
+from cosim.campaign.store import RunOutcome, run_status
 from cosim.experiment import RunSpec
-from cosim.run_store import RunOutcome, run_status
 
 
 @pytest.fixture(scope="module")

@@ -8,16 +8,25 @@ from pathlib import Path
 COSIM = Path(__file__).resolve().parents[1] / "cosim"
 
 
+def _name(path: Path) -> str:
+    """``plant.fmu`` for cosim/plant/fmu.py, ``plant`` for cosim/plant/__init__.py."""
+    parts = path.relative_to(COSIM).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
 def _imports(path: Path, modules: set[str]) -> set[str]:
-    """The cosim modules ``path`` imports anywhere (top level, functions, TYPE_CHECKING)."""
+    """The cosim modules ``path`` imports anywhere (top level, functions, TYPE_CHECKING),
+    by dotted name below ``cosim``."""
     out: set[str] = set()
     for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom) and node.module == "cosim":
-            out |= {a.name for a in node.names}
-        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("cosim."):
-            out.add(node.module.split(".")[1])  # type: ignore[union-attr]
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("cosim"):
+            base = node.module.removeprefix("cosim").lstrip(".")  # type: ignore[union-attr]
+            for a in node.names:  # "from cosim.plant import names" names a module
+                sub = f"{base}.{a.name}" if base else a.name
+                out.add(sub if sub in modules else base)
         elif isinstance(node, ast.Import):
-            out |= {a.name.split(".")[1] for a in node.names if a.name.startswith("cosim.")}
+            out |= {a.name.removeprefix("cosim.") for a in node.names
+                    if a.name.startswith("cosim.")}
     return out & modules
 
 
@@ -47,7 +56,15 @@ def test_circle_finder_finds_a_circle() -> None:
 
 
 def test_no_import_circle_in_cosim() -> None:
-    files = {p.stem: p for p in COSIM.glob("*.py") if p.stem != "__init__"}
+    files = {_name(p): p for p in COSIM.rglob("*.py") if p.stem != "__init__"}
     graph = {m: _imports(p, set(files)) - {m} for m, p in files.items()}
-    assert graph["experiment"] >= {"master"}  # the graph is read, not empty
+    assert graph["experiment"] >= {"master", "plant.isolation"}  # the graph is read
+    assert graph["plant.maps"] >= {"plant.names"}
     assert _circle(graph) is None, " -> ".join(_circle(graph) or [])
+
+
+def test_cosim_top_level_is_small_and_the_rest_in_packages_by_job() -> None:
+    top = sorted(p.name for p in COSIM.glob("*.py"))
+    assert len(top) <= 16, top
+    for package in ("plant", "campaign", "fmi", "realtime"):
+        assert (COSIM / package / "__init__.py").is_file(), package

@@ -19,7 +19,7 @@ import pytest
 from cosim.controller_config import build_config, nest
 from cosim.experiment import RunSpec, run_one
 from cosim.master import run_closed_loop
-from cosim.plant import FmuPlant
+from cosim.plant.fmu import FmuPlant
 from cosim.results import RunRecord, load_result, save_result
 from cosim.scenario import Condition, ConstantDisturbance, InitialState, ZeroTarget, condition
 from rmcmpc.interface import Controller, ControllerError, Target, zero_target

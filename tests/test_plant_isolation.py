@@ -21,8 +21,8 @@ from third_party.fmus import MAPS, build_plant
 
 from cosim.controllers import make_controller
 from cosim.master import run_closed_loop
-from cosim.plant import FmuPlant
-from cosim.plant_process import IsolatedPlant, describe_exit, open_plant
+from cosim.plant.fmu import FmuPlant
+from cosim.plant.isolation import IsolatedPlant, describe_exit, open_plant
 from cosim.scenario import condition
 
 TIMEOUT = 1.0  # [s] --step-timeout of these tests
@@ -211,7 +211,7 @@ def test_the_worker_ends_with_the_master_even_during_a_hang(hostile: Path,
     _wait_for(marker, proc)
     workers = _children(proc.pid)
     assert len(workers) == 1
-    assert b"cosim.plant_process" in Path(f"/proc/{workers[0]}/cmdline").read_bytes()
+    assert b"cosim.plant.isolation" in Path(f"/proc/{workers[0]}/cmdline").read_bytes()
     proc.kill()  # the master dies without closing anything
     proc.communicate(timeout=30)
     t0 = time.monotonic()

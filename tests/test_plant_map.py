@@ -1,4 +1,4 @@
-"""The plant map file: parsing and validation (cosim.plant_map)."""
+"""The plant map file: parsing and validation (cosim.plant.maps)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 from third_party.fmus import MAPS
 
 from cosim import names
-from cosim.plant import PlantLoadError
-from cosim.plant_map import Mapped, PlantMap, PlantMapError
+from cosim.plant.fmu import PlantLoadError
+from cosim.plant.maps import Mapped, PlantMap, PlantMapError
 
 RAD = math.pi / 180.0
 

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from third_party.fmus import MAPS, broken_copy, build_plant, sub
 
-from cosim.plant import FmuPlant, PlantLoadError, PlantRuntimeError
-from cosim.plant_map import PlantMap
+from cosim.plant.fmu import FmuPlant, PlantLoadError, PlantRuntimeError
+from cosim.plant.maps import PlantMap
 
 RAD = math.pi / 180.0
 OURS6 = ("phi", "theta", "psi", "omega_x", "omega_y", "omega_z")

@@ -20,8 +20,8 @@ from third_party.fmus import MAPS, build_all
 
 from cosim.controllers import make_controller
 from cosim.master import run_closed_loop
-from cosim.plant import FmuPlant, PlantLoadError
-from cosim.plant_map import PlantMap
+from cosim.plant.fmu import FmuPlant, PlantLoadError
+from cosim.plant.maps import PlantMap
 from cosim.scenario import condition
 
 TINY = {"samples": 64, "horizon": 10, "iterations": 1, "sigma": 0.01}

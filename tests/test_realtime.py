@@ -232,7 +232,7 @@ def test_bad_real_time_values_one_line_exit_2(args: list[str], needle: str) -> N
 
 
 def test_the_exported_controller_takes_its_deadline() -> None:
-    from cosim.controller_export import controller_from_spec, controller_spec
+    from cosim.fmi.export import controller_from_spec, controller_spec
 
     spec = controller_spec("mcmpc", 0, None, {"samples": 64, "horizon": 8, "deadline": 0.001})
     params = {v["name"]: v for v in spec["variables"] if v["kind"] == "parameter"}

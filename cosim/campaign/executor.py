@@ -1,6 +1,6 @@
 """Many runs as Dask tasks (:func:`execute_runs`), for ``cosim campaign`` and ``cosim table``.
 
-Each run is one task (:func:`cosim.run_store.execute_run`) on a
+Each run is one task (:func:`cosim.campaign.store.execute_run`) on a
 ``LocalCluster`` of worker processes, one Dask thread each, sized so that
 workers x compiled-kernel threads does not exceed the cores
 (:func:`cluster_size`, :func:`local_cluster`), or on an existing cluster
@@ -24,9 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from cosim.campaign_file import CampaignError
-from cosim.results import RunRecord
-from cosim.run_store import (
+from cosim.campaign.spec import CampaignError
+from cosim.campaign.store import (
     RunOutcome,
     check_existing,
     execute_run,
@@ -36,11 +35,12 @@ from cosim.run_store import (
     remove_half_written,
     run_status,
 )
+from cosim.results import RunRecord
 
 if TYPE_CHECKING:
     from dask.distributed import LocalCluster
 
-    from cosim.campaign_grid import CampaignRun
+    from cosim.campaign.grid import CampaignRun
 
 @dataclass(frozen=True)
 class CampaignResult:

@@ -1,4 +1,4 @@
-"""Grid expansion: a :class:`cosim.campaign_file.Campaign` as its runs, each with a stable id.
+"""Grid expansion: a :class:`cosim.campaign.spec.Campaign` as its runs, each with a stable id.
 
 :func:`expand` multiplies plant variations, controller settings,
 conditions, controllers and seeds into :class:`CampaignRun` values; the id
@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from cosim.campaign_file import Campaign, CampaignError, run_config, setting_combos
+from cosim.campaign.spec import Campaign, CampaignError, run_config, setting_combos
 from cosim.experiment import RunSpec
 
 

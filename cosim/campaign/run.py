@@ -68,10 +68,10 @@ kept out of the means (method.md section 8, :func:`cosim.results.divergence_reas
 failed runs counted, and the campaign's wall time (``campaign.json`` keeps
 every session's).
 
-The parts, one module each: the file (:mod:`cosim.campaign_file`), the
-grid (:mod:`cosim.campaign_grid`), the run folders (:mod:`cosim.run_store`),
-the Dask executor (:mod:`cosim.executor`) and the summaries
-(:mod:`cosim.campaign_summary`); this module runs a campaign and is the
+The parts, one module each: the file (:mod:`cosim.campaign.spec`), the
+grid (:mod:`cosim.campaign.grid`), the run folders (:mod:`cosim.campaign.store`),
+the Dask executor (:mod:`cosim.campaign.executor`) and the summaries
+(:mod:`cosim.campaign.summary`); this module runs a campaign and is the
 ``cosim campaign`` command. It re-exports the names users import from it.
 """
 
@@ -85,39 +85,19 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from cosim.campaign_file import Campaign, CampaignError, Setting, load_campaign, parse_campaign
-from cosim.campaign_grid import CampaignRun, expand
-from cosim.campaign_summary import (
+from cosim.campaign.executor import CampaignResult, execute_runs
+from cosim.campaign.grid import CampaignRun, expand
+from cosim.campaign.spec import Campaign, CampaignError, load_campaign
+from cosim.campaign.summary import (
     RUNS_CSV,
     SUMMARY_CSV,
     SUMMARY_MD,
-    SummaryRow,
-    summary_rows,
-    variant_label,
     write_summary,
 )
-from cosim.executor import CampaignResult, cluster_size, execute_runs, local_cluster
 from cosim.preflight import PreflightError, check_out_dir, check_run_memory
 from cosim.results import write_json
-from cosim.run_store import (
-    FAILED_JSON,
-    SPEC_JSON,
-    RunOutcome,
-    execute_run,
-    load_record,
-    record_failure,
-    run_status,
-    spec_document,
-)
 
-__all__ = [
-    "CAMPAIGN_JSON", "FAILED_JSON", "RUNS_CSV", "SPEC_JSON", "SUMMARY_CSV", "SUMMARY_MD",
-    "Campaign", "CampaignError", "CampaignResult", "CampaignRun", "RunOutcome", "Setting",
-    "SummaryRow", "campaign_command", "cluster_size", "default_out_dir", "execute_run",
-    "execute_runs", "expand", "load_campaign", "load_record", "local_cluster", "parse_campaign",
-    "record_failure", "run_campaign", "run_status", "spec_document", "summary_rows",
-    "variant_label", "write_summary",
-]
+__all__ = ["CAMPAIGN_JSON", "campaign_command", "default_out_dir", "run_campaign"]
 
 CAMPAIGN_JSON = "campaign.json"
 

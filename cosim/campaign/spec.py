@@ -1,11 +1,11 @@
 """The campaign file (TOML): its tables and keys, validated into a :class:`Campaign`.
 
 The keys, their units and the layering of each run's controller
-configuration are documented in :mod:`cosim.campaign`. :func:`load_campaign`
+configuration are documented in :mod:`cosim.campaign.run`. :func:`load_campaign`
 reads a file, :func:`parse_campaign` validates a parsed one; both raise
 :class:`CampaignError` with one message naming the file, the key and the
 value. :func:`setting_combos` and :func:`run_config` give the controller
-settings and configuration of the runs (used by :mod:`cosim.campaign_grid`).
+settings and configuration of the runs (used by :mod:`cosim.campaign.grid`).
 """
 
 from __future__ import annotations
@@ -155,7 +155,7 @@ def _flat_settings(table: Mapping[str, object], src: str) -> dict[str, object]:
     """``[controller]`` as flat option names: its keys and those of its sub-tables."""
     from cosim.controller_config import FLAGS
     from cosim.controller_config import TABLES as CONFIG_TABLES
-    from cosim.names import did_you_mean
+    from cosim.plant.names import did_you_mean
 
     flat: dict[str, object] = {}
     by_path = {(o.table, o.key): o.flag for o in FLAGS.values()}

@@ -23,13 +23,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from cosim.campaign_file import CampaignError
+from cosim.campaign.spec import CampaignError
 from cosim.experiment import run_one
 from cosim.indices import ANGLES, Indices
 from cosim.results import RESULT_CSV, RUN_JSON, RunRecord, realtime_counts, write_json
 
 if TYPE_CHECKING:
-    from cosim.campaign_grid import CampaignRun
+    from cosim.campaign.grid import CampaignRun
 
 SPEC_JSON = "spec.json"
 FAILED_JSON = "failed.json"

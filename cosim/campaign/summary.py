@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cosim.campaign_grid import id_value
+from cosim.campaign.grid import id_value
 from cosim.indices import ANGLES, AXES, INDEX_NAMES
 from cosim.results import (
     build_table,
@@ -28,8 +28,8 @@ from cosim.results import (
 )
 
 if TYPE_CHECKING:
-    from cosim.executor import CampaignResult
-    from cosim.run_store import RunOutcome
+    from cosim.campaign.executor import CampaignResult
+    from cosim.campaign.store import RunOutcome
 
 SUMMARY_MD = "summary.md"
 SUMMARY_CSV = "summary.csv"

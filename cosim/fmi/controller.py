@@ -10,7 +10,7 @@ as an FMU from ``cosim export-controller`` does). ``reset`` starts a fresh
 instance, so runs are independent.
 
 The controller map ties our names to the FMU's, like a plant map
-(:mod:`cosim.plant_map`, same entry syntax, ``si = scale * fmu``)::
+(:mod:`cosim.plant.maps`, same entry syntax, ``si = scale * fmu``)::
 
     [inputs]                 # what the FMU reads: any of our state and target names
     phi = { name = "roll_deg", scale = 0.017453292519943295 }
@@ -49,9 +49,9 @@ from typing import Any
 
 import numpy as np
 
-from cosim.names import ACTUATOR_OUTPUTS, COMMAND_INPUTS, STATE_OUTPUTS, did_you_mean
-from cosim.plant import PlantLoadError, coerce_start, read_description, settable_problem
-from cosim.plant_map import Mapped, check_start_value, parse_mapped
+from cosim.plant.fmu import PlantLoadError, coerce_start, read_description, settable_problem
+from cosim.plant.maps import Mapped, check_start_value, parse_mapped
+from cosim.plant.names import ACTUATOR_OUTPUTS, COMMAND_INPUTS, STATE_OUTPUTS, did_you_mean
 from rmcmpc.interface import Controller, ControllerError, Target, check_measurement, zero_target
 
 FMU_PREFIX = "fmu:"
@@ -79,7 +79,7 @@ def is_fmu_controller(name: str) -> bool:
 class ControllerMap:
     """Which FMU variable stands for each of our names (see the module doc).
 
-    ``inputs``: our state and target names -> :class:`~cosim.plant_map.Mapped`
+    ``inputs``: our state and target names -> :class:`~cosim.plant.maps.Mapped`
     (at least one; ``tau_x/y/z`` all or none); ``outputs``: ``tau_cmd_x/y/z``
     (all three); ``start``: raw FMU start values; ``source``: for messages.
     """

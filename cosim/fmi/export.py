@@ -2,7 +2,7 @@
 
 :func:`export_controller` writes ``DIR/<Name>.fmu`` (``RMCMPC``, ``MCMPC``,
 ``LQR``, ``SMC``, ``ISMC``) with pythonfmu: the slave
-:mod:`cosim.controller_slave` and ``controller.json`` (the controller's name,
+:mod:`cosim.fmi.slave` and ``controller.json`` (the controller's name,
 seed and options, and the variable table) in the FMU's resources. The FMU
 needs a Python with this package installed (``needsExecutionTool``); where
 the package cannot be imported it logs why and refuses to initialise.
@@ -21,7 +21,7 @@ Variables (SI units):
   [N m] and ``deadline`` [s] (the longest a doStep's control step may take, as
   ``[sampling] deadline``: the controller samples what fits; 0 for none).
 
-Step semantics: sample and hold, see :mod:`cosim.controller_slave`.
+Step semantics: sample and hold, see :mod:`cosim.fmi.slave`.
 """
 
 from __future__ import annotations
@@ -36,9 +36,9 @@ from typing import Any
 
 import numpy as np
 
-from cosim import controller_fmu
-from cosim.controller_fmu import TARGET_NAMES
-from cosim.names import ACTUATOR_OUTPUTS, COMMAND_INPUTS, STATE_OUTPUTS
+from cosim.fmi import controller as controller_fmu
+from cosim.fmi.controller import TARGET_NAMES
+from cosim.plant.names import ACTUATOR_OUTPUTS, COMMAND_INPUTS, STATE_OUTPUTS
 from rmcmpc.interface import Controller
 
 PACKAGE = "rmcmpc-cosim"
@@ -198,7 +198,7 @@ def controller_from_spec(spec: Mapping[str, Any], values: Mapping[str, Any],
 
     Unchanged parameters build exactly the exported controller; when any
     sampling setting or dt was changed, all of them are passed as options.
-    Called by :class:`cosim.controller_slave.CosimController` at initialisation.
+    Called by :class:`cosim.fmi.slave.CosimController` at initialisation.
     """
     exported = spec["parameters"]
     seed = int(values.get("seed", exported.get("seed", 0)))
@@ -244,7 +244,7 @@ def export_controller(name: str, out_dir: str | Path, *, seed: int = 0,
     with tempfile.TemporaryDirectory(prefix="cosim_export_") as tmp:
         work = Path(tmp)
         script = work / "cosim_controller.py"
-        shutil.copyfile(Path(__file__).with_name("controller_slave.py"), script)
+        shutil.copyfile(Path(__file__).with_name("slave.py"), script)
         files = [work / "controller.json"]
         files[0].write_text(json.dumps(spec, indent=1), encoding="utf-8")
         if config_path is not None:

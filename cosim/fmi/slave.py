@@ -1,6 +1,6 @@
 """The pythonfmu slave of an exported controller FMU (runs inside the FMU, not in cosim).
 
-:func:`cosim.controller_export.export_controller` copies this file into the
+:func:`cosim.fmi.export.export_controller` copies this file into the
 FMU's ``resources/`` with ``controller.json`` (controller name, seed, options,
 variable table) beside it. At load time the FMU's Python imports this module
 with pythonfmu only; the project's packages (``cosim``, ``rmcmpc``) are
@@ -110,7 +110,7 @@ class CosimController(Fmi2Slave):
         """Build the controller from the parameters (refused when the package is missing)."""
         spec = self._spec
         try:
-            from cosim.controller_export import controller_from_spec
+            from cosim.fmi.export import controller_from_spec
         except Exception as exc:  # ImportError, or a broken installation
             self._refuse(
                 f"{self.modelName}: this FMU runs the controller {spec['controller']!r} of the "

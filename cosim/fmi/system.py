@@ -38,15 +38,15 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from cosim.controller_fmu import TARGET_NAMES
-from cosim.names import (
+from cosim.fmi.controller import TARGET_NAMES
+from cosim.plant.fmu import read_description
+from cosim.plant.names import (
     ACTUATOR_OUTPUTS,
     COMMAND_INPUTS,
     DISTURBANCE_INPUTS,
     INITIAL_STATE,
     STATE_OUTPUTS,
 )
-from cosim.plant import read_description
 from cosim.scenario import Condition, ConstantDisturbance, ConstantTarget, NoDisturbance, ZeroTarget
 from rmcmpc.interface import Controller, Target, zero_target
 

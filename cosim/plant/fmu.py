@@ -1,7 +1,7 @@
 """The plant: an FMI 2.0 or 3.0 Co-Simulation FMU loaded and stepped through fmpy.
 
 :class:`FmuPlant` speaks the names of our own plant FMU (method.md section 1)
-whatever FMU it drives: a :class:`~cosim.plant_map.PlantMap` ties them to a
+whatever FMU it drives: a :class:`~cosim.plant.maps.PlantMap` ties them to a
 third-party FMU's variables and units (``None`` means our FMU, identity).
 
 Load time (constructor, :meth:`FmuPlant.require`): the file is a zip with a
@@ -40,7 +40,8 @@ from xml.etree import ElementTree
 
 import numpy as np
 
-from cosim.names import (  # also re-exported: users import these names from cosim.plant
+from cosim.plant.maps import PlantMap
+from cosim.plant.names import (  # also re-exported: users import these names from cosim.plant.fmu
     ACTUATOR_OUTPUTS,
     COMMAND_INPUTS,
     DISTURBANCE_INPUTS,
@@ -49,7 +50,6 @@ from cosim.names import (  # also re-exported: users import these names from cos
     PlantLoadError,
     did_you_mean,
 )
-from cosim.plant_map import PlantMap
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription, ModelVariable
@@ -426,7 +426,7 @@ def plant_inputs(u: Any, d: Any) -> tuple[np.ndarray, np.ndarray]:
 
 class Plant(Protocol):
     """What the master (:func:`cosim.master.run_closed_loop`) and the experiment use of a
-    plant: :class:`FmuPlant`, :class:`cosim.plant_process.IsolatedPlant`, or a wrapper of
+    plant: :class:`FmuPlant`, :class:`cosim.plant.isolation.IsolatedPlant`, or a wrapper of
     either (the experiment's held command). Units and errors as :class:`FmuPlant`'s.
 
     ``path``: the FMU file; ``guid``, ``model_name``: from its model description;

@@ -62,7 +62,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.plant import ACTUATOR_OUTPUTS, STATE_OUTPUTS, FmuPlant
+from cosim.plant.fmu import ACTUATOR_OUTPUTS, STATE_OUTPUTS, FmuPlant
 from rmcmpc.models import QuadrotorParams, rk4_step
 
 AMPLITUDE = 0.02
@@ -134,8 +134,8 @@ def run_experiments(
 
     ``reuse_state=False`` forces a fresh instance even when the FMU can save
     its state. The plant is closed on return. Raises
-    :class:`cosim.plant.PlantLoadError` when the plant cannot take ``dt``,
-    :class:`cosim.plant.PlantRuntimeError` when it fails in an experiment.
+    :class:`cosim.plant.fmu.PlantLoadError` when the plant cannot take ``dt``,
+    :class:`cosim.plant.fmu.PlantRuntimeError` when it fails in an experiment.
     """
     plant.require(n_measured=6, disturbance=False, initial_state=False, dt=dt)
     reuse = reuse_state and plant.can_save_state
@@ -167,7 +167,7 @@ def run_experiments(
 def simulate(model: str, params: QuadrotorParams, commands: np.ndarray, dt: float) -> np.ndarray:
     """The prediction model from rest under ``commands`` (e, n, 3) [N m]: outputs (e, n + 1, 9).
 
-    Columns as :meth:`cosim.plant.FmuPlant.read` (angles, rates, actual
+    Columns as :meth:`cosim.plant.fmu.FmuPlant.read` (angles, rates, actual
     moments); for ``rigid6`` the actual moment at a row is the command of the
     step that led to it (no lag).
     """

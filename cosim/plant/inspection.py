@@ -4,7 +4,7 @@
 generation tool, GUID, Co-Simulation capabilities, platforms, default
 experiment), its variables (name, causality, variability, type, unit,
 start, description) and, from names, units and descriptions, a suggested
-plant map (:mod:`cosim.plant_map`) for our quadrotor interface. The
+plant map (:mod:`cosim.plant.maps`) for our quadrotor interface. The
 suggestion is a starting point to check, not a promise: lines it could not
 fill are left as comments.
 """
@@ -18,8 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from cosim import names
-from cosim.plant import START_TYPES, read_description, settable_problem, unsafe_zip_entries
+from cosim.plant import names
+from cosim.plant.fmu import START_TYPES, read_description, settable_problem, unsafe_zip_entries
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription, ModelVariable
@@ -247,7 +247,7 @@ def _capabilities(md: ModelDescription) -> str:
 def inspect_fmu(path: str | Path) -> str:
     """The report of ``cosim inspect``: identity, variables and a suggested plant map.
 
-    Raises :class:`~cosim.plant.PlantLoadError` when the file is not an FMU
+    Raises :class:`~cosim.plant.fmu.PlantLoadError` when the file is not an FMU
     at all (missing, not a zip, no or unreadable modelDescription.xml,
     neither FMI 2.0 nor 3.0). An FMU the master cannot run for another
     reason (no Co-Simulation interface, no binary for this platform) is

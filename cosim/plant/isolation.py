@@ -1,13 +1,13 @@
 """A plant FMU in its own worker process, so that a plant that hangs or crashes
 never takes the master down.
 
-:class:`IsolatedPlant` has the methods of :class:`cosim.plant.FmuPlant` that
+:class:`IsolatedPlant` has the methods of :class:`cosim.plant.fmu.FmuPlant` that
 the master uses (``require``, ``start``, ``read``, ``write``, ``do_step``,
 ``close``, and the load-time attributes). Load-time checks run in the master
-on an :class:`~cosim.plant.FmuPlant` that never loads the FMU's binary (its
+on an :class:`~cosim.plant.fmu.FmuPlant` that never loads the FMU's binary (its
 constructor reads the model description only); the binary is loaded and
-stepped by an unchanged :class:`~cosim.plant.FmuPlant` inside a child
-process (``python -m cosim.plant_process``), started by :meth:`start`.
+stepped by an unchanged :class:`~cosim.plant.fmu.FmuPlant` inside a child
+process (``python -m cosim.plant.isolation``), started by :meth:`start`.
 
 Master and worker talk over two pipes (``multiprocessing.connection``
 framing). One control step is one round trip: the master sends
@@ -23,7 +23,7 @@ with the 9 outputs. Every wait has a deadline:
   worker runs in its own session, so the terminal's SIGINT never reaches the
   FMU); :meth:`close` then kills the worker if it is still busy.
 
-All three are :class:`~cosim.plant.PlantRuntimeError`, so the master keeps
+All three are :class:`~cosim.plant.fmu.PlantRuntimeError`, so the master keeps
 the rows recorded so far. The worker ends within a second when the master
 dies (a thread watches the parent process), and when its pipe closes.
 """
@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.plant import FmuPlant, PlantLoadError, PlantRuntimeError, plant_inputs
+from cosim.plant.fmu import FmuPlant, PlantLoadError, PlantRuntimeError, plant_inputs
 
 PLANT_PROCESS_MODES = ("isolated", "inprocess")
 """Values of ``--plant-process``."""
@@ -84,16 +84,16 @@ def describe_exit(returncode: int | None) -> str:
 
 
 class IsolatedPlant:
-    """A plant FMU stepped in a worker process; same use as :class:`~cosim.plant.FmuPlant`.
+    """A plant FMU stepped in a worker process; same use as :class:`~cosim.plant.fmu.FmuPlant`.
 
     ``path``, ``plant_map_file`` (TOML, or None for our own FMU) and
-    ``start_values`` as for :class:`~cosim.plant.FmuPlant` (the map is read
+    ``start_values`` as for :class:`~cosim.plant.fmu.FmuPlant` (the map is read
     in both processes from its file). ``step_timeout`` [s]: the longest one
     step (write, ``fmi2DoStep``, read) may take.
     """
 
     process = "isolated"
-    """Where the FMU runs: in a worker process (see :class:`cosim.plant.Plant`)."""
+    """Where the FMU runs: in a worker process (see :class:`cosim.plant.fmu.Plant`)."""
 
     def __init__(
         self,
@@ -103,7 +103,7 @@ class IsolatedPlant:
         start_values: dict[str, float | int | bool] | None = None,
         step_timeout: float = DEFAULT_STEP_TIMEOUT,
     ) -> None:
-        from cosim.plant_map import PlantMap
+        from cosim.plant.maps import PlantMap
 
         if not (isinstance(step_timeout, (int, float)) and step_timeout > 0
                 and np.isfinite(step_timeout)):
@@ -142,11 +142,11 @@ class IsolatedPlant:
         return self._meta.has_actuator_outputs
 
     def start_value_origins(self) -> dict[str, tuple[str, float | int | bool]]:
-        """As :meth:`cosim.plant.FmuPlant.start_value_origins`."""
+        """As :meth:`cosim.plant.fmu.FmuPlant.start_value_origins`."""
         return self._meta.start_value_origins()
 
     def require(self, **kwargs: Any) -> None:
-        """As :meth:`cosim.plant.FmuPlant.require` (checked in the master)."""
+        """As :meth:`cosim.plant.fmu.FmuPlant.require` (checked in the master)."""
         self._meta.require(**kwargs)
 
     # -------------------------------------------------------------- the worker
@@ -155,7 +155,7 @@ class IsolatedPlant:
         to_parent_r, to_parent_w = os.pipe()
         try:
             self._proc = subprocess.Popen(
-                [sys.executable, "-m", "cosim.plant_process", str(to_child_r), str(to_parent_w)],
+                [sys.executable, "-m", "cosim.plant.isolation", str(to_child_r), str(to_parent_w)],
                 pass_fds=(to_child_r, to_parent_w), stdin=subprocess.DEVNULL,
                 stdout=_stderr_fd(), start_new_session=True,
                 cwd=os.getcwd(), env=_worker_env(),
@@ -214,7 +214,7 @@ class IsolatedPlant:
 
     def start(self, x0: np.ndarray, t0: float = 0.0, dt: float = 0.002) -> None:
         """Start a worker (a fresh one each call) and instantiate, set up and
-        initialise the FMU there; as :meth:`cosim.plant.FmuPlant.start`."""
+        initialise the FMU there; as :meth:`cosim.plant.fmu.FmuPlant.start`."""
         self.close()
         self._state = "loaded"
         self._spawn()
@@ -233,7 +233,7 @@ class IsolatedPlant:
             raise RuntimeError(f"{self.path}: plant is {self._state}; call start() first")
 
     def read(self) -> np.ndarray:
-        """The current outputs in SI, shape (9,) (see :meth:`cosim.plant.FmuPlant.read`)."""
+        """The current outputs in SI, shape (9,) (see :meth:`cosim.plant.fmu.FmuPlant.read`)."""
         self._check_running()
         return self._y.copy()
 
@@ -248,7 +248,7 @@ class IsolatedPlant:
     def do_step(self, t: float, dt: float) -> None:
         """Write the held inputs and advance the FMU from ``t`` by ``dt`` [s] in the worker.
 
-        Raises :class:`~cosim.plant.PlantRuntimeError` as the in-process
+        Raises :class:`~cosim.plant.fmu.PlantRuntimeError` as the in-process
         plant does, :class:`PlantHangError` after ``step_timeout`` and
         :class:`PlantCrashError` when the worker dies.
         """
@@ -322,7 +322,7 @@ def open_plant(
     recognised by its ``generationTool``) runs in-process, any other FMU
     isolated. ``step_timeout`` [s] applies to isolated plants only.
     """
-    from cosim.plant_map import PlantMap
+    from cosim.plant.maps import PlantMap
 
     if mode is None:
         mode = "inprocess" if is_own_fmu(path) else "isolated"
@@ -338,7 +338,7 @@ def open_plant(
 
 def is_own_fmu(path: str | Path) -> bool:
     """True when ``path`` is a plant FMU made by this project's ``plant_fmu/build.py``."""
-    from cosim.plant import read_description
+    from cosim.plant.fmu import read_description
 
     try:
         tool = read_description(path).generationTool or ""
@@ -433,7 +433,7 @@ def worker_main(read_fd: int, write_fd: int) -> int:
                 continue
             msg = pickle.loads(data[1:])
             if msg[0] == "init":
-                from cosim.plant_map import PlantMap
+                from cosim.plant.maps import PlantMap
 
                 _, path, map_file, start_values = msg
                 pm = None if map_file is None else PlantMap.from_toml(map_file)

@@ -1,7 +1,7 @@
 """The plant map: how a third-party plant FMU's variables stand for ours.
 
 The controllers and conditions speak the names of our own plant FMU
-(:mod:`cosim.names`): outputs ``phi, theta, psi`` [rad], ``omega_x/y/z``
+(:mod:`cosim.plant.names`): outputs ``phi, theta, psi`` [rad], ``omega_x/y/z``
 [rad/s], ``tau_x/y/z`` [N m]; inputs ``tau_cmd_x/y/z`` and ``d_x/y/z``
 [N m]; initial state ``phi_0 ... omega_z_0``. A plant map, a TOML file, ties
 each of these to a variable of another FMU, optionally with a ``scale``: the
@@ -25,7 +25,7 @@ Our own FMU needs no map (:meth:`PlantMap.identity`). The map is the same
 for FMI 2.0 and FMI 3.0 FMUs: it names variables, not types or value
 references. Whether the mapped names exist in a given FMU, and whether their
 causality and type fit (``Real`` in FMI 2.0, ``Float64`` in FMI 3.0), is
-checked by :class:`cosim.plant.FmuPlant` when it loads the FMU.
+checked by :class:`cosim.plant.fmu.FmuPlant` when it loads the FMU.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from cosim import names
+from cosim.plant import names
 
 TABLES = ("outputs", "inputs", "initial", "start")
 """The tables a plant map may have."""
@@ -185,7 +185,7 @@ class PlantMap:
     def from_toml(cls, path: str | Path) -> PlantMap:
         """Read and validate a plant map file (TOML, tables as in the module doc).
 
-        Raises :class:`PlantMapError` (a :class:`~cosim.plant.PlantLoadError`)
+        Raises :class:`PlantMapError` (a :class:`~cosim.plant.fmu.PlantLoadError`)
         naming the file and the key on any problem: unreadable file, bad
         TOML, unknown table or key, a value that is neither a name nor
         ``{ name = "...", scale = number }``, a bad scale, missing outputs or

@@ -1,7 +1,7 @@
 """The names our plant interface speaks, its load error, and name suggestions.
 
-A leaf module (it imports nothing of the project): :mod:`cosim.plant`,
-:mod:`cosim.plant_map` and :mod:`cosim.fmu_inspect` all take these from here, so
+A leaf module (it imports nothing of the project): :mod:`cosim.plant.fmu`,
+:mod:`cosim.plant.maps` and :mod:`cosim.plant.inspection` all take these from here, so
 none of them needs another to know the names.
 """
 
