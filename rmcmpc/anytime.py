@@ -22,9 +22,10 @@ MAX_AGE_S = 0.5
 class RecentTimes:
     """The last :data:`WINDOW` durations of something [s], with a cautious estimate.
 
-    :meth:`estimate` is the second-highest of the durations seen in the last
-    :data:`MAX_AGE_S` seconds: one outlier is ignored, a lasting slowdown shows at
-    its second occurrence. NaN while fewer than two are known.
+    :meth:`estimate` is the upper quartile of the durations seen in the last
+    :data:`MAX_AGE_S` seconds: a few outliers (a preemption, a page fault) are
+    ignored, a lasting slowdown shows within a few occurrences. NaN while fewer than
+    two are known.
     """
 
     def __init__(self) -> None:
@@ -35,13 +36,15 @@ class RecentTimes:
         self._times.append((time.perf_counter() if now is None else now, float(seconds)))
 
     def estimate(self, now: float | None = None) -> float:
-        """The second-highest recent duration [s] (NaN if fewer than two are recent)."""
+        """The upper quartile of the recent durations [s] (NaN if fewer than two)."""
         now = time.perf_counter() if now is None else now
         while self._times and now - self._times[0][0] > MAX_AGE_S:
             self._times.popleft()
-        if len(self._times) < 2:
+        n = len(self._times)
+        if n < 2:
             return math.nan
-        return sorted(d for _, d in self._times)[-2]
+        ordered = sorted(d for _, d in self._times)
+        return ordered[min((3 * n) // 4, n - 2)]
 
 
 class LaunchPlanner:

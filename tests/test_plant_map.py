@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from third_party.fmus import MAPS
 
-from cosim import names
+from cosim.plant import names
 from cosim.plant.fmu import PlantLoadError
 from cosim.plant.maps import Mapped, PlantMap, PlantMapError
 
