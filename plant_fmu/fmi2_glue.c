@@ -230,7 +230,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     if (!glue_check_arrays(g, "fmi2SetReal", nvr, vr, value)) return fmi2Error;
     for (i = 0; i < nvr; i++)
         if (!glue_check_vr(g, "fmi2SetReal", vr[i], MODEL_REAL) ||
-            !glue_check_settable(g, "fmi2SetReal", vr[i]))
+            !glue_check_settable(g, "fmi2SetReal", vr[i]) ||
+            !glue_check_real(g, "fmi2SetReal", vr[i], value[i]))
             return fmi2Error;
     for (i = 0; i < nvr; i++) g->values[vr[i]] = value[i];
     return fmi2OK;

@@ -291,6 +291,9 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     if (!check_access(g, "fmi3SetFloat64", valueReferences, nValueReferences, values, nValues,
                       MODEL_REAL, 1))
         return fmi3Error;
+    for (i = 0; i < nValueReferences; i++)
+        if (!glue_check_real(g, "fmi3SetFloat64", valueReferences[i], values[i]))
+            return fmi3Error;
     for (i = 0; i < nValueReferences; i++) g->values[valueReferences[i]] = values[i];
     return fmi3OK;
 }

@@ -322,6 +322,16 @@ int glue_check_integer(const GlueInstance *g, const char *function, unsigned int
     return 1;
 }
 
+int glue_check_real(const GlueInstance *g, const char *function, unsigned int vr, double value)
+{
+    char msg[MSG_LEN];
+    if (model_check_real(vr, value, msg, sizeof msg)) {
+        glue_log_error(g, "%s: %s (the value is not taken)", function, msg);
+        return 0;
+    }
+    return 1;
+}
+
 int glue_no_variables(const GlueInstance *g, const char *function, size_t nvr, const char *type)
 {
     if (nvr > 0) {

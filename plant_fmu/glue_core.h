@@ -129,6 +129,8 @@ int glue_check_vr(const GlueInstance *g, const char *function, unsigned int vr, 
 int glue_check_settable(const GlueInstance *g, const char *function, unsigned int vr);
 /* An Integer value for vr is within the declared bounds of the sub-step parameter. */
 int glue_check_integer(const GlueInstance *g, const char *function, unsigned int vr, int value);
+/* A Real value for vr passes the model's set-time check (model_check_real). */
+int glue_check_real(const GlueInstance *g, const char *function, unsigned int vr, double value);
 /* A get or set of a type the model has no variables of: fine when empty. */
 int glue_no_variables(const GlueInstance *g, const char *function, size_t nvr, const char *type);
 

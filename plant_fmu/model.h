@@ -62,6 +62,12 @@ extern const ModelInfo MODEL_INFO;
  * parameters are valid; otherwise write a one-line message to msg. */
 int model_validate(const double *values, char *msg, size_t msg_len);
 
+/* Model-specific check of one Real value as it is set (fmi2SetReal,
+ * fmi3SetFloat64), before the glue takes it.  Return 0 when the value is
+ * admissible for variable vr; otherwise write a one-line message (the value is
+ * then refused and not taken).  A model without such checks returns 0. */
+int model_check_real(unsigned int vr, double value, char *msg, size_t msg_len);
+
 /* Initial state x (n_states) from the parameters in values. */
 void model_initial_state(const double *values, double *x);
 

@@ -6,7 +6,9 @@
  * State (9): phi, theta, psi [rad]; omega_x, omega_y, omega_z [rad/s];
  * tau_x, tau_y, tau_z [N.m] (actual moments).
  * Inputs: commanded moments tau_cmd_x/y/z and disturbance moments d_x/y/z
- * [N.m].  Only the model lives here; the FMI 2.0 API is in fmi2_glue.c.
+ * [N.m].  Parameters tau_max_x/y/z [N.m] saturate the commanded moments
+ * symmetrically before the actuator lag; 0 (the start value) means no bound.
+ * Only the model lives here; the FMI API is in fmi2_glue.c and fmi3_glue.c.
  */
 #include <math.h>
 #include <stdio.h>
@@ -24,6 +26,7 @@ enum {
     VR_PHI_0, VR_THETA_0, VR_PSI_0,
     VR_OMEGA_X_0, VR_OMEGA_Y_0, VR_OMEGA_Z_0,
     VR_N_SUBSTEPS,
+    VR_TAU_MAX_X, VR_TAU_MAX_Y, VR_TAU_MAX_Z,
     N_VARIABLES
 };
 
@@ -67,6 +70,12 @@ static const ModelVariable VARIABLES[N_VARIABLES] = {
     {"omega_z_0", MODEL_REAL, MODEL_PARAMETER, "rad/s", "Initial body rate about z", 0.0},
     {"n_substeps", MODEL_INTEGER, MODEL_PARAMETER, "",
      "Classic RK4 sub-steps per communication step (inputs held over the step)", 1.0},
+    {"tau_max_x", MODEL_REAL, MODEL_PARAMETER, "N.m",
+     "Actuator saturation: |tau_cmd_x| is clamped to this before the lag (0: no bound)", 0.0},
+    {"tau_max_y", MODEL_REAL, MODEL_PARAMETER, "N.m",
+     "Actuator saturation: |tau_cmd_y| is clamped to this before the lag (0: no bound)", 0.0},
+    {"tau_max_z", MODEL_REAL, MODEL_PARAMETER, "N.m",
+     "Actuator saturation: |tau_cmd_z| is clamped to this before the lag (0: no bound)", 0.0},
 };
 
 const ModelInfo MODEL_INFO = {
@@ -80,8 +89,33 @@ const ModelInfo MODEL_INFO = {
     MAX_SUBSTEPS,
 };
 
+/* A saturation bound is 0 (no bound) or positive and finite. */
+static int is_saturation(unsigned int vr)
+{
+    return vr == VR_TAU_MAX_X || vr == VR_TAU_MAX_Y || vr == VR_TAU_MAX_Z;
+}
+
+int model_check_real(unsigned int vr, double value, char *msg, size_t msg_len)
+{
+    if (is_saturation(vr) && !(value == 0.0 || (value > 0.0 && isfinite(value)))) {
+        snprintf(msg, msg_len,
+                 "parameter %s = %g must be > 0 and finite (or 0 for no bound)",
+                 VARIABLES[vr].name, value);
+        return 1;
+    }
+    return 0;
+}
+
+/* The commanded moment u after the actuator's saturation at +-u_max; u itself
+ * (no arithmetic at all) when u_max is 0, so unbounded runs keep their bits. */
+static double saturate(double u, double u_max)
+{
+    return u_max > 0.0 ? fmin(fmax(u, -u_max), u_max) : u;
+}
+
 int model_validate(const double *v, char *msg, size_t msg_len)
 {
+    unsigned int vr;
     static const int positive[] = {VR_J_XX, VR_J_YY, VR_J_ZZ, VR_T_A};
     size_t i;
     for (i = 0; i < sizeof positive / sizeof positive[0]; i++) {
@@ -96,6 +130,8 @@ int model_validate(const double *v, char *msg, size_t msg_len)
                  MAX_SUBSTEPS);
         return 1;
     }
+    for (vr = VR_TAU_MAX_X; vr <= VR_TAU_MAX_Z; vr++)
+        if (model_check_real(vr, v[vr], msg, msg_len)) return 1;
     if (fabs(v[VR_THETA_0]) * RAD_TO_DEG >= THETA_LIMIT_DEG) {
         snprintf(msg, msg_len,
                  "parameter theta_0 = %g rad (%g deg) is at or beyond the Euler-angle "
@@ -134,9 +170,9 @@ void model_derivatives(const double *v, const double *x, double *dx)
     dx[X_WX] = ((Jyy - Jzz) * wy * wz + x[X_TX] + v[VR_D_X]) / Jxx;
     dx[X_WY] = ((Jzz - Jxx) * wx * wz + x[X_TY] + v[VR_D_Y]) / Jyy;
     dx[X_WZ] = ((Jxx - Jyy) * wx * wy + x[X_TZ] + v[VR_D_Z]) / Jzz;
-    dx[X_TX] = (v[VR_TAU_CMD_X] - x[X_TX]) / Ta;
-    dx[X_TY] = (v[VR_TAU_CMD_Y] - x[X_TY]) / Ta;
-    dx[X_TZ] = (v[VR_TAU_CMD_Z] - x[X_TZ]) / Ta;
+    dx[X_TX] = (saturate(v[VR_TAU_CMD_X], v[VR_TAU_MAX_X]) - x[X_TX]) / Ta;
+    dx[X_TY] = (saturate(v[VR_TAU_CMD_Y], v[VR_TAU_MAX_Y]) - x[X_TY]) / Ta;
+    dx[X_TZ] = (saturate(v[VR_TAU_CMD_Z], v[VR_TAU_MAX_Z]) - x[X_TZ]) / Ta;
 }
 
 int model_check_state(const double *v, const double *x, char *msg, size_t msg_len)

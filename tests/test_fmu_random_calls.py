@@ -38,7 +38,8 @@ def _vrs(rng: random.Random, n_vars: int) -> list[int]:
     return [rng.randrange(n_vars + 3) for _ in range(rng.randint(0, 4))]
 
 
-def _sequence(fmu: FMU2Slave, callbacks: object, rng: random.Random, n_vars: int) -> None:
+def _sequence(fmu: FMU2Slave, callbacks: object, rng: random.Random, n_vars: int,
+              vr_sub: int) -> None:
     fmu.instantiate(callbacks=callbacks, loggingOn=rng.random() < 0.5)
     states: list[object] = []
     t = 0.0
@@ -60,7 +61,7 @@ def _sequence(fmu: FMU2Slave, callbacks: object, rng: random.Random, n_vars: int
                 vrs = _vrs(rng, n_vars)
                 fmu.setReal(vrs, [_real(rng) for _ in vrs])
             elif op == 4:
-                vrs = _vrs(rng, n_vars) + ([n_vars - 1] if rng.random() < 0.7 else [])
+                vrs = _vrs(rng, n_vars) + ([vr_sub] if rng.random() < 0.7 else [])
                 fmu.setInteger(vrs, [rng.choice(_INTS) for _ in vrs])
             elif op == 5:
                 fmu.getReal(_vrs(rng, n_vars))
@@ -102,7 +103,7 @@ def _sequence(fmu: FMU2Slave, callbacks: object, rng: random.Random, n_vars: int
     fmu.freeInstance()
 
 
-def _child(folder: str, guid: str, ident: str, n_vars: int, seed: int) -> None:
+def _child(folder: str, guid: str, ident: str, n_vars: int, vr_sub: int, seed: int) -> None:
     log: list[bytes] = []
 
     def logger(_env, _name, _status, _category, message) -> None:
@@ -114,20 +115,21 @@ def _child(folder: str, guid: str, ident: str, n_vars: int, seed: int) -> None:
         rng = random.Random(seed * 1000 + i)
         fmu = FMU2Slave(guid=guid, unzipDirectory=folder, modelIdentifier=ident,
                         instanceName=f"random{i}")
-        _sequence(fmu, callbacks, rng, n_vars)  # frees the instance and the library
+        _sequence(fmu, callbacks, rng, n_vars, vr_sub)  # frees the instance and the library
     os._exit(0)  # skip the parent's atexit handlers in the fork
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
 def test_random_fmi_call_sequences_neither_crash_nor_hang(unzipped: Unzipped) -> None:
-    folder, md, _ = unzipped
+    folder, md, vrs = unzipped
     n_vars = len(md.modelVariables)
-    assert md.modelVariables[-1].name == "n_substeps"  # _sequence aims op 4 at it
+    vr_sub = vrs["n_substeps"]  # _sequence aims op 4 at it
     ctx = multiprocessing.get_context("fork")
     bad = []
     for batch in range(0, CHILDREN, 2):  # two at a time on a shared machine
         procs = [ctx.Process(target=_child, args=(folder, md.guid,
-                                                  md.coSimulation.modelIdentifier, n_vars, s))
+                                                  md.coSimulation.modelIdentifier, n_vars, vr_sub,
+                                                  s))
                  for s in range(batch, min(batch + 2, CHILDREN))]
         for p in procs:
             p.start()

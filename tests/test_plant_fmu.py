@@ -50,6 +50,7 @@ OUTPUTS = (
     "phi", "theta", "psi", "omega_x", "omega_y", "omega_z", "tau_x", "tau_y", "tau_z",
 )  # fmt: skip
 INITIAL = ("phi_0", "theta_0", "psi_0", "omega_x_0", "omega_y_0", "omega_z_0")
+SATURATION = ("tau_max_x", "tau_max_y", "tau_max_z")
 
 # method.md section 1 / Table 2 defaults.
 SPEC_PARAMETERS = {"J_xx": 0.010, "J_yy": 0.011, "J_zz": 0.015, "T_a": 0.02}
@@ -227,6 +228,7 @@ def test_model_description(quadrotor_fmu: Path) -> None:
         **{n: "rad/s" for n in ("omega_x", "omega_y", "omega_z")},
         **{n + "_0": "rad/s" for n in ("omega_x", "omega_y", "omega_z")},
         **{n: "kg.m2" for n in ("J_xx", "J_yy", "J_zz")},
+        **{n: "N.m" for n in SATURATION},
         "T_a": "s",
     }
     assert set(var) == set(units) | {"n_substeps"}
@@ -239,8 +241,9 @@ def test_model_description(quadrotor_fmu: Path) -> None:
         assert var[name].causality == "output"
     for name, value in SPEC_PARAMETERS.items():
         assert var[name].causality == "parameter" and float(var[name].start) == value
-    for name in INITIAL:
+    for name in INITIAL + SATURATION:
         assert var[name].causality == "parameter" and float(var[name].start) == 0.0
+    assert [var[n].valueReference for n in SATURATION] == [26, 27, 28]  # after n_substeps
     sub = var["n_substeps"]
     assert sub.type == "Integer" and sub.causality == "parameter" and int(sub.start) == 1
     assert (sub.min, sub.max) == ("1", "10000")
@@ -474,6 +477,56 @@ def test_bad_set_and_get_calls_are_rejected(plant: Plant) -> None:
     expect_error(plant, lambda: f.getInteger([vr["phi"]]), r"is not an Integer")
     f.setReal([vr["tau_cmd_x"]], [0.01])  # inputs remain settable
     f.doStep(0.0, 0.01)
+
+
+# ------------------------------------------------------------- saturation
+
+
+def test_saturation_gives_the_trajectory_of_the_bounded_command(unzipped) -> None:
+    """A command beyond tau_max acts as the bound itself (before the lag); an
+    axis without a bound (0) and a command inside its bound act unchanged."""
+    times = np.arange(0, 151) * 0.002
+    bounds = {"tau_max_x": 0.2, "tau_max_y": 0.3, "tau_max_z": 0.0}
+    runs = {}
+    for label, values, u in [
+        ("saturated", bounds, (1.0, -1.0, 0.05)),
+        ("bound", {}, (0.2, -0.3, 0.05)),
+        ("unbounded", {}, (1.0, -1.0, 0.05)),
+    ]:
+        p = Plant(unzipped, name=label)
+        p.start(start_values(n_substeps=2, **values))
+        runs[label] = p.run(times, lambda _t, u=u: (np.array(u), np.array([0.01, 0.0, -0.02])))
+        p.close()
+    np.testing.assert_array_equal(runs["saturated"], runs["bound"])
+    assert np.abs(runs["saturated"] - runs["unbounded"])[:, 0].max() > 0.1  # it did saturate
+    assert np.abs(runs["saturated"][:, 6]).max() <= 0.2 and runs["saturated"][-1, 6] > 0.199
+
+
+def test_a_bound_above_every_command_changes_no_bit(unzipped) -> None:
+    times = np.arange(0, 201) * 0.002
+    runs = []
+    for values in ({}, {"tau_max_x": 5.0, "tau_max_y": 5.0, "tau_max_z": 5.0}):
+        p = Plant(unzipped, name=f"b{len(runs)}")
+        p.start(start_values(n_substeps=2, **values))
+        runs.append(p.run(times))
+        p.close()
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+@pytest.mark.parametrize("value", [-0.2, -math.inf, math.inf, math.nan])
+def test_a_bad_saturation_bound_is_refused_when_set(plant: Plant, value: float) -> None:
+    f, vr = plant.fmu, plant.vr
+    f.setupExperiment(startTime=0.0)
+    message = expect_error(plant, lambda: f.setReal([vr["tau_max_y"]], [value]),
+                           r"fmi2SetReal: parameter tau_max_y = \S+ must be > 0 and finite "
+                           r"\(or 0 for no bound\) \(the value is not taken\)")
+    assert "\n" not in message
+    f.enterInitializationMode()
+    assert f.getReal([vr["tau_max_y"]]) == [0.0]  # unchanged
+    f.setReal([vr["tau_max_y"]], [0.25])  # a positive bound is taken
+    f.exitInitializationMode()
+    assert f.getReal([vr["tau_max_y"]]) == [0.25]
+    f.doStep(0.0, 0.002)
 
 
 @pytest.mark.parametrize("value", [0, -3, 10001, 2**31 - 1, -(2**31)])

@@ -306,6 +306,35 @@ def test_n_substeps_outside_its_bounds_is_refused_when_set_the_same_way(both, va
     assert said[2] == said[3]
 
 
+def test_saturation_the_same_way_to_the_last_bit(both, unzipped) -> None:
+    """Both builds clamp a command at tau_max like a command of the bound itself."""
+    times = np.arange(0, 101) * 0.002
+    bounds = {"tau_max_x": 0.2, "tau_max_y": 0.3, "tau_max_z": 0.1}
+    runs = {}
+    for version, p in both.items():
+        p.start(start_values(n_substeps=2, **bounds))
+        runs[version] = p.run(times, lambda _t: (np.array([1.0, -1.0, 0.05]), np.zeros(3)))
+    bound = Plant2(unzipped, name="bound")
+    bound.start(start_values(n_substeps=2))
+    expected = bound.run(times, lambda _t: (np.array([0.2, -0.3, 0.05]), np.zeros(3)))
+    bound.close()
+    np.testing.assert_array_equal(runs[3], runs[2])
+    np.testing.assert_array_equal(runs[3], expected)
+
+
+@pytest.mark.parametrize("value", [-1.0, math.inf, math.nan])
+def test_a_bad_saturation_bound_is_refused_when_set_the_same_way(both, value: float) -> None:
+    said = {}
+    for version, p in both.items():
+        msg = expect_error(p, lambda p=p: p.set_parameters({"tau_max_x": value}),
+                           r"tau_max_x = \S+ must be > 0 and finite")
+        said[version] = msg.split(": ", 1)[1]  # fmi2SetReal / fmi3SetFloat64
+        p.start()  # the refused value was not taken
+        assert getattr(p.fmu, p.GET_REAL)([p.vr["tau_max_x"]]) == [0.0]
+        p.fmu.doStep(0.0, 0.01)
+    assert said[2] == said[3]
+
+
 def test_euler_singularity_the_same_way(both) -> None:
     messages, kept, failed_at = {}, {}, {}
     for version, p in both.items():
