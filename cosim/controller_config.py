@@ -19,6 +19,8 @@ A controller file::
     [weights]                  # Q_n R_n S_n Q_s R_s: a list (diagonal) or a full matrix
     [baselines]                # Q_lqr R_lqr switching_gain boundary_layer
                                #   disturbance_bound margin
+    [constraints]              # MCMPC/RMCMPC: u_min u_max angle_max rate_max penalty
+                               #   (each absent key: no such constraint)
     [identification]           # free-form scalars (provenance), recorded, never used
 
 Precedence: command-line flags (or a campaign's ``[controller]`` keys) over
@@ -58,9 +60,10 @@ from rmcmpc.models import MODELS, QuadrotorParams
 from rmcmpc.sampling import NOISE_KINDS
 from rmcmpc.validate import ConfigError, Matrix
 
-__all__ = ["ALL", "AUTO", "FLAGS", "TABLES", "BaselineTable", "ConfigError", "ControllerConfig",
-           "ModelTable", "Option", "SamplingTable", "WeightTable", "accepted", "build_config",
-           "check_period", "load_controller_config", "nest", "options", "read_controller_file"]
+__all__ = ["ALL", "AUTO", "FLAGS", "TABLES", "BaselineTable", "ConfigError", "ConstraintTable",
+           "ControllerConfig", "ModelTable", "Option", "SamplingTable", "WeightTable", "accepted",
+           "build_config", "check_period", "constraint_warnings", "load_controller_config", "nest",
+           "options", "read_controller_file"]
 
 #: The preset used when no layer names one (sigma = 0.01 N m, 3 iterations).
 DEFAULT_PRESET = "paper-fit"
@@ -93,8 +96,9 @@ class Option:
     name, unique over all tables: the campaign ``[controller]`` key and,
     with ``-`` for ``_``, the command-line flag; ``kind``: ``float``,
     ``nonneg``, ``int``, ``choice``, ``interval`` (in (-1, 1)), ``matrix``,
-    ``gain`` (``"auto"``, a number or 3) or ``optional`` (absent, or a positive
-    number); ``used_by``: the controllers
+    ``gain`` (``"auto"``, a number or 3), ``optional`` (absent, or a positive
+    number), ``bounds3`` (absent, or a number or 3) or ``positive3`` (absent, or a
+    positive number or 3); ``used_by``: the controllers
     that use it; ``default``: Table 2's value.
     """
 
@@ -126,8 +130,12 @@ class Option:
         unit = self.unit
         if self.kind == "float" or (self.kind == "optional" and value is not None):
             return v.positive_float(label, value, unit)
-        if self.kind == "optional":
+        if self.kind in ("optional", "bounds3", "positive3") and value is None:
             return None
+        if self.kind == "bounds3":
+            return v.finite_vector3(label, value, unit)
+        if self.kind == "positive3":
+            return v.positive_vector3(label, value, unit)
         if self.kind == "nonneg":
             return v.nonnegative_float(label, value, unit)
         if self.kind == "int":
@@ -249,9 +257,43 @@ class BaselineTable(_Table):
                          "largest axis requirement", kind="float", used_by=SWITCHING)
 
 
+@dataclass(frozen=True)
+class ConstraintTable(_Table):
+    """``[constraints]``: input and state constraints (docs/constraints.md); an absent key
+    is no constraint. A number is taken for every axis."""
+
+    table_name = "constraints"
+    u_min: Any = _opt(None, "lower bound of the applied moment, a number or 3 (x, y, z); "
+                      "absent: none", "N m", kind="bounds3", used_by=SAMPLING)
+    u_max: Any = _opt(None, "upper bound of the applied moment, a number or 3 (x, y, z); "
+                      "absent: none", "N m", kind="bounds3", used_by=SAMPLING)
+    angle_max: float | None = _opt(None, "bound on |phi| and |theta| (below pi/2), in the "
+                                   "cost; absent: none", "rad", kind="optional",
+                                   used_by=SAMPLING)
+    rate_max: Any = _opt(None, "bound on |omega| per axis, a number or 3, in the cost; "
+                         "absent: none", "rad/s", kind="positive3", used_by=SAMPLING)
+    penalty: float | None = _opt(None, "weight of a state-constraint violation, times the "
+                                 "squared excess per stage; absent: 1e6", kind="optional",
+                                 used_by=SAMPLING)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.u_min is not None and self.u_max is not None:
+            for axis, lo, hi in zip("xyz", self.u_min, self.u_max, strict=True):
+                if not lo < hi:
+                    raise ConfigError(f"[constraints] u_max: must be above u_min on every axis; "
+                                      f"on {axis} u_min = {lo:g} >= u_max = {hi:g} N m")
+        if self.angle_max is not None and self.angle_max >= math.pi / 2:
+            raise ConfigError(f"[constraints] angle_max: must be below pi/2 rad (the "
+                              f"Euler-angle singularity), got {self.angle_max!r}")
+        if self.penalty is not None and self.angle_max is None and self.rate_max is None:
+            raise ConfigError("[constraints] penalty: weighs a state-constraint violation, "
+                              "so it needs angle_max or rate_max")
+
+
 _TABLE_TYPES: Mapping[str, type[_Table]] = MappingProxyType({
     "model": ModelTable, "sampling": SamplingTable, "weights": WeightTable,
-    "baselines": BaselineTable})
+    "baselines": BaselineTable, "constraints": ConstraintTable})
 #: Tables of the controller file, in the order they are written.
 TABLES = (*_TABLE_TYPES, "identification")
 
@@ -263,7 +305,7 @@ class ControllerConfig:
     """The effective configuration of every controller (validated, immutable, picklable).
 
     ``dt``: control period [s]; ``model``, ``sampling``, ``weights``,
-    ``baselines``: the tables (see their classes; defaults Table 2);
+    ``baselines``, ``constraints``: the tables (see their classes; defaults Table 2);
     ``identification``: free-form scalar provenance as ``((key, value), ...)``
     (recorded, never used by a controller); ``file`` and ``file_sha256``:
     where it was read from. The last three are not options: ``==`` ignores them.
@@ -275,6 +317,7 @@ class ControllerConfig:
     sampling: SamplingTable = field(default_factory=SamplingTable)
     weights: WeightTable = field(default_factory=WeightTable)
     baselines: BaselineTable = field(default_factory=BaselineTable)
+    constraints: ConstraintTable = field(default_factory=ConstraintTable)
     identification: tuple[tuple[str, Scalar], ...] = field(default=(), compare=False)
     file: str | None = field(default=None, compare=False)
     file_sha256: str | None = field(default=None, compare=False)
@@ -527,6 +570,28 @@ def load_controller_config(path: str | Path,
         return build_config(doc, nest(overrides or {}), file=str(path), file_sha256=digest)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
+
+
+def constraint_warnings(config: ControllerConfig, amplitude: Sequence[float],
+                        controller: str) -> list[str]:
+    """One line per axis where an input bound of ``config`` is below the disturbance
+    ``amplitude`` (d_x, d_y, d_z) [N m] (the condition's, after any scale), for a
+    ``controller`` that uses the bounds: the vehicle then cannot hold attitude."""
+    c = config.constraints
+    out: list[str] = []
+    if controller not in _field_option("constraints", "u_max").used_by:
+        return out
+    for axis, d in enumerate(amplitude):
+        d = abs(float(d))
+        for name, bounds in (("u_max", c.u_max), ("u_min", c.u_min)):
+            if bounds is None or d == 0.0:
+                continue
+            reach = bounds[axis] if name == "u_max" else -bounds[axis]
+            if reach < d:
+                out.append(f"[constraints] {name} = {bounds[axis]:g} N m on {'xyz'[axis]} is "
+                           f"below the disturbance amplitude {d:g} N m: {controller} cannot "
+                           f"hold attitude on that axis, and the run will drift")
+    return out
 
 
 # --------------------------------------------------------------------------- TOML out

@@ -49,14 +49,16 @@ def sampling_config(config: ControllerConfig, cls: type, seed: int = 0) -> Any:
     """
     from rmcmpc.config import PRESETS
 
-    s, w = config.sampling, config.weights
+    s, w, c = config.sampling, config.weights, config.constraints
     same = all(getattr(s, k) == val for k, val in PRESETS[s.preset].items())
     kwargs: dict[str, Any] = {
         "dt": config.dt, "horizon": s.horizon, "samples": s.samples, "elite": s.elite,
         "sigma": s.sigma, "iterations": s.iterations, "Q_n": w.Q_n, "R_n": w.R_n,
         "model": config.model.name, "params": config.params(), "seed": seed,
         "noise": s.noise, "ar_coeff": s.ar_coeff, "dtype": s.dtype,
-        "preset": s.preset if same else None, "deadline": s.deadline}
+        "preset": s.preset if same else None, "deadline": s.deadline,
+        "u_min": c.u_min, "u_max": c.u_max, "angle_max": c.angle_max, "rate_max": c.rate_max,
+        "penalty": c.penalty}
     if any(f.name == "S_n" for f in dataclasses.fields(cls)):
         kwargs.update(S_n=w.S_n, Q_s=w.Q_s, R_s=w.R_s)
     return cls(**kwargs)

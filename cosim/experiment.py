@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from cosim.controller_config import ControllerConfig, check_period
+from cosim.controller_config import ControllerConfig, check_period, constraint_warnings
 from cosim.controller_fmu import is_fmu_controller, load_fmu_controller
 from cosim.controllers import make_controller
 from cosim.master import run_closed_loop
@@ -90,6 +91,9 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     cond = condition(spec.condition)
     if spec.disturbance_scale != 1.0:
         cond = _scale_disturbance(cond, spec.disturbance_scale)
+    amplitude = getattr(cond.disturbance, "amplitude", (0.0, 0.0, 0.0))
+    for line in constraint_warnings(spec.options, amplitude, spec.controller):
+        print(f"cosim: warning: {line}", file=sys.stderr)
     if is_fmu_controller(spec.controller):  # fmu:PATH.fmu, see cosim.controller_fmu
         ctrl: Controller = load_fmu_controller(spec.controller, spec.controller_map, dt=spec.dt,
                                                seed=spec.seed)

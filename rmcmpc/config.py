@@ -18,8 +18,8 @@ from rmcmpc.models import MODELS, QuadrotorParams
 from rmcmpc.sampling import NOISE_KINDS
 from rmcmpc.validate import ConfigError, Matrix
 
-__all__ = ["DTYPES", "PRESETS", "ConfigError", "MCMPCConfig", "Matrix", "RMCMPCConfig",
-           "apply_preset", "sliding_matrix_default"]
+__all__ = ["DEFAULT_PENALTY", "DTYPES", "PRESETS", "ConfigError", "MCMPCConfig", "Matrix",
+           "RMCMPCConfig", "apply_preset", "sliding_matrix_default"]
 
 
 def _diag(*values: float) -> Matrix:
@@ -46,6 +46,13 @@ DTYPES = ("float64", "float32")
 in float64 (float64) or compensated (float32), the elite update is float64."""
 
 
+DEFAULT_PENALTY = 1e6
+"""Weight of a state-constraint violation when a state bound is set without ``penalty``:
+each stage adds penalty * sum_j max(0, |x_j| - x_max_j)^2 [1 / rad^2, s^2 / rad^2], a
+thousand times Table 2's angle weight in Q_n, so a sample that leaves the set costs more
+than any tracking error it could save."""
+
+
 @dataclass(frozen=True)
 class MCMPCConfig:
     """Configuration of MCMPC (and the nominal phase of RMCMPC).
@@ -61,6 +68,13 @@ class MCMPCConfig:
     deadline: the longest a control step may take [s], or None (no limit: every
     pass takes all P samples and results do not depend on the machine). Under a
     deadline the controller samples what fits (:mod:`rmcmpc.anytime`).
+
+    Constraints (docs/constraints.md), each None for none: u_min, u_max (3,) [N m]
+    bound the applied moment per axis (every sampled input is clipped onto the box
+    before its rollout; a number is taken for all axes); angle_max [rad] bounds
+    |phi| and |theta|, rate_max (3,) [rad/s] the body rates; penalty is the weight of
+    a state-constraint violation, quadratic in the excess (default
+    :data:`DEFAULT_PENALTY` when a state bound is set).
     """
 
     # Table 2's values, a field a line: the same shape as QuadrotorParams only (dataclass fields).
@@ -80,6 +94,11 @@ class MCMPCConfig:
     dtype: str = "float64"
     preset: str | None = None
     deadline: float | None = None
+    u_min: tuple[float, float, float] | None = None
+    u_max: tuple[float, float, float] | None = None
+    angle_max: float | None = None
+    rate_max: tuple[float, float, float] | None = None
+    penalty: float | None = None
 
     _matrices = {"Q_n": ((6, 6), "psd"), "R_n": ((3, 3), "psd")}
 
@@ -115,10 +134,57 @@ class MCMPCConfig:
                    "only)", self.dtype)
         if self.deadline is not None:
             put("deadline", v.positive_float(f"{cls}.deadline", self.deadline, "s"))
+        self._check_constraints(cls, put)
         if self.preset is not None and self.preset not in PRESETS:
             v.fail(f"{cls}.preset", f"must be None or one of {tuple(PRESETS)}", self.preset)
         for name, (shape, definite) in self._matrices.items():
             put(name, v.matrix(f"{cls}.{name}", getattr(self, name), shape, definite=definite))
+
+    def _check_constraints(self, cls: str, put) -> None:
+        for name in ("u_min", "u_max"):
+            if getattr(self, name) is not None:
+                put(name, v.finite_vector3(f"{cls}.{name}", getattr(self, name), "N m"))
+        if self.u_min is not None and self.u_max is not None:
+            for axis, lo, hi in zip("xyz", self.u_min, self.u_max, strict=True):
+                if not lo < hi:
+                    raise ConfigError(f"{cls}.u_min must be below u_max on every axis; on {axis} "
+                                      f"u_min = {lo:g} >= u_max = {hi:g} N m")
+        if self.angle_max is not None:
+            put("angle_max", v.positive_float(f"{cls}.angle_max", self.angle_max, "rad"))
+            if self.angle_max >= np.pi / 2:
+                v.fail(f"{cls}.angle_max", "must be below pi/2 rad (the Euler-angle "
+                       "singularity at |theta| = 90 deg)", self.angle_max)
+        if self.rate_max is not None:
+            put("rate_max", v.positive_vector3(f"{cls}.rate_max", self.rate_max, "rad/s"))
+        if self.penalty is not None:
+            put("penalty", v.positive_float(f"{cls}.penalty", self.penalty))
+            if self.angle_max is None and self.rate_max is None:
+                raise ConfigError(f"{cls}.penalty weighs a state-constraint violation: it "
+                                  "needs angle_max or rate_max")
+
+    @property
+    def has_input_bounds(self) -> bool:
+        """Whether u_min or u_max is set."""
+        return self.u_min is not None or self.u_max is not None
+
+    def input_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) (3,) [N m] of the applied moment, -inf / +inf where unbounded."""
+        lo = np.full(3, -np.inf) if self.u_min is None else np.array(self.u_min, dtype=float)
+        hi = np.full(3, np.inf) if self.u_max is None else np.array(self.u_max, dtype=float)
+        return lo, hi
+
+    def state_bounds(self) -> tuple[np.ndarray, float]:
+        """(bounds (6,), weight): the bounds on |phi|, |theta|, |psi| [rad] and |omega_x|,
+        |omega_y|, |omega_z| [rad/s] (inf where unbounded; psi is never bounded) and the
+        weight of a violation (0 without state bounds)."""
+        b = np.full(6, np.inf)
+        if self.angle_max is not None:
+            b[0] = b[1] = self.angle_max
+        if self.rate_max is not None:
+            b[3:6] = self.rate_max
+        if self.angle_max is None and self.rate_max is None:
+            return b, 0.0
+        return b, DEFAULT_PENALTY if self.penalty is None else float(self.penalty)
 
     def array(self, name: str) -> np.ndarray:
         """A matrix field (e.g. ``"Q_n"``) as a float64 numpy array (a copy)."""
@@ -134,7 +200,7 @@ class MCMPCConfig:
             if isinstance(v, QuadrotorParams):
                 v = dataclasses.asdict(v)
             elif isinstance(v, tuple):
-                v = [list(row) for row in v]
+                v = [list(row) if isinstance(row, tuple) else row for row in v]
             out[f.name] = v
         return out
 

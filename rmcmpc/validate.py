@@ -131,6 +131,25 @@ def positive_vector3(label: str, v: object, unit: str) -> Vector3:
     return (float(arr[0]), float(arr[1]), float(arr[2]))
 
 
+def finite_vector3(label: str, v: object, unit: str) -> Vector3:
+    """A finite number (for every axis) or 3 finite numbers (x, y, z)."""
+    what = f"must be a number or 3 numbers [{unit}]"
+    if isinstance(v, bool) or (isinstance(v, (list, tuple)) and
+                               any(isinstance(x, bool) for x in v)):
+        fail(label, what, v)
+    try:
+        arr = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        fail(label, what, v)
+    if arr.ndim == 0:
+        arr = np.full(3, float(arr))
+    if arr.shape != (3,):
+        raise ConfigError(f"{label} {what}, got shape {arr.shape}: {arr.tolist()}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{label} must be finite on every axis [{unit}], got {arr.tolist()}")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
 def diag_matrix(values: Sequence[float]) -> Matrix:
     """A diagonal matrix as nested tuples (for dataclass defaults)."""
     n = len(values)

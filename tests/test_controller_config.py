@@ -64,7 +64,7 @@ def test_example_file_loads_and_equals_the_defaults() -> None:
     text = EXAMPLE.read_text()
     doc = tomllib.loads(text)
     for opt in options():
-        if opt.kind == "optional":  # absent means "none": shown commented out
+        if opt.default is None:  # absent means "none": shown commented out
             assert f"# {opt.key} = " in text, opt.path
             continue
         assert (opt.key in doc) if not opt.table else (opt.key in doc[opt.table]), opt.path
@@ -175,6 +175,48 @@ def test_cosim_config_print(tmp_path: Path) -> None:
         f"cosim config: error: {f}: [sampling] sample: unknown key (did you mean samples?)"]
 
 
+def test_constraints_reach_the_sampling_configuration_and_read_back(tmp_path: Path) -> None:
+    f = tmp_path / "c.toml"
+    f.write_text("[constraints]\nu_min = -0.2\nu_max = [0.2, 0.3, 0.25]\nangle_max = 0.7\n")
+    c = load_controller_config(f, {"rate_max": 4.0})
+    k = c.constraints
+    assert (k.u_min, k.u_max) == ((-0.2, -0.2, -0.2), (0.2, 0.3, 0.25))
+    assert (k.angle_max, k.rate_max, k.penalty) == (0.7, (4.0, 4.0, 4.0), None)
+    cfg = make_controller("rmcmpc", c).config
+    assert (cfg.u_min, cfg.u_max, cfg.angle_max, cfg.rate_max) == (
+        k.u_min, k.u_max, 0.7, (4.0, 4.0, 4.0))
+    lo, hi = cfg.input_bounds()
+    assert lo.tolist() == [-0.2] * 3 and hi.tolist() == [0.2, 0.3, 0.25]
+    bounds, weight = cfg.state_bounds()
+    assert bounds.tolist() == [0.7, 0.7, math.inf, 4.0, 4.0, 4.0] and weight == 1e6
+    back = build_config(tomllib.loads(c.to_toml()))
+    assert back == c and back.constraints == k
+    # absent keys: no constraint in the controller either (the paper's configuration)
+    plain = make_controller("mcmpc").config
+    assert plain.input_bounds()[1].tolist() == [math.inf] * 3
+    assert plain.state_bounds()[1] == 0.0
+    p = _cosim("config", "--print", str(f))
+    assert p.returncode == 0 and "u_max = [0.2, 0.3, 0.25]" in p.stdout
+    assert "# penalty = ..." in p.stdout and "# rate_max = ..." in p.stdout
+
+
+def test_a_bound_below_the_disturbance_is_a_warning_per_axis() -> None:
+    from cosim.controller_config import constraint_warnings
+    from cosim.experiment import _scale_disturbance
+    from cosim.scenario import condition
+
+    c = build_config({"constraints": {"u_min": [-0.2, -0.04, -0.2], "u_max": 0.06}})
+    amp = condition(2).disturbance.amplitude  # 0.05 N m
+    said = constraint_warnings(c, amp, "rmcmpc")
+    assert len(said) == 1 and said[0].startswith("[constraints] u_min = -0.04 N m on y is below "
+                                                 "the disturbance amplitude 0.05 N m")
+    scaled = _scale_disturbance(condition(2), 2.0).disturbance.amplitude  # 0.1 N m
+    assert len(constraint_warnings(c, scaled, "mcmpc")) == 4  # u_max on x, y, z; u_min on y
+    assert constraint_warnings(c, condition(1).disturbance.__dict__.get(
+        "amplitude", (0.0, 0.0, 0.0)), "rmcmpc") == []
+    assert constraint_warnings(ControllerConfig(), scaled, "rmcmpc") == []
+
+
 # --------------------------------------------------------------------------- validation
 
 
@@ -227,6 +269,27 @@ BAD = [
     ({"baselines": {"margin": 0}}, "[baselines] margin: must be a positive finite number"),
     ({"identification": {"fit": {"a": 1}}},
      "[identification] fit: must be a string, number or boolean (provenance only)"),
+    ({"constraints": {"u_min": 0.2, "u_max": 0.2}},
+     "[constraints] u_max: must be above u_min on every axis; on x u_min = 0.2 >= u_max = 0.2"),
+    ({"constraints": {"u_min": [-0.2, 0.5, -0.2], "u_max": 0.3}},
+     "[constraints] u_max: must be above u_min on every axis; on y u_min = 0.5 >= u_max = 0.3"),
+    ({"constraints": {"u_max": [0.2, 0.2]}},
+     "[constraints] u_max: must be a number or 3 numbers [N m], got shape (2,)"),
+    ({"constraints": {"u_min": math.inf}}, "[constraints] u_min: must be finite on every axis"),
+    ({"constraints": {"u_max": "big"}}, "[constraints] u_max: must be a number or 3 numbers"),
+    ({"constraints": {"u_max": True}}, "[constraints] u_max: must be a number or 3 numbers"),
+    ({"constraints": {"angle_max": 0.0}},
+     "[constraints] angle_max: must be a positive finite number [rad], got 0.0"),
+    ({"constraints": {"angle_max": 1.6}},
+     "[constraints] angle_max: must be below pi/2 rad (the Euler-angle singularity), got 1.6"),
+    ({"constraints": {"rate_max": [5.0, -1.0, 5.0]}},
+     "[constraints] rate_max: must be positive and finite on every axis [rad/s]"),
+    ({"constraints": {"penalty": -1.0, "angle_max": 0.5}},
+     "[constraints] penalty: must be a positive finite number, got -1.0"),
+    ({"constraints": {"penalty": 1e3}},
+     "[constraints] penalty: weighs a state-constraint violation, so it needs angle_max or "
+     "rate_max"),
+    ({"constraints": {"u_mx": 0.2}}, "[constraints] u_mx: unknown key (did you mean u_max"),
 ]
 
 
@@ -236,6 +299,16 @@ def test_each_bad_value_is_one_line_naming_table_and_key(doc: dict, needle: str)
         build_config(doc)
     msg = str(info.value)
     assert msg.startswith(needle) and "\n" not in msg, msg
+
+
+def test_a_bad_constraint_in_a_file_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    f = tmp_path / "c.toml"
+    f.write_text("[constraints]\nangle_max = -0.5\n")
+    p = _cosim("config", str(f))
+    assert p.returncode == 2
+    assert p.stderr.strip().splitlines() == [
+        f"cosim config: error: {f}: [constraints] angle_max: must be a positive finite number "
+        "[rad], got -0.5"]
 
 
 def test_file_errors_name_the_file(tmp_path: Path) -> None:
@@ -252,7 +325,7 @@ def test_file_errors_name_the_file(tmp_path: Path) -> None:
 
 
 def test_unknown_flat_option_and_wrong_table_type() -> None:
-    with pytest.raises(ConfigError, match=r"sample: unknown option \(did you mean samples\?\)"):
+    with pytest.raises(ConfigError, match=r"sample: unknown option \(did you mean samples\b"):
         nest({"sample": 3})
     with pytest.raises(ConfigError, match=r"\[model\] must be a ModelTable"):
         ControllerConfig(model={"J_xx": 1.0})  # type: ignore[arg-type]
@@ -360,6 +433,12 @@ def test_cosim_run_records_the_file_options_gains_and_step(quadrotor_fmu: Path,
         (["--controller", "smc", "--switching-gain", "-3"],
          "argument --switching-gain: value must be positive and finite on every axis"),
         (["--controller", "mcmpc", "--samples", "x"], "argument --samples: 'x' is not a number"),
+        (["--controller", "mcmpc", "--u-min", "0.3", "--u-max", "0.1,0.4,0.4"],
+         "[constraints] u_max: must be above u_min on every axis; on x u_min = 0.3"),
+        (["--controller", "rmcmpc", "--rate-max", "1,2"],
+         "argument --rate-max: value must be a positive number or 3 positive numbers"),
+        (["--controller", "lqr", "--u-max", "0.2"], "controller 'lqr' does not take option(s) "
+                                                     "--u-max"),
     ],
 )
 def test_cosim_run_bad_controller_options_exit_2(args: list[str], needle: str,
