@@ -98,6 +98,7 @@ from __future__ import annotations
 import os
 import platform
 import threading
+from typing import NamedTuple
 
 from rmcmpc import vector_width  # noqa: F401  (before numba is imported)
 
@@ -623,19 +624,59 @@ def _store6(b, row, ln, a0, a1, a2, a3, a4, a5):
 
 
 @njit(inline="always", cache=True)
-def _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt, rt, axis_w):
-    """Lane ln at the start of a fast-path horizon step: v = m + sg e (noise rows _E), the
-    stage cost of the current state added, states 0-5 saved to rows _XB; returns
-    (x0..x5, v0, v1, v2)."""
+def _clip_input(q, v, lo, hi):
+    """(u, v') of one axis: the applied input u = q + v clipped onto [lo, hi], and the
+    sample's own part v' = v + (u - (q + v)) that the input cost penalises. Inside the
+    box (and with lo, hi = -inf, +inf) u is q + v and v' is v, to the bit."""
+    w = q + v
+    u = _clip(w, lo, hi)
+    return u, v + (u - w)
+
+
+@njit(inline="always", cache=True)
+def _clip(w, lo, hi):
+    """w clipped onto [lo, hi], written as selects (not the min/max builtins, which numba
+    compiles as functions of their own, shared by the specialisations of a process)."""
+    return hi if w > hi else (lo if w < lo else w)
+
+
+@njit(inline="always", cache=True)
+def _excess(x, bound):
+    """max(0, |x| - bound), as selects (see :func:`_clip`)."""
+    a = x if x >= _k(x, 0.0) else -x
+    e = a - bound
+    return e if e > _k(x, 0.0) else _k(x, 0.0)
+
+
+@njit(inline="always", cache=True)
+def _state_excess(x0, x1, x3, x4, x5, sb):
+    """sum_j max(0, |x_j| - sb_j)^2 over phi, theta, omega_x, omega_y, omega_z: 0 inside
+    the bounds sb (5,) (exactly 0 for a bound of +inf)."""
+    e0 = _excess(x0, sb[0])
+    e1 = _excess(x1, sb[1])
+    e3 = _excess(x3, sb[2])
+    e4 = _excess(x4, sb[3])
+    e5 = _excess(x5, sb[4])
+    return (e0 * e0 + e1 * e1) + (e3 * e3 + e4 * e4) + e5 * e5
+
+
+@njit(inline="always", cache=True)
+def _begin_step(b, ln, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, lim, sb, pen):
+    """Lane ln at the start of a fast-path horizon step: the sample v = m + sg e (noise
+    rows _E), the applied input u = q + v clipped onto the box lim = (lo_x, lo_y, lo_z,
+    hi_x, hi_y, hi_z) and v's part of it (:func:`_clip_input`), the stage cost of the
+    current state with the state-bound penalty pen x :func:`_state_excess` added,
+    states 0-5 saved to rows _XB; returns (x0..x5, u0, u1, u2)."""
     RS = _row_stride(b)
-    v0 = m0 + sg * b[_E * RS + ln]
-    v1 = m1 + sg * b[(_E + 1) * RS + ln]
-    v2 = m2 + sg * b[(_E + 2) * RS + ln]
+    u0, v0 = _clip_input(q0, m0 + sg * b[_E * RS + ln], lim[0], lim[3])
+    u1, v1 = _clip_input(q1, m1 + sg * b[(_E + 1) * RS + ln], lim[1], lim[4])
+    u2, v2 = _clip_input(q2, m2 + sg * b[(_E + 2) * RS + ln], lim[2], lim[5])
     x0, x1, x2 = b[ln], b[RS + ln], b[2 * RS + ln]
     x3, x4, x5 = b[3 * RS + ln], b[4 * RS + ln], b[5 * RS + ln]
     _store6(b, _XB, ln, x0, x1, x2, x3, x4, x5)
-    _add_cost(b, ln, _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wr, wt, rt, axis_w))
-    return x0, x1, x2, x3, x4, x5, v0, v1, v2
+    c = _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wr, wt, rt, axis_w)
+    _add_cost(b, ln, c + pen * _state_excess(x0, x1, x3, x4, x5, sb))
+    return x0, x1, x2, x3, x4, x5, u0, u1, u2
 
 
 @njit(inline="always", cache=True)
@@ -699,8 +740,8 @@ def _middle_stage(b, c, two, bx, by, bz):
 
 
 @njit(inline="always", cache=True)
-def _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dt, ax, ay, az,
-                ijx, ijy, ijz):
+def _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, lim, sb, pen, dt,
+                ax, ay, az, ijx, ijy, ijz):
     """One horizon step of the rigid model for all lanes of a block, fast path: the stage
     cost of the current state (mean m, base q, noise rows _E scaled by sg), then an RK4
     step with the stage angles' sin/cos rotated from the step's (rows _T) and 1 / cos
@@ -722,9 +763,9 @@ def _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dt, ax, a
     # the input is held over the step: scale it once, (a w w + u) / J = (a / J) w w + u / J
     bx, by, bz = ax * ijx, ay * ijy, az * ijz
     for ln in range(L):  # stage 1, at the step's state
-        x0, x1, x2, x3, x4, x5, v0, v1, v2 = _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt,
-                                                          rt, axis_w)
-        ex, ey, ez = (q0 + v0) * ijx, (q1 + v1) * ijy, (q2 + v2) * ijz
+        x0, x1, x2, x3, x4, x5, u0, u1, u2 = _begin_step(b, ln, m0, m1, m2, q0, q1, q2, sg,
+                                                          fr, wr, wt, rt, axis_w, lim, sb, pen)
+        ex, ey, ez = u0 * ijx, u1 * ijy, u2 * ijz
         b[_EX * RS + ln] = ex
         b[(_EX + 1) * RS + ln] = ey
         b[(_EX + 2) * RS + ln] = ez
@@ -754,14 +795,14 @@ def _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dt, ax, a
 
 
 @njit(inline="always", cache=True)
-def _lagged_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dt, ax, ay, az,
-                 ijx, ijy, ijz, ita):
+def _lagged_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, lim, sb, pen, dt,
+                 ax, ay, az, ijx, ijy, ijz, ita):
     """:func:`_rigid_step` for the lagged model (torque states in rows 6-8)."""
     L = LANES
     RS = _row_stride(b)
     for ln in range(L):
-        x0, x1, x2, x3, x4, x5, v0, v1, v2 = _begin_step(b, ln, m0, m1, m2, sg, fr, wr, wt,
-                                                          rt, axis_w)
+        x0, x1, x2, x3, x4, x5, u0, u1, u2 = _begin_step(b, ln, m0, m1, m2, q0, q1, q2, sg,
+                                                          fr, wr, wt, rt, axis_w, lim, sb, pen)
         t0, t1, t2 = b[6 * RS + ln], b[7 * RS + ln], b[8 * RS + ln]
         b[(_XB + 6) * RS + ln] = t0
         b[(_XB + 7) * RS + ln] = t1
@@ -769,7 +810,7 @@ def _lagged_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dt, ax, 
         y0, y1, y2, y3, y4, y5, y6, y7, y8, c0, c1, c2, c3, c4, chk = _rk4_lagged_rot(
             x0, x1, x2, x3, x4, x5, t0, t1, t2, b[_T * RS + ln], b[(_T + 1) * RS + ln],
             b[(_T + 2) * RS + ln], b[(_T + 3) * RS + ln], b[(_T + 4) * RS + ln],
-            q0 + v0, q1 + v1, q2 + v2, dt, ax, ay, az, ijx, ijy, ijz, ita)
+            u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz, ita)
         b[6 * RS + ln] = y6
         b[7 * RS + ln] = y7
         b[8 * RS + ln] = y8
@@ -797,12 +838,16 @@ def _prev(b, r, ln):
 
 
 @njit(inline="always", cache=True)
-def _exact_input(b, mean, base, sigma, i, ln):
-    """The input of lane ln at step i, in float64 (for the fallback step)."""
+def _exact_input(b, mean, base, sigma, i, ln, lo, hi):
+    """The input of lane ln at step i clipped onto the box [lo, hi], in float64 (for the
+    fallback step)."""
     RS = _row_stride(b)
-    return (base[i, 0] + (mean[i, 0] + sigma * np.float64(b[_E * RS + ln])),
-            base[i, 1] + (mean[i, 1] + sigma * np.float64(b[(_E + 1) * RS + ln])),
-            base[i, 2] + (mean[i, 2] + sigma * np.float64(b[(_E + 2) * RS + ln])))
+    return (_clip(base[i, 0] + (mean[i, 0] + sigma * np.float64(b[_E * RS + ln])), lo[0],
+                  hi[0]),
+            _clip(base[i, 1] + (mean[i, 1] + sigma * np.float64(b[(_E + 1) * RS + ln])),
+                  lo[1], hi[1]),
+            _clip(base[i, 2] + (mean[i, 2] + sigma * np.float64(b[(_E + 2) * RS + ln])),
+                  lo[2], hi[2]))
 
 
 @njit(inline="always", cache=True)
@@ -820,13 +865,13 @@ def _exact_trig(b, ln, phi, th):
 
 
 @njit(inline="always", fastmath=_FM, cache=True)
-def _exact_rigid_step(b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz):
+def _exact_rigid_step(b, mean, base, sigma, i, lo, hi, dt, ax, ay, az, ijx, ijy, ijz):
     """One horizon step of one block of the rigid model with range-reduced sin/cos, in
     float64 whatever the buffer's precision (the fast path's fallback): from the previous
     states saved in rows _XB.. to the state rows, and the trig values of the new angles
     to rows _T.. (see rollout_costs)."""
     for ln in range(LANES):
-        u0, u1, u2 = _exact_input(b, mean, base, sigma, i, ln)
+        u0, u1, u2 = _exact_input(b, mean, base, sigma, i, ln, lo, hi)
         y0, y1, y2, y3, y4, y5 = _rk4_rigid(
             _prev(b, 0, ln), _prev(b, 1, ln), _prev(b, 2, ln), _prev(b, 3, ln),
             _prev(b, 4, ln), _prev(b, 5, ln), u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz)
@@ -835,11 +880,11 @@ def _exact_rigid_step(b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz):
 
 
 @njit(inline="always", fastmath=_FM, cache=True)
-def _exact_lagged_step(b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, ita):
+def _exact_lagged_step(b, mean, base, sigma, i, lo, hi, dt, ax, ay, az, ijx, ijy, ijz, ita):
     """:func:`_exact_rigid_step` for the lagged model (torque states in rows 6-8)."""
     RS = _row_stride(b)
     for ln in range(LANES):
-        u0, u1, u2 = _exact_input(b, mean, base, sigma, i, ln)
+        u0, u1, u2 = _exact_input(b, mean, base, sigma, i, ln, lo, hi)
         y0, y1, y2, y3, y4, y5, y6, y7, y8 = _rk4_lagged(
             _prev(b, 0, ln), _prev(b, 1, ln), _prev(b, 2, ln), _prev(b, 3, ln),
             _prev(b, 4, ln), _prev(b, 5, ln), _prev(b, 6, ln), _prev(b, 7, ln),
@@ -851,8 +896,26 @@ def _exact_lagged_step(b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz, i
         _exact_trig(b, ln, y0, y1)
 
 
+class Bounds(NamedTuple):
+    """The constraints of :func:`rollout_costs`: lo, hi (3,) [N m], the box every applied
+    input is clipped onto; smax (6,), bounds on |phi|, |theta|, |psi| [rad] (psi's is
+    not used) and |omega_x|, |omega_y|, |omega_z| [rad/s]; pen, the weight of the
+    squared excess over smax per stage. :data:`NO_BOUNDS`: none (+-inf, weight 0)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    smax: np.ndarray
+    pen: float
+
+
+NO_BOUNDS = Bounds(np.full(3, -np.inf), np.full(3, np.inf), np.full(6, np.inf), 0.0)
+"""No constraints: with these the kernel computes what it did before it had bounds, to the
+bit (a clip onto +-inf returns its input, an excess over +inf is 0)."""
+
+
 def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair,
-                  params, dt, buf, nbuf, costs, blocks: tuple[int, int] | None = None) -> None:
+                  params, dt, buf, nbuf, costs, blocks: tuple[int, int] | None = None,
+                  bounds: Bounds = NO_BOUNDS) -> None:
     """Costs of all sampled input sequences of one sampling pass (see module docstring).
 
     model: 0 rigid6, 1 lagged9; x0 (9,) start state; mean, base (H, 3) [N m]
@@ -867,12 +930,17 @@ def rollout_costs(model, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff,
     costs (n_blocks * LANES,) out. blocks: the range [first, end) of blocks to compute
     (default all): a block's costs and normals depend on its own samples only, so a
     pass computed as several launches over consecutive ranges gives the same bits as
-    one launch.
+    one launch. bounds (:class:`Bounds`): every input base + mean + sigma e is clipped
+    onto [lo, hi] before it drives the model, the input cost penalises the sample's part
+    of the clipped input, and each stage adds pen x sum max(0, |x_j| - smax_j)^2; the
+    bounds are arrays, not compiled constants, so one compiled kernel serves with and
+    without them.
     """
     b0, b1 = (0, buf.shape[0]) if blocks is None else blocks
     _ROLLOUTS[int(model), not _Fork.after_omp](
-        x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair, params, dt, buf,
-        nbuf, costs, np.int64(b0), np.int64(b1))
+        x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair, params, dt,
+        bounds.lo, bounds.hi, bounds.smax, float(bounds.pen), buf, nbuf, costs, np.int64(b0),
+        np.int64(b1))
 
 
 def _compiled(f, name: str, **options):
@@ -888,7 +956,7 @@ def _block_costs(model: int):
     the compiled code, which holds that model's path only); compiled on first use."""
 
     def block(blk, x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair, params,
-              dt, buf, nbuf, costs):
+              dt, lo, hi, smax, pen, buf, nbuf, costs):
         H = mean.shape[0]
         L = LANES
         ax, ay, az, ijx, ijy, ijz, ita = _model_constants(params)
@@ -897,6 +965,11 @@ def _block_costs(model: int):
         axf, ayf, azf = _k(f, ax), _k(f, ay), _k(f, az)
         ijxf, ijyf, ijzf, itaf = _k(f, ijx), _k(f, ijy), _k(f, ijz), _k(f, ita)
         sg, dtf, wr = _k(f, sigma), _k(f, dt), _k(f, wrap)
+        # the input box and the state bounds (phi, theta, omega) with their weight
+        lim = (_k(f, lo[0]), _k(f, lo[1]), _k(f, lo[2]), _k(f, hi[0]), _k(f, hi[1]),
+               _k(f, hi[2]))
+        sb = (_k(f, smax[0]), _k(f, smax[1]), _k(f, smax[3]), _k(f, smax[4]), _k(f, smax[5]))
+        pf = _k(f, pen)
         wt = (
             _k(f, W[0, 0]), _k(f, 2 * W[0, 1]), _k(f, 2 * W[0, 2]), _k(f, 2 * W[0, 3]),
             _k(f, 2 * W[0, 4]), _k(f, 2 * W[0, 5]),
@@ -960,11 +1033,11 @@ def _block_costs(model: int):
                   _k(f, ref[i, 4]), _k(f, ref[i, 5]))
             # fast path: stage and next-step sin/cos rotated by _rot (no range reduction)
             if model == 0:
-                _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dtf,
-                            axf, ayf, azf, ijxf, ijyf, ijzf)
+                _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, lim, sb, pf,
+                            dtf, axf, ayf, azf, ijxf, ijyf, ijzf)
             else:
-                _lagged_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, dtf,
-                             axf, ayf, azf, ijxf, ijyf, ijzf, itaf)
+                _lagged_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, lim, sb, pf,
+                             dtf, axf, ayf, azf, ijxf, ijyf, ijzf, itaf)
             # an angle increment beyond _ROT_MAX in any lane (fast spin, theta near
             # 90 deg): redo this block's step with full range-reduced sin/cos
             slow = False
@@ -973,10 +1046,11 @@ def _block_costs(model: int):
                     slow = True
             if slow:
                 if model == 0:  # (not "slow and model == 0": numba prunes constant tests)
-                    _exact_rigid_step(b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy, ijz)
+                    _exact_rigid_step(b, mean, base, sigma, i, lo, hi, dt, ax, ay, az, ijx, ijy,
+                                      ijz)
                 else:
-                    _exact_lagged_step(b, mean, base, sigma, i, dt, ax, ay, az, ijx, ijy,
-                                       ijz, ita)
+                    _exact_lagged_step(b, mean, base, sigma, i, lo, hi, dt, ax, ay, az, ijx,
+                                       ijy, ijz, ita)
         _restore_fp(f, fp)
         for ln in range(L):
             costs[p0 + ln] = np.float64(b[_JR * RS + ln]) - np.float64(b[_JC * RS + ln])
@@ -996,15 +1070,17 @@ def _rollouts(model: int, parallel: bool):
     loop they took 20 s of the kernel's 38 s of compilation)."""
 
     def kernel(x0, mean, base, ref, wrap, W, R, sigma, kind, ar_coeff, key, npair, params,
-               dt, buf, nbuf, costs, blk0, blk1):
+               dt, lo, hi, smax, pen, buf, nbuf, costs, blk0, blk1):
         for j in prange(blk1 - blk0):
             blk = np.int64(blk0 + j)  # one signature of the block function (prange: uint64)
             if model == 0:  # rigid6
                 _block_costs_rigid6(blk, x0, mean, base, ref, wrap, W, R, sigma, kind,
-                                    ar_coeff, key, npair, params, dt, buf, nbuf, costs)
+                                    ar_coeff, key, npair, params, dt, lo, hi, smax, pen, buf,
+                                    nbuf, costs)
             else:
                 _block_costs_lagged9(blk, x0, mean, base, ref, wrap, W, R, sigma, kind,
-                                     ar_coeff, key, npair, params, dt, buf, nbuf, costs)
+                                     ar_coeff, key, npair, params, dt, lo, hi, smax, pen, buf,
+                                     nbuf, costs)
 
     mode = "parallel" if parallel else "serial"
     return _compiled(kernel, f"_rollout_costs_{_MODEL_NAMES[model]}_{mode}",

@@ -49,7 +49,7 @@ class MCMPC(SamplingController):
         #       elite, lambda and weighted mean U_n* (Eqs. 25-26); I passes
         U_n = self._nominal.optimise(self._x9, self._no_base, ref, self._k,
                                      self._sampling_end())
-        u = U_n[0].copy()  # 6. apply u(k) = u_n*(k)
+        u = self._clamp(U_n[0].copy())  # 6. apply u(k) = u_n*(k), within any input box
         self._check_command(u)
         self._diag = {
             "u": u.copy(),

@@ -13,6 +13,12 @@ control step a phase:
 5. shifts U* by one as the next step's mean (warm start, Eqs. 20-21; the mean
    is zero at k = 0, Eq. 22).
 
+With input bounds (``u_min``, ``u_max``) every sample's applied input base + U^p
+is clipped onto the box in the kernel before its rollout, and each pass's U* is
+projected so that base + U* lies in the box (the sliding-mode phase's U_s* is
+kept within the box shifted by U_n*); without bounds neither changes a bit.
+State bounds enter the cost as the kernel's penalty (docs/constraints.md).
+
 :mod:`rmcmpc.reference` computes the same in plain numpy, step by step.
 """
 
@@ -64,6 +70,10 @@ class SamplingPhase:
         self._P, self._elite = np.int64(P), np.int64(cfg.elite)  # converted once, not per pass
         self._blocks = kernel.n_blocks(P)
         self.planner = LaunchPlanner()  # the machine's launch times: kept across runs
+        lo, hi = cfg.input_bounds()
+        smax, pen = cfg.state_bounds()
+        self.bounds = kernel.Bounds(lo, hi, smax, pen)
+        self._clip = cfg.has_input_bounds
         self.reset()
 
     def reset(self) -> None:
@@ -117,7 +127,7 @@ class SamplingPhase:
                 if n < self.cfg.elite:  # too few to weigh: U* stays the mean
                     self.fallback = self.fallback or it == 0
                     break
-                self._select_weight_and_average(mean, step, it, n)
+                self._select_weight_and_average(mean, base, step, it, n)
                 self.samples_done += n
                 if n < self.cfg.samples:
                     break  # the budget is spent: later passes are skipped
@@ -137,7 +147,7 @@ class SamplingPhase:
                 self.nbuf, self.costs)
         if until is None:
             t0 = time.perf_counter()
-            kernel.rollout_costs(*args)
+            kernel.rollout_costs(*args, bounds=self.bounds)
             self.launch_time += time.perf_counter() - t0
             return cfg.samples
         done = 0
@@ -147,17 +157,17 @@ class SamplingPhase:
             if n == 0:
                 break
             t0 = time.perf_counter()
-            kernel.rollout_costs(*args, blocks=(done, done + n))
+            kernel.rollout_costs(*args, blocks=(done, done + n), bounds=self.bounds)
             took = time.perf_counter() - t0
             self.planner.record(took, n, threads)
             self.launch_time += took
             done += n
         return min(done * kernel.LANES, cfg.samples)
 
-    def _select_weight_and_average(self, mean: np.ndarray, step: int, it: int,
-                                   n: int) -> None:
+    def _select_weight_and_average(self, mean: np.ndarray, base: np.ndarray, step: int,
+                                   it: int, n: int) -> None:
         """Elite P*, lambda (Eq. 26), weights exp(-J/lambda), U* (Eq. 25; Eq. 32), from
-        the first n samples."""
+        the first n samples; with input bounds, base + U* projected onto the box."""
         cfg = self.cfg
         lam, n_used = kernel.elite_update(
             self.costs, np.int64(n), self._elite, self.nbuf, self.kind, cfg.ar_coeff,
@@ -169,6 +179,8 @@ class SamplingPhase:
                 f"model's domain (|theta| -> 90 deg?)"
             )
         self.lam, self.n_used = float(lam), int(n_used)
+        if self._clip:  # base + U* onto the box, as every sample's input was
+            self.U[:, :] = project(base, self.U, self.bounds.lo, self.bounds.hi)
 
     def shift(self) -> None:
         """Warm start (Eqs. 20-21): the next mean is U* without its first row, last repeated."""
@@ -177,6 +189,12 @@ class SamplingPhase:
     def elite_costs(self) -> np.ndarray:
         """The last pass's elite costs, lowest first (a copy)."""
         return self.elite_cost[: self.n_used].copy()
+
+
+def project(base: np.ndarray, U: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """U (H, 3) moved so that base + U lies in the box [lo, hi] (3,) [N m]:
+    clip(base + U, lo, hi) - base (unchanged where base + U is inside)."""
+    return np.minimum(np.maximum(base + U, lo), hi) - base
 
 
 def shift(U: np.ndarray) -> np.ndarray:

@@ -16,6 +16,11 @@ compute the same thing fast, and the tests hold them to it.
   with the nominal state (Eq. 31), its prediction (Eq. 30) and u = u_n* + u_s*
   (Eq. 33).
 
+Constraints (docs/constraints.md) as the compiled controllers apply them: each
+sample's applied input clipped onto the box before its rollout
+(:func:`clip_inputs`), the state-bound penalty in every stage (:func:`state_penalty`),
+each pass's U* projected so that base + U* is in the box, and the command clamped.
+
 Written for reading, not speed, straight from the equations, with
 :mod:`rmcmpc.models` for the dynamics. It takes the noise as input (e.g. from
 ``controller.noise(step, iteration, phase)``), so the compiled controllers can
@@ -59,6 +64,38 @@ def rollout_costs(cfg: MCMPCConfig, x0: np.ndarray, U_applied: np.ndarray, U_cos
     return J
 
 
+def clip_inputs(cfg: MCMPCConfig, base: np.ndarray, U: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(U_applied, U_cost): base + U clipped onto the box [u_min, u_max], and U's part of it,
+    U + (U_applied - (base + U)) (U itself where nothing is clipped)."""
+    lo, hi = cfg.input_bounds()
+    W = base + U
+    Ua = np.minimum(np.maximum(W, lo), hi)
+    return Ua, U + (Ua - W)
+
+
+def project(cfg: MCMPCConfig, base: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """U* moved so that base + U* lies in the box (U* itself without input bounds)."""
+    if not cfg.has_input_bounds:
+        return U
+    lo, hi = cfg.input_bounds()
+    return np.minimum(np.maximum(base + U, lo), hi) - base
+
+
+def state_penalty(cfg: MCMPCConfig, X: np.ndarray) -> np.ndarray:
+    """penalty x sum_j max(0, |x_j| - x_max_j)^2 over phi, theta and the rates, (P,)."""
+    smax, pen = cfg.state_bounds()
+    j = [0, 1, 3, 4, 5]
+    excess = np.maximum(np.abs(X[:, j]) - smax[j], 0.0)
+    return pen * np.sum(excess**2, axis=1)
+
+
+def clamp(cfg: MCMPCConfig, u: np.ndarray) -> np.ndarray:
+    """The command u onto the input box."""
+    lo, hi = cfg.input_bounds()
+    return np.minimum(np.maximum(u, lo), hi)
+
+
 def select(costs: np.ndarray, U: np.ndarray, elite: int) -> PhaseResult:
     """Elite P*, lambda = sum of elite costs (Eq. 26), weights, U* (Eq. 25/32)."""
     J = np.where(np.isfinite(costs), costs, np.inf)
@@ -86,13 +123,16 @@ def nominal_phase(cfg: MCMPCConfig, mean: np.ndarray, x: np.ndarray, ref: np.nda
     def stage(i: int, X: np.ndarray) -> np.ndarray:
         e = X[:, :6] - ref[i]
         e[:, :3] = wrap_angle(e[:, :3])
-        return np.einsum("pa,ab,pb->p", e, Q, e)
+        return np.einsum("pa,ab,pb->p", e, Q, e) + state_penalty(cfg, X)
 
     res = None
     m = mean
+    zero = np.zeros_like(mean)
     for eps in noises:
         U = m[None] + cfg.sigma * eps
-        res = select(rollout_costs(cfg, x, U, U, np.array(cfg.R_n), stage), U, cfg.elite)
+        Ua, Uc = clip_inputs(cfg, zero, U)
+        res = select(rollout_costs(cfg, x, Ua, Uc, np.array(cfg.R_n), stage), U, cfg.elite)
+        res.U = project(cfg, zero, res.U)
         m = res.U
     assert res is not None
     return res
@@ -106,14 +146,16 @@ def sliding_phase(cfg: RMCMPCConfig, mean_s: np.ndarray, U_n: np.ndarray, x: np.
 
     def stage(i: int, X: np.ndarray) -> np.ndarray:
         s = (X[:, :6] - x_nom[i]) @ S.T  # Eq. 28
-        return np.einsum("pa,ab,pb->p", s, Qs, s)
+        return np.einsum("pa,ab,pb->p", s, Qs, s) + state_penalty(cfg, X)
 
     res = None
     m = mean_s
     for eps in noises:
         Us = m[None] + cfg.sigma * eps
-        J = rollout_costs(cfg, x, U_n[None] + Us, Us, np.array(cfg.R_s), stage)
+        Ua, Uc = clip_inputs(cfg, U_n[None], Us)  # u_n* + u_s within the box
+        J = rollout_costs(cfg, x, Ua, Uc, np.array(cfg.R_s), stage)
         res = select(J, Us, cfg.elite)
+        res.U = project(cfg, U_n, res.U)
         m = res.U
     assert res is not None
     return res
@@ -133,7 +175,7 @@ class ReferenceMCMPC:
         res = nominal_phase(self.cfg, self.mean_n, x, ref, noises_n)
         self.last_n = res
         self.mean_n = shift(res.U)
-        return res.U[0].copy()
+        return clamp(self.cfg, res.U[0].copy())
 
 
 @dataclass
@@ -165,4 +207,4 @@ class ReferenceRMCMPC:
         self.u_n_prev = res_n.U[0].copy()
         self.mean_n = shift(res_n.U)
         self.mean_s = shift(res_s.U)
-        return res_n.U[0] + res_s.U[0]
+        return clamp(cfg, res_n.U[0] + res_s.U[0])

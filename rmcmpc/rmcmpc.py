@@ -14,6 +14,15 @@ control step k with measured x(k) (the items of method.md section 4):
 5. s = S_n (x_s - x_n) (Eq. 28), cost J_s (Eq. 27);
 6. elite, lambda_s, weights, U_s* (Eq. 32); I passes like the nominal phase.
 7. u(k) = u_n*(k) + u_s*(k) (Eq. 33); both means shifted (Eqs. 20-21).
+
+Input bounds (docs/constraints.md) apply to the applied sum: the nominal phase
+samples within the box [u_min, u_max], the sliding-mode phase within the box
+shifted by u_n* ([u_min - u_n*, u_max - u_n*]: each sample's u_n* + u_s is clipped
+onto the box before its rollout), and u(k) is clamped onto the box at the end.
+The nominal phase plans a feasible U_n* on its own (its prediction x_n is what the
+vehicle could do undisturbed); the sliding-mode phase has the room the nominal plan
+leaves, which is small where U_n* is at a bound. State bounds weigh on both phases'
+costs.
 """
 
 from __future__ import annotations
@@ -116,8 +125,8 @@ class RMCMPC(SamplingController):
         # 4.-6. U_s* around M_s from the measured state with input u_n* + u_s (Eq. 29),
         #       s = S_n (x_s - x_n) (Eq. 28), cost (Eq. 27), elite and weights (Eq. 32)
         U_s = self._sliding.optimise(self._x9, U_n, x_nom, self._k, end)
-        # 7. apply u(k) = u_n*(k) + u_s*(k) (Eq. 33)
-        u = U_n[0] + U_s[0]
+        # 7. apply u(k) = u_n*(k) + u_s*(k) (Eq. 33), within any input box
+        u = self._clamp(U_n[0] + U_s[0])
         self._check_command(u)
         self._diag = {
             "u": u.copy(),

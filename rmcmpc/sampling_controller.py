@@ -54,6 +54,7 @@ class SamplingController(Controller):
         self._deadline = cfg.deadline
         self._t_entry = 0.0
         self._rest = RecentTimes()  # a step's time outside the kernel's launches [s]
+        self._lo, self._hi = cfg.input_bounds()
 
     @property
     def deadline(self) -> float | None:
@@ -141,6 +142,13 @@ class SamplingController(Controller):
             "truncated": float(any(p.truncated for p in phases)),
             "fallback": float(any(p.fallback for p in phases)),
         }
+
+    def _clamp(self, u: np.ndarray) -> np.ndarray:
+        """The command u (3,) [N m] clamped onto the input box: the last guard, against the
+        rounding of the weighted mean and of u_n + u_s (u itself without bounds)."""
+        if not self._cfg.has_input_bounds:
+            return u
+        return np.minimum(np.maximum(u, self._lo), self._hi)
 
     def _check_command(self, u: np.ndarray) -> None:
         if not np.isfinite(u).all():

@@ -216,7 +216,7 @@ def test_held_and_iid_noise_statistics() -> None:
 
 
 def _kernel_costs(model: int, x0, mean, base, ref, wrap, W, R, sigma, kind, a, key, P, dt=0.002,
-                  dtype="float64"):
+                  dtype="float64", bounds=kernel.NO_BOUNDS):
     params = np.array([0.010, 0.011, 0.015, 0.02])
     H = mean.shape[0]
     buf, nbuf, costs = kernel.buffers(P, H, dtype)
@@ -224,7 +224,7 @@ def _kernel_costs(model: int, x0, mean, base, ref, wrap, W, R, sigma, kind, a, k
     x9[: x0.size] = x0
     kernel.rollout_costs(np.int64(model), x9, mean, base, ref, float(wrap), W, R, float(sigma),
                          np.int64(kind), float(a), key, np.int64(sampling.pair_count(kind, H)),
-                         params, float(dt), buf, nbuf, costs)
+                         params, float(dt), buf, nbuf, costs, bounds=bounds)
     return costs[:P]
 
 
@@ -370,6 +370,58 @@ def test_kernel_costs_equal_numpy_rollouts_fast_and_fallback(model, rates, sigma
     np.testing.assert_allclose(J, expected, rtol=1e-11 if dtype == "float64" else FLOAT32_RTOL)
     if dtype == "float32":  # and it did run in single precision
         assert np.max(np.abs(J / expected - 1.0)) > 1e-9
+
+
+@pytest.mark.parametrize("dtype", ["float64", "float32"])
+@pytest.mark.parametrize("model", ["rigid6", "lagged9"])
+@pytest.mark.parametrize(("rates", "sigma"), [
+    ([1.0, -0.5, 0.3], 0.1),  # fast path
+    ([6.0, -4.0, 1.0], 40.0),  # some blocks' steps fall back, others not
+])
+def test_kernel_costs_with_bounds_equal_numpy_rollouts_of_clipped_inputs(model, rates, sigma,
+                                                                         dtype) -> None:
+    """Each input base + U clipped onto the box before the model sees it, the R term on
+    U's part of the clipped input, the state penalty on |phi|, |theta|, |omega|."""
+    from rmcmpc.models import QuadrotorParams, rk4_step, wrap_angle
+
+    P, H, dt = 40, 12, 0.002
+    x0 = np.zeros(9 if model == "lagged9" else 6)
+    x0[:6] = [0.4, 0.9, -2.0, *rates]
+    if model == "lagged9":
+        x0[6:] = [0.01, -0.02, 0.005]
+    rng = np.random.default_rng(5)
+    mean = 0.05 * rng.standard_normal((H, 3))
+    base = 0.02 * rng.standard_normal((H, 3))
+    ref = 0.1 * rng.standard_normal((H, 6))
+    W = np.diag([5.0, 4.0, 3.0, 0.2, 0.3, 0.1])
+    R = np.diag([1.0, 2.0, 0.5])
+    key = derive_key(4, 2, 1, 0)
+    lo, hi = np.array([-0.06, -0.2, -0.03]), np.array([0.05, 0.02, 0.1])
+    smax = np.array([0.5, 0.85, np.inf, 2.0, 3.0, np.inf])
+    bounds = kernel.Bounds(lo, hi, smax, 7.5)
+    J = _kernel_costs(kernel.MODEL_CODES[model], x0, mean, base, ref, 1.0, W, R, sigma, 0, 0.0,
+                      key, P, dt, dtype, bounds)
+    free = _kernel_costs(kernel.MODEL_CODES[model], x0, mean, base, ref, 1.0, W, R, sigma, 0,
+                         0.0, key, P, dt, dtype)
+    p = QuadrotorParams(J_xx=0.010, J_yy=0.011, J_zz=0.015, T_a=0.02)
+    U = mean + sigma * noise(key, P, H)
+    X = np.tile(x0, (P, 1))
+    expected = np.zeros(P)
+    clipped = 0
+    for i in range(H):
+        e = X[:, :6] - ref[i]
+        e[:, :3] = wrap_angle(e[:, :3])
+        w = base[i] + U[:, i]
+        ua = np.minimum(np.maximum(w, lo), hi)
+        uc = U[:, i] + (ua - w)
+        clipped += int(np.sum(ua != w))
+        excess = np.maximum(np.abs(X[:, [0, 1, 3, 4, 5]]) - smax[[0, 1, 3, 4, 5]], 0.0)
+        expected += (np.einsum("pa,ab,pb->p", e, W, e) + np.einsum("pa,ab,pb->p", uc, R, uc)
+                     + 7.5 * np.sum(excess**2, axis=1))
+        X = rk4_step(model, X, ua, dt, p)
+    assert np.all(np.isfinite(expected)) and clipped > P * H  # the box was active
+    np.testing.assert_allclose(J, expected, rtol=1e-11 if dtype == "float64" else FLOAT32_RTOL)
+    assert np.max(np.abs(J - free) / free) > 1e-3  # and the bounds changed the costs
 
 
 @njit(parallel=True, cache=True)

@@ -69,6 +69,62 @@ def test_compiled_rmcmpc_equals_numpy_reference(model: str) -> None:
     assert run_against_reference(RMCMPC, cfg) < 1e-10
 
 
+BOUNDS = {"u_min": (-0.03, -0.05, -0.02), "u_max": (0.02, 0.04, 0.03), "angle_max": 0.5,
+          "rate_max": (0.25, 0.3, 0.2), "penalty": 50.0}
+
+
+@pytest.mark.parametrize("model", ["rigid6", "lagged9"])
+@pytest.mark.parametrize("noise", ["iid", "ar1"])
+def test_compiled_mcmpc_with_bounds_equals_numpy_reference(model: str, noise: str) -> None:
+    """Clipping and penalty in the kernel are the reference's; and they are active."""
+    cfg = MCMPCConfig(samples=21, horizon=6, elite=4, iterations=2, model=model, noise=noise,
+                      sigma=0.05, ar_coeff=0.6, seed=3, **BOUNDS)
+    assert run_against_reference(MCMPC, cfg) < 1e-10
+    free = MCMPCConfig(samples=21, horizon=6, elite=4, iterations=2, model=model, noise=noise,
+                       sigma=0.05, ar_coeff=0.6, seed=3)
+    assert _commands(MCMPC, cfg) != _commands(MCMPC, free)
+
+
+@pytest.mark.parametrize("model", ["rigid6", "lagged9"])
+def test_compiled_rmcmpc_with_bounds_equals_numpy_reference(model: str) -> None:
+    cfg = RMCMPCConfig(samples=19, horizon=7, elite=3, iterations=2, model=model, seed=8,
+                       sigma=0.05, **BOUNDS)
+    assert run_against_reference(RMCMPC, cfg) < 1e-10
+
+
+def _commands(cls, cfg, steps: int = 4) -> list[list[float]]:
+    c = cls(cfg)
+    x = np.zeros(c.n_measured)
+    x[:6] = [0.7, -0.5, 3.1, 0.3, -0.2, 0.1]
+    c.reset(x, 0.0, moving_target)
+    return [c.step(k * cfg.dt, x).tolist() for k in range(steps)]
+
+
+@pytest.mark.parametrize("cls", [MCMPC, RMCMPC])
+def test_every_applied_input_lies_within_random_bounds(cls) -> None:
+    """A property over random boxes, states and disturbances: u_min <= u <= u_max, and
+    the box is reached (so the test would see a command outside it)."""
+    rng = np.random.default_rng(11)
+    at_bound = 0
+    cfg_type = MCMPCConfig if cls is MCMPC else RMCMPCConfig
+    for trial in range(6):
+        lo = -rng.uniform(0.005, 0.08, 3)
+        hi = rng.uniform(0.005, 0.08, 3)
+        cfg = cfg_type(samples=40, horizon=8, elite=5, iterations=2, sigma=0.1, seed=trial,
+                       u_min=tuple(lo), u_max=tuple(hi))
+        c = cls(cfg)
+        x = np.zeros(c.n_measured)
+        x[:6] = rng.uniform(-1.0, 1.0, 6)
+        c.reset(x, 0.0, moving_target)
+        for k in range(10):
+            u = c.step(k * cfg.dt, x)
+            assert np.all(u >= lo) and np.all(u <= hi), (trial, k, u, lo, hi)
+            at_bound += int(np.sum((u == lo) | (u == hi)))
+            d = rng.uniform(-0.2, 0.2, 3)
+            x = rk4_step(cfg.model, x, u + d, cfg.dt, cfg.params)
+    assert at_bound > 0
+
+
 def test_warm_start_shift() -> None:
     cfg = MCMPCConfig(samples=16, horizon=5, elite=3, seed=1)
     c = MCMPC(cfg)
