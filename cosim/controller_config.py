@@ -19,8 +19,8 @@ A controller file::
     [weights]                  # Q_n R_n S_n Q_s R_s: a list (diagonal) or a full matrix
     [baselines]                # Q_lqr R_lqr switching_gain boundary_layer
                                #   disturbance_bound margin
-    [constraints]              # MCMPC/RMCMPC: u_min u_max angle_max rate_max penalty
-                               #   (each absent key: no such constraint)
+    [constraints]              # u_min u_max (every controller), angle_max rate_max
+                               #   penalty (MCMPC/RMCMPC); an absent key: none
     [identification]           # free-form scalars (provenance), recorded, never used
 
 Precedence: command-line flags (or a campaign's ``[controller]`` keys) over
@@ -264,9 +264,9 @@ class ConstraintTable(_Table):
 
     table_name = "constraints"
     u_min: Any = _opt(None, "lower bound of the applied moment, a number or 3 (x, y, z); "
-                      "absent: none", "N m", kind="bounds3", used_by=SAMPLING)
+                      "absent: none", "N m", kind="bounds3")
     u_max: Any = _opt(None, "upper bound of the applied moment, a number or 3 (x, y, z); "
-                      "absent: none", "N m", kind="bounds3", used_by=SAMPLING)
+                      "absent: none", "N m", kind="bounds3")
     angle_max: float | None = _opt(None, "bound on |phi| and |theta| (below pi/2), in the "
                                    "cost; absent: none", "rad", kind="optional",
                                    used_by=SAMPLING)

@@ -104,15 +104,18 @@ def _make_lqr(config: ControllerConfig, seed: int) -> Controller:
     from rmcmpc.baselines.lqr import LQR, LQRConfig
 
     b = config.baselines
-    return LQR(LQRConfig(dt=config.dt, params=config.params(), Q=b.Q_lqr, R=b.R_lqr))
+    c = config.constraints
+    return LQR(LQRConfig(dt=config.dt, params=config.params(), Q=b.Q_lqr, R=b.R_lqr,
+                         u_min=c.u_min, u_max=c.u_max))
 
 
 def _make_smc(config: ControllerConfig, seed: int) -> Controller:
     from rmcmpc.baselines.smc import SMC, SMCConfig
 
     K, phi_b = switching_design(config)
+    c = config.constraints
     return SMC(SMCConfig(dt=config.dt, params=config.params(), S_n=config.weights.S_n, K=K,
-                         phi_b=phi_b))
+                         phi_b=phi_b, u_min=c.u_min, u_max=c.u_max))
 
 
 def _make_ismc(config: ControllerConfig, seed: int) -> Controller:
@@ -120,8 +123,10 @@ def _make_ismc(config: ControllerConfig, seed: int) -> Controller:
 
     K, phi_b = switching_design(config)
     b = config.baselines
+    c = config.constraints
     return ISMC(ISMCConfig(dt=config.dt, params=config.params(), Q=b.Q_lqr, R=b.R_lqr,
-                           S_n=config.weights.S_n, K=K, phi_b=phi_b))
+                           S_n=config.weights.S_n, K=K, phi_b=phi_b, u_min=c.u_min,
+                           u_max=c.u_max))
 
 
 #: Controller name -> entry. The CLI's ``--controller`` choices.

@@ -337,3 +337,61 @@ def test_baselines_are_registered_for_the_command_line() -> None:
         assert isinstance(ctrl, cls) and ctrl.dt == 0.004
         with pytest.raises(ValueError, match="does not take option"):
             make_controller(name, sigma=0.1)
+
+
+# ---------------------------------------------------------------- input bounds
+
+
+@pytest.mark.parametrize("make", [
+    lambda lo, hi: LQR(LQRConfig(u_min=lo, u_max=hi)),
+    lambda lo, hi: SMC(SMCConfig(u_min=lo, u_max=hi)),
+    lambda lo, hi: ISMC(ISMCConfig(u_min=lo, u_max=hi)),
+])
+def test_every_applied_input_lies_within_random_bounds(make) -> None:
+    """A property over random boxes, initial states and constant disturbances on the lagged
+    model: u_min <= u <= u_max at every step, and the box is reached."""
+    rng = np.random.default_rng(7)
+    at_bound = 0
+    for _ in range(5):
+        lo = tuple(-rng.uniform(0.01, 0.15, 3))
+        hi = tuple(rng.uniform(0.01, 0.15, 3))
+        x0 = np.concatenate([rng.uniform(-0.8, 0.8, 3), rng.uniform(-1.0, 1.0, 3)])
+        d = rng.uniform(-0.05, 0.05, 3)
+        _, u = lagged_plant_run(make(lo, hi), x0, 0.4, lambda _t, d=d: d)
+        low, high = np.array(lo), np.array(hi)
+        assert np.all(u >= low) and np.all(u <= high)
+        at_bound += int(np.sum((u == low) | (u == high)))
+    assert at_bound > 0
+
+
+def test_bad_input_bounds_are_rejected_with_a_clear_message() -> None:
+    with pytest.raises(ValueError, match=r"LQRConfig.u_min must be below u_max on every axis; "
+                                         r"on z u_min = 0.3 >= u_max = 0.2 N m"):
+        LQRConfig(u_min=(-0.1, -0.1, 0.3), u_max=0.2)
+    with pytest.raises(ValueError, match=r"ISMCConfig.u_max must be finite on every axis"):
+        ISMCConfig(u_max=np.inf)
+
+
+def test_saturated_ismc_does_not_wind_up_its_integral_surface() -> None:
+    """On its own model (rigid6, no disturbance) with a box the LQR part exceeds for a second,
+    the surface stays at 0 (conditional integration of the nominal share u_a - u_s), where
+    integrating under u_n would have stored the saturated actuator's shortfall in s."""
+    p = QuadrotorParams()
+    box = 0.02
+    ismc = ISMC(ISMCConfig(u_min=-box, u_max=box))
+    S = ismc.law.S
+    x = X0_COND1.copy()
+    ismc.reset(x)
+    z_windup = S @ x  # z(0) = S_n e(0), integrated under u_n (no anti-windup)
+    saturated, s_windup = 0, 0.0
+    for k in range(1500):
+        u = ismc.step(k * DT, x)
+        diag = ismc.diagnostics()
+        assert np.max(np.abs(diag["s"])) < 1e-9
+        s_windup = max(s_windup, float(np.max(np.abs(S @ x - z_windup))))
+        z_windup = z_windup + S @ (rk4_step("rigid6", x, diag["u_n"], DT, p) - x)
+        saturated += int(np.any(np.abs(u) == box))
+        x = rk4_step("rigid6", x, u, DT, p)
+    assert saturated > 200  # the box was active for a good part of the run
+    assert s_windup > 1.0  # what the surface would have stored without the rule [rad]
+    assert np.max(np.abs(x[:3])) < 0.05  # and the saturated ISMC still reaches the target

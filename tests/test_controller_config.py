@@ -121,7 +121,8 @@ def test_options_are_defined_once_and_everything_derives_from_them() -> None:
         # the old flags keep their names
         assert {"--samples", "--horizon", "--preset", "--sigma", "--iterations", "--model",
                 "--noise", "--ar-coeff", "--dtype", "--controller-config"} <= flags
-    assert accepted("lqr") == {"dt", "J_xx", "J_yy", "J_zz", "Q_lqr", "R_lqr", "deadline"}
+    assert accepted("lqr") == {"dt", "J_xx", "J_yy", "J_zz", "Q_lqr", "R_lqr", "deadline",
+                               "u_min", "u_max"}
     assert "sigma" in accepted("mcmpc") and "S_n" not in accepted("mcmpc")
 
 
@@ -437,8 +438,8 @@ def test_cosim_run_records_the_file_options_gains_and_step(quadrotor_fmu: Path,
          "[constraints] u_max: must be above u_min on every axis; on x u_min = 0.3"),
         (["--controller", "rmcmpc", "--rate-max", "1,2"],
          "argument --rate-max: value must be a positive number or 3 positive numbers"),
-        (["--controller", "lqr", "--u-max", "0.2"], "controller 'lqr' does not take option(s) "
-                                                     "--u-max"),
+        (["--controller", "lqr", "--angle-max", "0.5"],
+         "controller 'lqr' does not take option(s) --angle-max"),
     ],
 )
 def test_cosim_run_bad_controller_options_exit_2(args: list[str], needle: str,

@@ -7,7 +7,9 @@
 * the control-affine split ``x' = f(x) + g u`` of the rigid-body model and
   the wrapped state error x - x_c;
 * the switching law of SMC and ISMC (:class:`SwitchingLaw`);
-* the target sampler and :class:`RigidBodyBaseline`, the base class of the three.
+* the target sampler and :class:`RigidBodyBaseline`, the base class of the three,
+  with the saturation of the command at the input bounds ``u_min``, ``u_max``
+  (the box of MCMPC and RMCMPC; None: no bound).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from rmcmpc.validate import (
     Matrix,
     Vector3,
     diag_matrix,
+    finite_vector3,
     matrix,
     positive_float,
     positive_vector3,
@@ -58,6 +61,7 @@ class BaselineConfig:
         if "S_n" in names:
             values["S_n"], values["K"], values["phi_b"] = check_switching(
                 owner, c.S_n, c.K, c.phi_b, c.params)
+        values["u_min"], values["u_max"] = check_input_bounds(owner, c.u_min, c.u_max)
         for name, value in values.items():
             object.__setattr__(self, name, value)
 
@@ -68,6 +72,19 @@ class SwitchingConfig(BaselineConfig):
     def dominated_disturbance(self) -> np.ndarray:
         """Largest constant matched disturbance [N m] per axis that K dominates."""
         return dominated_disturbance(self.S_n, self.K, self.params)  # type: ignore[attr-defined]
+
+
+def check_input_bounds(owner: str, u_min: object, u_max: object
+                       ) -> tuple[Vector3 | None, Vector3 | None]:
+    """u_min, u_max [N m]: each None (no bound) or a number or 3; u_min < u_max per axis."""
+    lo = None if u_min is None else finite_vector3(f"{owner}.u_min", u_min, "N m")
+    hi = None if u_max is None else finite_vector3(f"{owner}.u_max", u_max, "N m")
+    if lo is not None and hi is not None:
+        for axis, a, b in zip("xyz", lo, hi, strict=True):
+            if not a < b:
+                raise ConfigError(f"{owner}.u_min must be below u_max on every axis; on {axis} "
+                                  f"u_min = {a:g} >= u_max = {b:g} N m")
+    return lo, hi
 
 
 def check_params(owner: str, params: object) -> QuadrotorParams:
@@ -258,6 +275,10 @@ class RigidBodyBaseline(Controller):
         self._owner = type(self).__name__
         self._sampler = TargetSampler(zero_target, self.dt, self._owner)
         self._last: dict[str, np.ndarray] = {}
+        c = self.config
+        self._lo = np.full(3, -np.inf) if c.u_min is None else np.array(c.u_min)
+        self._hi = np.full(3, np.inf) if c.u_max is None else np.array(c.u_max)
+        self._bounded = c.u_min is not None or c.u_max is not None
 
     @property
     def n_measured(self) -> int:
@@ -280,6 +301,12 @@ class RigidBodyBaseline(Controller):
         x_c, _ = self._sampler.at(t0)
         self._last = {}
         return xm, x_c
+
+    def _saturate(self, u: np.ndarray) -> np.ndarray:
+        """The command u (3,) [N m] clipped onto the box [u_min, u_max] (u without bounds)."""
+        if not self._bounded:
+            return u
+        return np.minimum(np.maximum(u, self._lo), self._hi)
 
     def _measure(self, x: np.ndarray) -> np.ndarray:
         """The measured rigid-body state (6,), refused at the Euler singularity."""

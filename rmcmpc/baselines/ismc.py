@@ -33,6 +33,22 @@ damped at 0.71. Inside the layer u_s acts as an integral action on the
 disturbance: a constant matched disturbance is cancelled with zero steady
 angle error (z keeps integrating while u_n != 0).
 
+Saturation and anti-windup
+--------------------------
+With an input box (u_min, u_max) the command u_a = clip(u_n + u_s) is what the
+actuator takes. Integrated under u_n, z would then follow a nominal motion the
+saturated vehicle cannot make: s would grow by the shortfall S_n g (u_n + u_s -
+u_a) dt every saturated step, u_s with it, and after saturation the stored s
+would push the vehicle past the target (windup). The rule is conditional
+integration of the nominal share: z integrates the nominal model under the part
+of the applied command that the nominal law got, u_a - u_s,
+
+    z_{k+1} = z_k + S_n [(RK4(x_k, u_a - u_s, dt) - x_k) - (x_c(t_k + dt) - x_c(t_k))]
+
+which is u_n on every step the box does not clip (the paper's ISMC, to the bit)
+and the clipped remainder on a saturated step, so s keeps measuring the
+disturbance and the model error, not the saturated actuator's shortfall.
+
 Commands: u_s also compensates what the nominal model leaves out, including
 the plant's actuator lag, so the ISMC's peak |u| exceeds the LQR's: measured
 on the plant FMU (30 s), 0.214 N m on x in condition 1 (no disturbance; the
@@ -72,7 +88,9 @@ class ISMCConfig(SwitchingConfig):
     dt: control period [s] (0.002); params: model inertias; Q (6x6, PSD),
     R (3x3, PD): weights of the nominal LQR law; S_n (3x6): sliding matrix
     (invertible rate block); K (3,) [rad/s] > 0: switching gain; phi_b (3,)
-    [rad, units of s] > 0: boundary layer. Defaults: module docstring.
+    [rad, units of s] > 0: boundary layer; u_min, u_max (3,) [N m]: the input box
+    the command saturates at (None: no bound; anti-windup: module docstring).
+    Defaults: module docstring.
     """
 
     dt: float = 0.002
@@ -84,6 +102,8 @@ class ISMCConfig(SwitchingConfig):
     S_n: Matrix = field(default_factory=sliding_matrix_default)
     K: Vector3 = SWITCHING_GAIN_DEFAULT
     phi_b: Vector3 = BOUNDARY_LAYER_DEFAULT
+    u_min: Vector3 | None = None
+    u_max: Vector3 | None = None
 
 
 class ISMC(RigidBodyBaseline):
@@ -113,14 +133,17 @@ class ISMC(RigidBodyBaseline):
         s = self.law.S @ e - self._z
         u_n = -self.K_lqr @ e
         u_s = self.law.switching(s)
-        # z over the coming step: nominal model increment under u_n, minus the target's.
-        x_pred = rk4_step("rigid6", xm, u_n, c.dt, c.params)
+        u = self._saturate(u_n + u_s)
+        # z over the coming step: nominal model increment under the nominal share of the
+        # applied command (u_n unless the box clips it: anti-windup), minus the target's.
+        u_nom = u_n if not self._bounded else np.where(u == u_n + u_s, u_n, u - u_s)
+        x_pred = rk4_step("rigid6", xm, u_nom, c.dt, c.params)
         z_next = self._z + self.law.S @ ((x_pred - xm) - x_c_rate * c.dt)
         if not np.all(np.isfinite(z_next)):
             raise ControllerError(f"ISMC: integral surface became non-finite at t = {t} s")
         self._last = {"u_n": u_n, "u_s": u_s, "s": s, "z": self._z.copy()}
         self._z = z_next
-        return u_n + u_s
+        return u
 
     def diagnostics(self) -> dict[str, float | np.ndarray]:
         """``u_n`` (LQR part) and ``u_s`` (switching part) [N m], ``s`` and ``z`` (3,) [rad]."""

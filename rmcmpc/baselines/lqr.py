@@ -39,6 +39,7 @@ from rmcmpc.baselines.common import (
     BaselineConfig,
     Matrix,
     RigidBodyBaseline,
+    Vector3,
     check_lqr_weights,
     describe_lqr,
     lqr_q_default,
@@ -57,6 +58,7 @@ class LQRConfig(BaselineConfig):
     dt: control period [s] (Table 2: 0.002); params: the model's inertias;
     Q (6x6, symmetric PSD) and R (3x3, symmetric PD): LQR weights on
     (angle errors [rad], rate errors [rad/s]) and on the moment [N m].
+    u_min, u_max (3,) [N m]: the input box the command saturates at (None: no bound).
     Defaults and their reasoning: see the module docstring.
     """
 
@@ -64,6 +66,8 @@ class LQRConfig(BaselineConfig):
     params: QuadrotorParams = field(default_factory=QuadrotorParams)
     Q: Matrix = field(default_factory=lqr_q_default)
     R: Matrix = field(default_factory=lqr_r_default)
+    u_min: Vector3 | None = None
+    u_max: Vector3 | None = None
 
 
 def design_lqr(
@@ -105,7 +109,7 @@ class LQR(RigidBodyBaseline):
         xm = check_measurement(x, 6)  # u = -K e has no singularity of its own
         x_c, _ = self._sampler.at(t)
         e = state_error(xm, x_c)
-        u = -self.K @ e
+        u = self._saturate(-self.K @ e)
         self._last = {"e": e}
         return u
 

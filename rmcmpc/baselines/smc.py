@@ -100,7 +100,8 @@ class SMCConfig(SwitchingConfig):
     dt: control period [s] (0.002); params: model inertias; S_n (3x6): the
     sliding matrix, its rate block must be invertible; K (3,) [rad/s]: the
     switching gain, positive; phi_b (3,) [rad, units of s]: boundary-layer
-    widths, positive. A scalar K or phi_b applies to all three axes.
+    widths, positive. A scalar K or phi_b applies to all three axes. u_min, u_max
+    (3,) [N m]: the input box the command saturates at (None: no bound).
     Defaults and their reasoning: module docstring.
     """
 
@@ -109,6 +110,8 @@ class SMCConfig(SwitchingConfig):
     S_n: Matrix = field(default_factory=sliding_matrix_default)
     K: Vector3 = SWITCHING_GAIN_DEFAULT
     phi_b: Vector3 = BOUNDARY_LAYER_DEFAULT
+    u_min: Vector3 | None = None
+    u_max: Vector3 | None = None
 
 
 class SMC(RigidBodyBaseline):
@@ -128,7 +131,7 @@ class SMC(RigidBodyBaseline):
         s = self.law.S @ state_error(xm, x_c)
         u_eq = -self.law.Sg_inv @ (self.law.S @ (drift(xm, self.config.params) - x_c_dot))
         u_sw = self.law.switching(s)
-        u = u_eq + u_sw
+        u = self._saturate(u_eq + u_sw)
         # u_n / u_s: the master logs these keys as the two parts of the command
         self._last = {"s": s, "u_eq": u_eq, "u_sw": u_sw, "u_n": u_eq, "u_s": u_sw}
         return u
