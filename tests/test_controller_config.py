@@ -472,3 +472,30 @@ def test_control_period_of_several_communication_steps(quadrotor_fmu: Path) -> N
     # the same loop; the FMU's RK4 over 2 ms steps differs from one 4 ms step by ~1e-6
     diff = np.abs(sub.outputs - one.outputs).max()
     assert 0 < diff < 1e-4, diff
+
+
+def test_cosim_run_warns_where_a_bound_is_below_the_disturbance(quadrotor_fmu: Path,
+                                                                tmp_path: Path) -> None:
+    """A warning per axis at the start, not an error; the run goes on, records the bounds
+    and the command stays in the box."""
+    f = tmp_path / "c.toml"
+    f.write_text("[constraints]\nu_min = -0.2\nu_max = [0.2, 0.03, 0.2]\n")
+    out = tmp_path / "run"
+    p = _cosim("run", "--controller", "ismc", "--condition", "3", "--duration", "0.2",
+               "--controller-config", str(f), "--plant", str(quadrotor_fmu), "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    warned = [line for line in p.stderr.splitlines() if line.startswith("cosim: warning:")]
+    assert warned == ["cosim: warning: [constraints] u_max = 0.03 N m on y is below the "
+                      "disturbance amplitude 0.05 N m: ismc cannot hold attitude on that axis, "
+                      "and the run will drift"]
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["controller_config"]["options"]["constraints"]["u_max"] == [0.2, 0.03, 0.2]
+    import csv
+
+    rows = list(csv.DictReader((out / "result.csv").open()))
+    u_y = [float(r["u_y"]) for r in rows if r.get("u_y")]
+    assert u_y and max(u_y) == 0.03  # clipped at the bound, never beyond
+    p = _cosim("run", "--controller", "ismc", "--condition", "1", "--duration", "0.02",
+               "--controller-config", str(f), "--plant", str(quadrotor_fmu), "--out",
+               str(tmp_path / "quiet"))
+    assert p.returncode == 0 and "warning" not in p.stderr  # no disturbance: nothing to say
