@@ -186,13 +186,15 @@ def _flat_settings(table: Mapping[str, object], src: str) -> dict[str, object]:
 
 
 def _parse_settings(table: Mapping[str, object], src: str) -> tuple[Setting, ...]:
-    """The ``[controller]`` options: a list is a grid axis, except for matrices and gains."""
+    """The ``[controller]`` options: a list is a grid axis, except for matrices, gains and
+    per-axis constraints (there a list is the value: 3 axes)."""
     from cosim.controller_config import FLAGS, ConfigError
 
     out = []
     for name, raw in _flat_settings(table, src).items():
         opt = FLAGS[name]
-        axis = isinstance(raw, list) and opt.kind not in ("matrix", "gain")
+        axis = isinstance(raw, list) and opt.kind not in ("matrix", "gain", "bounds3",
+                                                          "positive3")
         values = list(raw) if axis else [raw]  # type: ignore[call-overload]
         where = f"[controller] {name}"
         if not values:

@@ -212,6 +212,26 @@ def test_expansion_ids_settings_and_variations(quadrotor_fmu: Path) -> None:
     assert expand(c, quadrotor_fmu) == runs  # stable
 
 
+def test_constraints_in_the_controller_table(quadrotor_fmu: Path) -> None:
+    """A per-axis list of [controller.constraints] is the value, a scalar list a grid axis."""
+    doc = {**_doc(conditions=[2], controllers=["mcmpc", "lqr"], seeds=[0]),
+           "controller": {**TINY, "constraints": {"u_max": [0.2, 0.3, 0.1],
+                                                  "angle_max": [0.5, 0.7]},
+                          "u_min": -0.2}}
+    runs = expand(parse_campaign(doc, "grid.toml"), quadrotor_fmu)
+    mc = [r for r in runs if r.spec.controller == "mcmpc"]
+    assert sorted(r.spec.options.constraints.angle_max for r in mc) == [0.5, 0.7]
+    for r in runs:
+        k = r.spec.options.constraints
+        assert (k.u_min, k.u_max) == ((-0.2,) * 3, (0.2, 0.3, 0.1))
+    lqr = [r for r in runs if r.spec.controller == "lqr"]
+    assert len(lqr) == 1 and lqr[0].spec.options.constraints.angle_max is None
+    doc["controller"]["constraints"] = {"u_max": [0.2, 0.3]}
+    with pytest.raises(CampaignError, match=r"grid.toml: \[controller\] u_max: must be a number "
+                                            r"or 3 numbers \[N m\], got shape \(2,\)"):
+        parse_campaign(doc, "grid.toml")
+
+
 def test_longest_runs_are_started_first(quadrotor_fmu: Path) -> None:
     doc = _doc(conditions=[1, 2], controllers=["lqr", "mcmpc", "rmcmpc"], seeds=[0, 1],
                plant=str(quadrotor_fmu))
