@@ -424,6 +424,29 @@ def test_kernel_costs_with_bounds_equal_numpy_rollouts_of_clipped_inputs(model, 
     assert np.max(np.abs(J - free) / free) > 1e-3  # and the bounds changed the costs
 
 
+def test_a_pass_with_bounds_in_several_launches_gives_the_bits_of_one() -> None:
+    """The anytime path launches block ranges; with bounds each block still depends on its
+    own samples only."""
+    P, H = 5 * kernel.LANES, 10
+    rng = np.random.default_rng(9)
+    x9 = np.zeros(kernel.NX)
+    x9[:6] = [0.6, -0.4, 0.2, 1.0, -0.5, 0.3]
+    mean, base = 0.02 * rng.standard_normal((H, 3)), 0.01 * rng.standard_normal((H, 3))
+    bounds = kernel.Bounds(np.full(3, -0.03), np.full(3, 0.02),
+                           np.array([0.5, 0.5, np.inf, 1.0, 1.0, 1.0]), 100.0)
+    out = []
+    for split in ((0, 5), (0, 2), (2, 3), (3, 5)):
+        if split[0] == 0:
+            buf, nbuf, costs = kernel.buffers(P, H)
+            out.append(costs)
+        kernel.rollout_costs(np.int64(0), x9, mean, base, np.zeros((H, 6)), 1.0,
+                             np.eye(6), np.eye(3), 0.05, np.int64(0), 0.0, derive_key(1, 2, 0, 1),
+                             np.int64(sampling.pair_count(0, H)),
+                             np.array([0.010, 0.011, 0.015, 0.02]), 0.002, buf, nbuf, costs,
+                             blocks=split, bounds=bounds)
+    np.testing.assert_array_equal(out[0], out[1])
+
+
 @njit(parallel=True, cache=True)
 def _products(a, b):
     out = np.empty_like(a)
