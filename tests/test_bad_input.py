@@ -142,6 +142,9 @@ def test_run_length_memory_and_seed_are_checked_first(
         ("n_substeps = 2147483648",
          "[start] n_substeps: value 2147483648 does not fit the FMU variable's type Integer"),
         ("n_substeps = 0", "[start] n_substeps: value 0 is below the FMU's declared min 1"),
+        ("tau_max_x = -0.05", "[start] tau_max_x = -0.05: refused by the FMU at initialisation: "
+                              "fmi2SetReal: parameter tau_max_x = -0.05 must be > 0 and finite "
+                              "(or 0 for no bound)"),
     ],
 )
 @pytest.mark.parametrize("process", ["isolated", "inprocess"])

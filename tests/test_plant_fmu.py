@@ -513,6 +513,19 @@ def test_a_bound_above_every_command_changes_no_bit(unzipped) -> None:
     np.testing.assert_array_equal(runs[0], runs[1])
 
 
+def test_saturation_through_fmpys_start_values(quadrotor_fmu: Path) -> None:
+    """fmpy's simulate_fmu with start_values: the actual moment settles at the bound."""
+    from fmpy import simulate_fmu
+
+    signals = np.array([(0.0, 1.0, -1.0), (1.0, 1.0, -1.0)],
+                       dtype=[("time", float), ("tau_cmd_x", float), ("tau_cmd_y", float)])
+    res = simulate_fmu(str(quadrotor_fmu), start_time=0.0, stop_time=0.3, step_size=0.002,
+                       start_values={"tau_max_x": 0.05}, input=signals,
+                       output=["tau_x", "tau_y"])
+    assert np.max(res["tau_x"]) <= 0.05 and res["tau_x"][-1] > 0.0499
+    assert res["tau_y"][-1] < -0.99  # the unbounded axis takes the command
+
+
 @pytest.mark.parametrize("value", [-0.2, -math.inf, math.inf, math.nan])
 def test_a_bad_saturation_bound_is_refused_when_set(plant: Plant, value: float) -> None:
     f, vr = plant.fmu, plant.vr
