@@ -125,6 +125,28 @@ def test_every_applied_input_lies_within_random_bounds(cls) -> None:
     assert at_bound > 0
 
 
+@pytest.mark.parametrize("cls", [MCMPC, RMCMPC])
+def test_inputs_stay_within_the_bounds_under_a_tight_deadline(cls) -> None:
+    """The anytime path (block launches, truncated passes, a kept plan) keeps the box too."""
+    cfg_type = MCMPCConfig if cls is MCMPC else RMCMPCConfig
+    lo, hi = (-0.01, -0.02, -0.015), (0.02, 0.01, 0.015)
+    cfg = cfg_type(samples=256, horizon=20, elite=4, iterations=3, sigma=0.1, seed=2,
+                   u_min=lo, u_max=hi)
+    c = cls(cfg)
+    x = np.array([0.7, -0.5, 0.3, 0.3, -0.2, 0.1])
+    c.reset(x, 0.0, moving_target)
+    for k in range(3):  # compile and learn the launch time without a deadline
+        c.step(k * cfg.dt, x)
+    c.set_deadline(1e-4)
+    truncated = 0
+    for k in range(3, 40):
+        u = c.step(k * cfg.dt, x)
+        assert np.all(np.array(lo) <= u) and np.all(u <= np.array(hi)), (k, u)
+        truncated += int(c.diagnostics()["truncated"])
+        x = rk4_step(cfg.model, x, u, cfg.dt, cfg.params)
+    assert truncated > 0  # the deadline did cut passes short
+
+
 def test_warm_start_shift() -> None:
     cfg = MCMPCConfig(samples=16, horizon=5, elite=3, seed=1)
     c = MCMPC(cfg)
