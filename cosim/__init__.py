@@ -19,3 +19,24 @@
   and :mod:`cosim.campaign_summary`.
 * :mod:`cosim.cli`: the ``cosim`` command line; :mod:`cosim.cli_parser`: its arguments.
 """
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The ``cosim`` console script: the stop-signal handlers first (so that a signal while
+    the command loads ends it in one line too), then :func:`cosim.cli.main`; once it
+    returns, stop signals are ignored while the process exits."""
+    import signal
+    import sys
+
+    from cosim.safe_output import STOP_SIGNALS, install_stop_handlers, stop_status
+
+    install_stop_handlers()
+    try:
+        from cosim.cli import main as cli_main
+    except KeyboardInterrupt:
+        print("cosim: interrupted while starting", file=sys.stderr)
+        return stop_status()
+    code = cli_main(argv)
+    for s in STOP_SIGNALS:
+        signal.signal(s, signal.SIG_IGN)
+    return code

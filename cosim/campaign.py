@@ -109,6 +109,7 @@ from cosim.run_store import (
     run_status,
     spec_document,
 )
+from cosim.safe_output import OutputError, exclusive
 
 __all__ = [
     "CAMPAIGN_JSON", "FAILED_JSON", "RUNS_CSV", "SPEC_JSON", "SUMMARY_CSV", "SUMMARY_MD",
@@ -203,7 +204,12 @@ def campaign_command(spec_file: str | Path, *, scheduler: str | None = None,
         check_out_dir(out_dir)
     except PreflightError as exc:
         raise CampaignError(str(exc)) from None
-    result = run_campaign(campaign, out_dir, scheduler=scheduler, workers=workers, plant=plant)
+    try:
+        with exclusive(out_dir):  # one writer per output folder
+            result = run_campaign(campaign, out_dir, scheduler=scheduler, workers=workers,
+                                  plant=plant)
+    except OutputError as exc:
+        raise CampaignError(str(exc)) from None
     print((out_dir / SUMMARY_MD).read_text(), end="")
     print(f"wrote {out_dir / SUMMARY_MD}, {out_dir / SUMMARY_CSV}, {out_dir / RUNS_CSV} and "
           f"{len(result.outcomes)} run folder(s) under {out_dir / 'runs'}")

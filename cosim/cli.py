@@ -12,9 +12,10 @@ line on stderr); 130 interrupted with Ctrl-C (what was recorded is written).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -31,7 +32,8 @@ from cosim.controller_fmu import controller_label, is_fmu_controller
 
 if TYPE_CHECKING:
     from cosim.controller_config import ControllerConfig
-    from cosim.results import RunRecord
+    from cosim.experiment import RunSpec
+    from cosim.results import RunRecord, RunResult
 
 
 class UsageError(Exception):
@@ -66,14 +68,41 @@ def _preflight(args: argparse.Namespace, config: ControllerConfig) -> None:
                          "not below 2**63")
 
 
+_HELD = contextlib.ExitStack()
+"""The output folder locks the running command holds (released when :func:`main` returns)."""
+
+
 def _prepare_out(out: Path) -> None:
-    """Create the output folder and prove it takes a file, before the run."""
+    """Create the output folder, prove it takes a file and lock it for this command (a
+    second ``cosim`` on it is refused, :func:`cosim.safe_output.exclusive`)."""
     from cosim.preflight import PreflightError, check_out_dir
+    from cosim.safe_output import exclusive
 
     try:
         check_out_dir(out)
     except PreflightError as exc:
         raise UsageError(str(exc)) from None
+    _HELD.enter_context(exclusive(out))
+
+
+def _run_published(spec: RunSpec, out: Path,
+                   progress: Callable[[int], None] | None) -> RunResult:
+    """``run_spec`` into a staging folder beside ``out`` (locked by :func:`_prepare_out`),
+    published as a whole to ``out`` once its files are written; ``out`` must be empty or
+    hold a finished run (:func:`cosim.safe_output.check_run_folder`)."""
+    import dataclasses
+
+    from cosim.experiment import run_spec
+    from cosim.safe_output import check_run_folder, discard, publish, staging_folder
+
+    check_run_folder(out)
+    tmp = staging_folder(out)
+    try:
+        result = run_spec(dataclasses.replace(spec, out_dir=str(tmp)), progress=progress)
+        publish(tmp, out)
+    finally:
+        discard(tmp)
+    return result
 
 
 # --------------------------------------------------------------------------- commands
@@ -177,7 +206,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     """``cosim run``: one run, indices printed, files written."""
     from tqdm import tqdm
 
-    from cosim.experiment import RunSpec, run_spec
+    from cosim.experiment import RunSpec
     from cosim.indices import format_indices
 
     config = _controller_config(args, [args.controller])
@@ -206,7 +235,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         bars[0].update(k)
 
     try:
-        result = run_spec(spec, progress=progress)
+        result = _run_published(spec, out, progress)
     finally:
         for bar in bars:
             bar.close()
@@ -448,10 +477,35 @@ COMMANDS = {"run": cmd_run, "table": cmd_table, "build-plant": cmd_build_plant,
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``cosim`` console script; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    """Entry point of the ``cosim`` console script; returns the exit status.
+
+    SIGINT, SIGTERM and SIGHUP stop a command alike (:mod:`cosim.safe_output`): exit
+    status 128 + the signal's number (130, 143, 129).
+    """
+    from cosim.safe_output import install_stop_handlers
+
+    restore = install_stop_handlers()
     try:
-        return COMMANDS[args.command](args)
+        return _main(argv)
+    finally:
+        _HELD.close()
+        restore()
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    from cosim.safe_output import OutputError, stop_name, stop_status
+
+    try:
+        args = build_parser().parse_args(argv)
+    except KeyboardInterrupt:
+        print(f"cosim: interrupted ({stop_name()})", file=sys.stderr)
+        return stop_status()
+    try:
+        code = COMMANDS[args.command](args)
+        return stop_status(code) if code == EXIT_INTERRUPTED else code
+    except OutputError as exc:
+        print(f"cosim {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     except UsageError as exc:
         print(f"cosim {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -460,8 +514,8 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"({exc or 'MemoryError'})", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("cosim: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        print(f"cosim: interrupted ({stop_name()})", file=sys.stderr)
+        return stop_status()
     except Exception as exc:
         from cosim.plant import PlantLoadError
         from plant_fmu.build import BuildError

@@ -5,7 +5,8 @@ or a controller FMU), opens the plant (:func:`cosim.plant_process.open_plant`,
 with the run's start values), holds the command over the control period
 when the FMU's communication step is shorter (:class:`_HeldCommand`), scales
 the condition's disturbance for a plant variation, runs the closed loop
-(:func:`cosim.master.run_closed_loop`) and saves the result and the figure.
+(:func:`cosim.master.run_closed_loop`) and saves the figure and the result (run.json
+last, with stop signals held off meanwhile).
 :func:`run_one` reduces that to a small picklable
 :class:`cosim.results.RunRecord`: the unit a campaign (or a Dask worker)
 loops over.
@@ -29,6 +30,7 @@ from cosim.master import run_closed_loop
 from cosim.plant import Plant
 from cosim.plant_process import DEFAULT_STEP_TIMEOUT, open_plant
 from cosim.results import RunRecord, RunResult, save_result
+from cosim.safe_output import protected, stop_name
 from cosim.scenario import Condition, condition
 from rmcmpc.interface import Controller
 
@@ -131,12 +133,15 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     if spec.start_values:
         result.plant["start_values"] = dict(spec.start_values)
     result.controller_config["options"] = spec.options.to_dict()
+    if result.interrupted and result.error and stop_name() != "KeyboardInterrupt":
+        result.error = result.error.replace("KeyboardInterrupt", stop_name())
     if spec.out_dir is not None:
-        save_result(result, spec.out_dir)
-        if spec.figure:
-            from cosim.figures import plot_run
+        with protected():  # a signal now is noted, not raised: every file or none is written
+            if spec.figure:
+                from cosim.figures import plot_run
 
-            plot_run(result, Path(spec.out_dir) / "attitude.png")
+                plot_run(result, Path(spec.out_dir) / "attitude.png")
+            save_result(result, spec.out_dir)  # run.json last: it is there once all are
     return result
 
 

@@ -63,12 +63,13 @@ class _CtrlC:
 
     def _handler(self, signum: int, frame: object) -> None:
         self.seen = True
-        raise KeyboardInterrupt
+        self._old(signum, frame)  # type: ignore[operator]  # raises KeyboardInterrupt
 
     def __enter__(self) -> _CtrlC:
         if threading.current_thread() is threading.main_thread():
             old = signal.getsignal(signal.SIGINT)
-            if old is signal.default_int_handler:  # leave an ignored or custom SIGINT alone
+            if old is signal.default_int_handler or getattr(old, "cosim_stop", False):
+                # leave an ignored or custom SIGINT alone; the command line's is chained
                 self._old = old
                 signal.signal(signal.SIGINT, self._handler)
         return self
