@@ -109,7 +109,7 @@ from cosim.run_store import (
     run_status,
     spec_document,
 )
-from cosim.safe_output import OutputError, exclusive
+from cosim.safe_output import OutputError, exclusive, protected, stop_name, stop_signal
 
 __all__ = [
     "CAMPAIGN_JSON", "FAILED_JSON", "RUNS_CSV", "SPEC_JSON", "SUMMARY_CSV", "SUMMARY_MD",
@@ -165,13 +165,15 @@ def run_campaign(
     result = execute_runs(the_runs, out / "runs", scheduler=scheduler, workers=workers,
                           progress=progress, desc=campaign.name)
     result.extra["started_utc"] = started
-    src = Path(campaign.source)
-    if src.is_file() and src.resolve() != (out / "campaign.toml").resolve():
-        shutil.copyfile(src, out / "campaign.toml")
-    sessions = _append_session(out, campaign, result)
-    write_summary(result, out, title=f"Campaign {campaign.name}: {campaign.duration:g} s per run",
-                  outlier_factor=campaign.outlier_factor, source=campaign.source,
-                  sessions=sessions)
+    with protected():  # a signal now is noted: the summary of the finished runs is written
+        src = Path(campaign.source)
+        if src.is_file() and src.resolve() != (out / "campaign.toml").resolve():
+            shutil.copyfile(src, out / "campaign.toml")
+        sessions = _append_session(out, campaign, result)
+        write_summary(result, out,
+                      title=f"Campaign {campaign.name}: {campaign.duration:g} s per run",
+                      outlier_factor=campaign.outlier_factor, source=campaign.source,
+                      sessions=sessions)
     return result
 
 
@@ -213,9 +215,10 @@ def campaign_command(spec_file: str | Path, *, scheduler: str | None = None,
     print((out_dir / SUMMARY_MD).read_text(), end="")
     print(f"wrote {out_dir / SUMMARY_MD}, {out_dir / SUMMARY_CSV}, {out_dir / RUNS_CSV} and "
           f"{len(result.outcomes)} run folder(s) under {out_dir / 'runs'}")
-    if result.interrupted:
-        print("cosim campaign: interrupted; finished runs are kept, start it again to go on",
-              file=sys.stderr)
+    if result.interrupted or stop_signal() is not None:
+        print(f"cosim campaign: interrupted ({stop_name()}); the summary of the "
+              f"{len(result.records)} finished run(s) is written and they are kept; start it "
+              "again to go on", file=sys.stderr)
         return 130
     if result.failures:
         print(f"cosim campaign: {len(result.failures)} run(s) failed (see their failed.json); "

@@ -6,7 +6,8 @@ commands and :func:`main`.
 
 Exit status: 0 success; 1 a run ended incomplete (plant or controller error,
 files still written) or the plant could not be built; 2 bad arguments (one
-line on stderr); 130 interrupted with Ctrl-C (what was recorded is written).
+line on stderr); 130, 143, 129 stopped by SIGINT (Ctrl-C), SIGTERM, SIGHUP (what was
+recorded is written, :mod:`cosim.safe_output`).
 """
 
 from __future__ import annotations
@@ -208,6 +209,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     from cosim.experiment import RunSpec
     from cosim.indices import format_indices
+    from cosim.safe_output import stop_name, stop_signal
 
     config = _controller_config(args, [args.controller])
     _preflight(args, config)
@@ -255,6 +257,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     if result.interrupted:
         print(f"cosim: {result.error}; partial result written", file=sys.stderr)
         return EXIT_INTERRUPTED
+    if stop_signal() is not None:  # it came while the files were written: they all are
+        print(f"cosim: {stop_name()} while the files were written; they are all written",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
     if not result.complete:
         print(f"cosim: run incomplete: {result.error}", file=sys.stderr)
         return EXIT_FAILED
@@ -279,6 +285,7 @@ def cmd_table(args: argparse.Namespace) -> int:
     from cosim.experiment import RunSpec
     from cosim.figures import plot_comparison
     from cosim.results import build_table, format_table_md, load_result, write_table
+    from cosim.safe_output import protected, stop_name, stop_signal
 
     config = _controller_config(args, args.controllers)
     out: Path = args.out
@@ -322,19 +329,22 @@ def cmd_table(args: argparse.Namespace) -> int:
     table = build_table(records, args.conditions, list(labels.values()), args.outlier_factor)
     title = (f"Performance indices, {args.duration:g} s per run, "
              f"controllers {', '.join(labels.values())}")
-    paths = write_table(table, out, title)
-    figures = []
-    for c in args.conditions:
-        done = [r for r in records if r.condition == c and r.seed == seeds[0] and r.out_dir]
-        if done:
-            results = [load_result(r.out_dir) for r in done]  # type: ignore[arg-type]
-            figures.append(plot_comparison(results, out / f"condition{c}.png"))
+    with protected():  # a signal now is noted: the table of the finished runs is written
+        paths = write_table(table, out, title)
+        figures = []
+        for c in args.conditions:
+            done = [r for r in records if r.condition == c and r.seed == seeds[0] and r.out_dir]
+            if done:
+                results = [load_result(r.out_dir) for r in done]  # type: ignore[arg-type]
+                figures.append(plot_comparison(results, out / f"condition{c}.png"))
+    interrupted = interrupted or stop_signal() is not None
     print(format_table_md(table, title))
     print(f"wrote {paths['md']}, {paths['csv']}, {paths['runs']}, {len(figures)} comparison "
           f"figure(s) and {len(records)} run folder(s) under {out / 'runs'}"
           + (f" ({reused} reused)" if args.resume else ""))
     if interrupted:
-        print("cosim: interrupted (KeyboardInterrupt); partial table written", file=sys.stderr)
+        print(f"cosim: interrupted ({stop_name()}); the table of the {len(records)} finished "
+              "run(s) is written, and --resume goes on from them", file=sys.stderr)
         return EXIT_INTERRUPTED
     if made.failures:
         print(f"cosim: {len(made.failures)} run(s) failed (see their failed.json; retried with "

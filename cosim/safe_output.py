@@ -228,12 +228,12 @@ def install_stop_handlers() -> Callable[[], None]:
     """Install the stop handlers (main thread only); returns the function that restores the
     previous handlers and forgets the signals received."""
     if (threading.current_thread() is not threading.main_thread()
-            or signal.getsignal(signal.SIGINT) is _on_stop_signal):  # installed already
+            or any(signal.getsignal(s) is _on_stop_signal for s in STOP_SIGNALS)):  # already
         return lambda: None
     old = {s: signal.getsignal(s) for s in STOP_SIGNALS}
     _received.clear()
     for s in STOP_SIGNALS:
-        if old[s] is not signal.SIG_IGN or s == signal.SIGINT:  # nohup keeps SIGHUP ignored
+        if old[s] is not signal.SIG_IGN:  # an ignored signal stays ignored (nohup, a `&` job)
             signal.signal(s, _on_stop_signal)
 
     def restore() -> None:

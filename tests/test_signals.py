@@ -1,0 +1,119 @@
+"""Stop signals: SIGTERM and SIGHUP end a command as Ctrl-C does (partial result written,
+marked interrupted, exit 128 + the signal), a second signal never loses what is finished,
+and no signal at any moment prints a traceback or leaves run.json without its files."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ENTRY = "import sys, cosim; sys.exit(cosim.main())"
+
+
+def _start(args: list[str], err: Path, *, group: bool = False) -> subprocess.Popen[bytes]:
+    return subprocess.Popen([sys.executable, "-c", ENTRY, *args], stdout=subprocess.DEVNULL,
+                            stderr=open(err, "wb"), start_new_session=group)  # noqa: SIM115
+
+
+def _wait_for(err: Path, text: str, proc: subprocess.Popen[bytes], timeout: float = 120) -> None:
+    t0 = time.monotonic()
+    while text not in err.read_text(errors="replace"):
+        assert proc.poll() is None, err.read_text()
+        assert time.monotonic() - t0 < timeout, err.read_text()
+        time.sleep(0.05)
+
+
+def _run(fmu: Path, out: Path, duration: str = "300") -> list[str]:
+    return ["run", "--controller", "lqr", "--condition", "2", "--duration", duration,
+            "--plant", str(fmu), "--plant-process", "inprocess", "--out", str(out)]
+
+
+def _consistent(out: Path) -> dict | None:
+    """run.json of ``out`` (None when there is none); a run.json is never there without the
+    files it names."""
+    if not (out / "run.json").exists():
+        assert not out.exists() or not any(out.iterdir()), sorted(out.iterdir())
+        return None
+    meta = json.loads((out / "run.json").read_text())
+    assert (out / "result.csv").is_file()
+    assert (out / "attitude.png").is_file()
+    return meta
+
+
+@pytest.mark.parametrize(("sig", "status"), [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
+def test_sigterm_and_sighup_write_the_partial_result(
+    quadrotor_fmu: Path, tmp_path: Path, sig: int, status: int
+) -> None:
+    out, err = tmp_path / "t", tmp_path / "err"
+    proc = _start(_run(quadrotor_fmu, out), err)
+    _wait_for(err, "step/s", proc)  # stepping
+    proc.send_signal(sig)
+    assert proc.wait(timeout=120) == status, err.read_text()
+    text = err.read_text()
+    assert "Traceback" not in text
+    meta = _consistent(out)
+    assert meta is not None and meta["interrupted"] and not meta["complete"]
+    assert signal.Signals(sig).name in meta["error"]
+    assert meta["rows"]["n_steps"] > 0
+
+
+def test_second_signal_during_shutdown_keeps_the_partial_result(
+    quadrotor_fmu: Path, tmp_path: Path
+) -> None:
+    out, err = tmp_path / "t", tmp_path / "err"
+    proc = _start(_run(quadrotor_fmu, out, "600"), err)
+    _wait_for(err, "step/s", proc)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.3)  # while the 100 000-odd rows and the figure are written
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=120) == 130, err.read_text()
+    assert "Traceback" not in err.read_text()
+    meta = _consistent(out)
+    assert meta is not None and meta["interrupted"]
+
+
+def test_no_signal_at_any_moment_prints_a_traceback(quadrotor_fmu: Path, tmp_path: Path) -> None:
+    """Ctrl-C from start-up (imports, argument checks) to the figure and the publishing."""
+    for i, delay in enumerate((0.15, 0.4, 0.8, 1.3, 2.0, 2.6, 3.2, 3.8, 4.5)):
+        out, err = tmp_path / f"r{i}", tmp_path / f"err{i}"
+        proc = _start(_run(quadrotor_fmu, out, "20"), err)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(timeout=120)
+        text = err.read_text()
+        assert "Traceback" not in text, (delay, text)
+        assert code in (0, 130), (delay, code, text)
+        meta = _consistent(out)
+        if code == 0:
+            assert meta is not None and meta["complete"]
+        assert not [p for p in tmp_path.iterdir() if p.name.startswith(f".tmp-r{i}-")]
+
+
+def test_two_ctrl_c_keep_the_table(quadrotor_fmu: Path, tmp_path: Path) -> None:
+    """Two SIGINTs 0.3 s apart to the whole process group (as a terminal sends them) while
+    the second of two runs is under way: the first run's table is written."""
+    out, err = tmp_path / "tb", tmp_path / "err"
+    proc = _start(["table", "--controllers", "lqr", "--conditions", "1,2", "--duration", "20",
+                   "--seeds", "2", "--workers", "1", "--plant", str(quadrotor_fmu),
+                   "--plant-process", "inprocess", "--out", str(out)], err, group=True)
+    _wait_for(err, "condition 1 lqr seed 0", proc, timeout=240)  # a run finished
+    os.killpg(proc.pid, signal.SIGINT)
+    time.sleep(0.3)
+    os.killpg(proc.pid, signal.SIGINT)
+    code = proc.wait(timeout=240)
+    text = err.read_text()
+    assert code == 130, text
+    assert "Traceback" not in text
+    assert (out / "table.md").is_file() and (out / "runs.csv").is_file(), text
+    rows = (out / "runs.csv").read_text().splitlines()[1:]
+    assert len(rows) >= 1
+    assert "--resume" in text
+    for run_dir in (out / "runs").iterdir():
+        assert not run_dir.name.startswith(".tmp-") or not (run_dir / "run.json").exists()
