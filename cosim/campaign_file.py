@@ -17,6 +17,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from cosim.limits import MAX_RUNS, MAX_SEED, LimitError, control_steps
+from rmcmpc.validate import shown, to_float
+
 if TYPE_CHECKING:
     from cosim.controller_config import ControllerConfig
 
@@ -73,12 +76,13 @@ class Campaign:
 
 
 def _fail(source: str, where: str, what: str, value: object = None, *, show: bool = True) -> None:
-    tail = f", got {value!r}" if show else ""
+    tail = f", got {shown(value)}" if show else ""
     raise CampaignError(f"{source}: {where}: {what}{tail}")
 
 
 def _is_number(v: object) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(v))
+    x = to_float(v)  # None for a bool, a text or an integer too large for a float
+    return x is not None and math.isfinite(x)
 
 
 def _parse_conditions(value: object, src: str) -> tuple[int, ...]:
@@ -133,19 +137,27 @@ def _parse_seeds(value: object, base: object, src: str) -> tuple[int, ...]:
     where = "[campaign] seeds"
     if isinstance(base, bool) or not isinstance(base, int) or base < 0:
         _fail(src, "[campaign] seed", "must be an integer >= 0", base)
+    if base > MAX_SEED:  # type: ignore[operator]
+        _fail(src, "[campaign] seed", "must be below 2**63 (as cosim run's --seed)", base)
     if isinstance(value, bool):
         _fail(src, where, "must be a count >= 1 or a list of seeds (integers >= 0)", value)
     if isinstance(value, int):
         if value < 1:
             _fail(src, where, "must be a count >= 1 (the grid would be empty)", value)
+        if value > MAX_RUNS:
+            _fail(src, where, f"must be at most {MAX_RUNS} (runs of one campaign)", value)
+        if base + value - 1 > MAX_SEED:  # type: ignore[operator]
+            _fail(src, where, f"the last seed {shown(base + value - 1)} is not below 2**63 "  # type: ignore[operator]
+                  "(as cosim run's --seed)", show=False)
         return tuple(range(base, base + value))  # type: ignore[operator]
     if not isinstance(value, list):
         _fail(src, where, "must be a count >= 1 or a list of seeds (integers >= 0)", value)
     if not value:
         _fail(src, where, "is empty: give a count >= 1 or at least one seed", value)
     for v in value:
-        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-            _fail(src, where, f"seed {v!r} is not an integer >= 0", value)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0 or v > MAX_SEED:
+            _fail(src, where, f"seed {shown(v)} is not an integer in [0, 2**63) (as cosim "
+                  "run's --seed)", value)
     if len(set(value)) != len(value):
         _fail(src, where, "lists a seed twice", value)
     return tuple(value)
@@ -282,7 +294,11 @@ def parse_campaign(data: Mapping[str, object], source: str = "<campaign>",
     seeds = _parse_seeds(camp["seeds"], camp.get("seed", 0), src)
     duration = _positive(camp, "duration", None, src)
     dt = _positive(camp, "dt", 0.002, src)
-    if int(round(duration / dt)) < 1:
+    try:
+        n_steps = control_steps(duration, dt, "[campaign] duration")
+    except LimitError as exc:
+        raise CampaignError(f"{src}: {exc}") from None
+    if n_steps < 1:
         _fail(src, "[campaign] duration", f"is shorter than one step of {dt} s", duration)
     outlier = _positive(camp, "outlier_factor", 10.0, src)
     figures = camp.get("figures", False)

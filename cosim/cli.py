@@ -67,6 +67,13 @@ def _preflight(args: argparse.Namespace, config: ControllerConfig) -> None:
     if last >= SEED_LIMIT:
         raise UsageError(f"--seed {args.seed} --seeds {args.seeds}: the last seed {last} is "
                          "not below 2**63")
+    from cosim.limits import MAX_RUNS
+
+    runs = (getattr(args, "seeds", 1) * len(getattr(args, "conditions", [0]))
+            * len(getattr(args, "controllers", [0])))
+    if runs > MAX_RUNS:
+        raise UsageError(f"--seeds {args.seeds}: {runs} runs (conditions x controllers x "
+                         f"seeds) are more than the limit of {MAX_RUNS}")
 
 
 _HELD = contextlib.ExitStack()

@@ -17,6 +17,7 @@ from typing import Any
 from cosim.controller_config import AUTO, ConfigError, Option, options
 from cosim.controller_fmu import is_fmu_controller
 from cosim.controllers import controller_names
+from cosim.limits import MAX_COUNT, MAX_TIMEOUT
 from cosim.scenario import CONDITION_NUMBERS, parse_condition_list
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -41,13 +42,14 @@ def _arg_type(kind: Callable[[str], Any], what: str,
     (test, message) of ``checks`` in turn, the message formatted with ``text`` and ``v``."""
 
     def parse(text: str) -> Any:
+        short = text if len(text) <= 60 else f"{text[:30]}...{text[-10:]}"  # 400 digits
         try:
             v = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+            raise argparse.ArgumentTypeError(f"{short!r} is not {what}") from None
         for ok, message in checks:
             if not ok(v):
-                raise argparse.ArgumentTypeError(message.format(text=text, v=v))
+                raise argparse.ArgumentTypeError(message.format(text=short, v=v))
         return v
 
     return parse
@@ -59,7 +61,11 @@ SEED_LIMIT = 2**63
 _positive_float = _arg_type(float, "a number", (lambda v: math.isfinite(v) and v > 0,
                                                 "must be a positive number, got {text!r}"))
 _positive_int = _arg_type(int, "an integer", (lambda v: v > 0,
-                                              "must be a positive integer, got {text!r}"))
+                                              "must be a positive integer, got {text!r}"),
+                          (lambda v: v <= MAX_COUNT, f"must be at most {MAX_COUNT}"))
+_timeout = _arg_type(float, "a number", (lambda v: math.isfinite(v) and v > 0,
+                                         "must be a positive number, got {text!r}"),
+                     (lambda v: v <= MAX_TIMEOUT, f"must be at most {MAX_TIMEOUT:g} s (a week)"))
 _seed = _arg_type(int, "an integer", (lambda v: v >= 0, "must be a non-negative integer, got "
                                       "{text!r}"),
                   (lambda v: v < SEED_LIMIT, "must be below 2**63, got {text!r}"))
@@ -171,7 +177,7 @@ def _add_isolation_options(p: argparse.ArgumentParser) -> None:
                         "crash ends the run, not the master) or in this one (inprocess); "
                         "default: isolated for an FMU given with --plant, inprocess for the "
                         "project's own FMU")
-    g.add_argument("--step-timeout", type=_positive_float, default=DEFAULT_STEP_TIMEOUT,
+    g.add_argument("--step-timeout", type=_timeout, default=DEFAULT_STEP_TIMEOUT,
                    metavar="S", help="longest one plant step may take [s] before the isolated "
                    f"worker is killed and the run ends (default {DEFAULT_STEP_TIMEOUT:g})")
 

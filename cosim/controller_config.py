@@ -398,7 +398,9 @@ def check_period(dt: float, step: float) -> int:
 
     ``dt`` and ``step`` in seconds; a relative mismatch up to 1e-9 is taken as rounding.
     """
-    n = round(dt / step)
+    from cosim.limits import substeps
+
+    n = substeps(dt, step, "communication step")
     if n < 1 or abs(n * step - dt) > 1e-9 * dt:
         raise ConfigError(f"dt: the control period {dt:g} s is not a multiple of the "
                           f"communication step {step:g} s")

@@ -39,6 +39,7 @@ from types import MappingProxyType
 from typing import Any
 
 from cosim import names
+from rmcmpc.validate import INT_LIMIT, shown, to_float
 
 TABLES = ("outputs", "inputs", "initial", "start")
 """The tables a plant map may have."""
@@ -265,15 +266,11 @@ def parse_mapped(source: str, table: str, key: str, value: Any) -> Mapped:
         name = value.get("name")
         if not isinstance(name, str) or not name.strip():
             raise PlantMapError(f"{where}: 'name' must be a non-empty string, got {name!r}")
-        scale = value.get("scale", 1.0)
-        if (
-            isinstance(scale, bool)
-            or not isinstance(scale, (int, float))
-            or not math.isfinite(scale)
-            or scale == 0
-        ):
-            raise PlantMapError(f"{where}: scale must be a finite non-zero number, got {scale!r}")
-        return Mapped(name, float(scale))
+        scale = to_float(value.get("scale", 1.0))  # None: not a number, or too large
+        if scale is None or not math.isfinite(scale) or scale == 0:
+            raise PlantMapError(f"{where}: scale must be a finite non-zero number, got "
+                                f"{shown(value.get('scale'))}")
+        return Mapped(name, scale)
     raise PlantMapError(
         f'{where}: expected an FMU variable name or {{ name = "...", scale = number }},'
         f" got {value!r}"
@@ -288,11 +285,18 @@ def check_start_value(source: str, key: str, value: Any) -> None:
     """
     if isinstance(value, bool):
         return
-    if isinstance(value, (int, float)):
-        if isinstance(value, float) and not math.isfinite(value):
+    if isinstance(value, int):
+        if not -INT_LIMIT - 1 <= value <= INT_LIMIT:
+            raise PlantMapError(f"{source}: [start] {key}: an integer start value must be "
+                                f"within an FMU Integer's range +-{INT_LIMIT} (write a Real "
+                                f"one as a float), got {shown(value)}")
+        return
+    if isinstance(value, float):
+        if not math.isfinite(value):
             raise PlantMapError(f"{source}: [start] {key}: value must be finite, got {value!r}")
         return
     raise PlantMapError(
-        f"{source}: [start] {key}: start value must be a number or a boolean, got {value!r}"
+        f"{source}: [start] {key}: start value must be a number or a boolean, got "
+        f"{shown(value)}"
     )
 

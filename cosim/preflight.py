@@ -71,9 +71,14 @@ def check_out_dir(path: str | Path, option: str = "--out") -> Path:
 
 def check_duration(duration: float, dt: float, option: str = "--duration") -> int:
     """The number of control steps of ``duration`` [s] at ``dt`` [s] (at least one)."""
+    from cosim.limits import LimitError, control_steps
+
     if not (math.isfinite(duration) and duration > 0):
         raise PreflightError(f"{option} {duration!r}: must be a positive number of seconds")
-    n = int(round(duration / dt))
+    try:
+        n = control_steps(duration, dt, option)
+    except LimitError as exc:
+        raise PreflightError(str(exc)) from None
     if n < 1:
         raise PreflightError(f"{option} {duration:g}: shorter than one control step of {dt:g} s")
     return n

@@ -370,14 +370,20 @@ def parse_condition_list(text: str) -> list[int]:
                 a, b = (int(s) for s in part.split("-", 1))
                 if a > b:
                     raise ValueError
+                if a not in CONDITION_NUMBERS or b not in CONDITION_NUMBERS:
+                    bad = a if a not in CONDITION_NUMBERS else b
+                    raise ValueError(f"condition must be 1-8, got {bad} in {text!r}"[:200])
                 items.extend(range(a, b + 1))
             else:
                 items.append(int(part))
-        except ValueError:
-            raise ValueError(f"bad condition list {text!r}; use e.g. 1-8, 2 or 1,3,5-8") from None
+        except ValueError as exc:
+            if str(exc).startswith("condition must be"):
+                raise
+            raise ValueError(f"bad condition list {text[:100]!r}; use e.g. 1-8, 2 or 1,3,5-8"
+                             ) from None
     for v in items:
         if v not in CONDITION_NUMBERS:
-            raise ValueError(f"condition must be 1-8, got {v} in {text!r}")
+            raise ValueError(f"condition must be 1-8, got {v} in {text!r}"[:200])
     return items
 
 

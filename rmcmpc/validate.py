@@ -29,13 +29,40 @@ Vector3 = tuple[float, float, float]
 MATRIX_RTOL = 1e-12
 
 
+#: Largest integer option (samples, horizon, iterations, ...): what a C int holds.
+INT_LIMIT = 2**31 - 1
+
+
 class ConfigError(ValueError):
     """A configuration value is invalid; the message names the field and the value."""
 
 
+def shown(value: object, limit: int = 60) -> str:
+    """``repr(value)``, its middle cut out when longer than ``limit`` characters (a
+    400-digit integer), so that a message stays one readable line."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int beyond the digits Python converts to text
+        return f"<an integer of about {int(value.bit_length() * 0.30103)} digits>"  # type: ignore[attr-defined]
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit // 2]}...{text[-10:]} ({len(text)} characters)"
+
+
 def fail(label: str, what: str, value: object) -> None:
     """Raise ``ConfigError("<label> <what>, got <value>")``."""
-    raise ConfigError(f"{label} {what}, got {value!r}")
+    raise ConfigError(f"{label} {what}, got {shown(value)}")
+
+
+def to_float(v: object) -> float | None:
+    """``v`` as a float, or None when it is not a real number (bools included) or is an
+    integer too large for a float."""
+    if not _is_real(v):
+        return None
+    try:
+        return float(v)  # type: ignore[arg-type]
+    except (OverflowError, ValueError, TypeError):
+        return None
 
 
 def _is_real(v: object) -> bool:
@@ -44,30 +71,35 @@ def _is_real(v: object) -> bool:
 
 def positive_float(label: str, v: object, unit: str = "") -> float:
     """A positive finite number (bools refused); ``unit`` is shown in the message."""
-    if not _is_real(v) or not math.isfinite(float(v)) or float(v) <= 0.0:  # type: ignore[arg-type]
+    x = to_float(v)
+    if x is None or not math.isfinite(x) or x <= 0.0:
         fail(label, "must be a positive finite number" + (f" [{unit}]" if unit else ""), v)
-    return float(v)  # type: ignore[arg-type]
+    return x  # type: ignore[return-value]
 
 
 def nonnegative_float(label: str, v: object, unit: str = "") -> float:
     """A finite number >= 0 (bools refused)."""
-    if not _is_real(v) or not math.isfinite(float(v)) or float(v) < 0.0:  # type: ignore[arg-type]
+    x = to_float(v)
+    if x is None or not math.isfinite(x) or x < 0.0:
         fail(label, "must be a finite number >= 0" + (f" [{unit}]" if unit else ""), v)
-    return float(v)  # type: ignore[arg-type]
+    return x  # type: ignore[return-value]
 
 
-def integer(label: str, v: object, minimum: int = 1) -> int:
-    """An integer >= ``minimum`` (bools and floats refused)."""
+def integer(label: str, v: object, minimum: int = 1, maximum: int = INT_LIMIT) -> int:
+    """An integer in [``minimum``, ``maximum``] (bools and floats refused)."""
     if isinstance(v, bool) or not isinstance(v, numbers.Integral) or int(v) < minimum:
         fail(label, f"must be an integer >= {minimum}", v)
-    return int(v)  # type: ignore[arg-type]
+    if int(v) > maximum:  # type: ignore[call-overload]
+        fail(label, f"must be at most {maximum}", v)
+    return int(v)  # type: ignore[call-overload]
 
 
 def open_interval(label: str, v: object, lo: float, hi: float) -> float:
     """A finite number strictly between ``lo`` and ``hi``."""
-    if not (_is_real(v) and math.isfinite(float(v)) and lo < float(v) < hi):  # type: ignore[arg-type]
+    x = to_float(v)
+    if x is None or not (math.isfinite(x) and lo < x < hi):
         fail(label, f"must be a finite number in ({lo:g}, {hi:g})", v)
-    return float(v)  # type: ignore[arg-type]
+    return x  # type: ignore[return-value]
 
 
 def choice(label: str, v: object, choices: Sequence[str]) -> str:
@@ -87,7 +119,7 @@ def matrix(label: str, v: object, shape: tuple[int, int], *, definite: str | Non
     """
     try:
         arr = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         what = f"must be a {shape[0]}x{shape[1]} matrix of numbers"
         fail(label, what + (f" or a list of {shape[0]} (its diagonal)" if diagonal else ""), v)
     if diagonal and shape[0] == shape[1] and arr.shape == (shape[0],):
@@ -116,7 +148,7 @@ def positive_vector3(label: str, v: object, unit: str) -> Vector3:
     """A positive number (for every axis) or 3 positive finite numbers (x, y, z)."""
     try:
         arr = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         fail(label, f"must be a positive number or 3 positive numbers [{unit}]", v)
     if isinstance(v, bool):
         fail(label, f"must be a positive number or 3 positive numbers [{unit}]", v)
