@@ -27,10 +27,12 @@ from typing import TYPE_CHECKING
 from cosim.campaign_file import CampaignError
 from cosim.results import RunRecord
 from cosim.run_store import (
+    DamagedRunError,
     RunOutcome,
     check_existing,
     execute_run,
     finished_on_disk,
+    foreign_entry,
     load_record,
     record_failure,
     remove_half_written,
@@ -162,6 +164,29 @@ def local_cluster(n_workers: int, threads: int) -> LocalCluster:
             os.environ["NUMBA_NUM_THREADS"] = saved
 
 
+def refuse_foreign_entries(runs: Sequence[CampaignRun], root: Path) -> None:
+    """Raise :class:`CampaignError` naming the first run folder of ``runs`` under ``root``
+    that is something else (a file, a folder with other files, a damaged spec.json): it is
+    never deleted or overwritten."""
+    if root.is_symlink() or (root.exists() and not root.is_dir()):
+        raise CampaignError(f"{root}: is not a folder; move it away (it is left as it is)")
+    bad = [(r.run_id, why) for r in runs
+           if (why := foreign_entry(root / r.run_id)) is not None]
+    if bad:
+        more = f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""
+        raise CampaignError(f"{root / bad[0][0]}: {bad[0][1]}{more}")
+
+
+def _load_done(run_dir: Path, run: CampaignRun) -> RunRecord:
+    """The record of a done run folder; a damaged run.json is :class:`CampaignError`."""
+    try:
+        return load_record(run_dir, run.spec.condition)
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise CampaignError(f"{run_dir / 'run.json'}: cannot be read ({type(exc).__name__}: "
+                            f"{str(exc)[:100]}); fix it or move the folder away (it is left "
+                            "as it is)") from None
+
+
 def execute_runs(
     runs: Sequence[CampaignRun],
     runs_dir: str | Path,
@@ -200,7 +225,11 @@ def execute_runs(
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):
         raise CampaignError("two runs of the campaign have the same run id")
-    remove_half_written(root)
+    refuse_foreign_entries(runs, root)
+    recovered = remove_half_written(root)
+    if recovered:
+        say(f"{desc}: {len(recovered)} run(s) finished in an earlier session are published "
+            f"({', '.join(recovered[:3])}{', ...' if len(recovered) > 3 else ''})")
     done: dict[str, RunOutcome] = {}
     todo: list[CampaignRun] = []
     retried = 0
@@ -210,12 +239,14 @@ def execute_runs(
         if status == "done" and resume:
             try:
                 check_existing(run, run_dir)
+            except DamagedRunError:
+                raise
             except CampaignError:
                 if not redo_changed:
                     raise
                 todo.append(run)
                 continue
-            done[run.run_id] = RunOutcome(run.run_id, load_record(run_dir, run.spec.condition),
+            done[run.run_id] = RunOutcome(run.run_id, _load_done(run_dir, run),
                                           resumed=True, variant=run.variant)
         else:
             retried += status == "failed"

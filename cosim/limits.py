@@ -18,7 +18,7 @@ import math
 
 from rmcmpc.validate import INT_LIMIT, ConfigError, shown, to_float
 
-MAX_CONTROL_STEPS = 10**9
+MAX_CONTROL_STEPS = 10**12
 """Control steps of one run (duration / dt); the memory check refuses far fewer on most
 machines (:func:`cosim.preflight.check_run_memory`)."""
 

@@ -39,7 +39,7 @@ from types import MappingProxyType
 from typing import Any
 
 from cosim import names
-from rmcmpc.validate import INT_LIMIT, shown, to_float
+from rmcmpc.validate import shown, to_float
 
 TABLES = ("outputs", "inputs", "initial", "start")
 """The tables a plant map may have."""
@@ -285,11 +285,10 @@ def check_start_value(source: str, key: str, value: Any) -> None:
     """
     if isinstance(value, bool):
         return
-    if isinstance(value, int):
-        if not -INT_LIMIT - 1 <= value <= INT_LIMIT:
-            raise PlantMapError(f"{source}: [start] {key}: an integer start value must be "
-                                f"within an FMU Integer's range +-{INT_LIMIT} (write a Real "
-                                f"one as a float), got {shown(value)}")
+    if isinstance(value, int):  # the FMU variable's type bounds it further (cosim.plant)
+        if to_float(value) is None:
+            raise PlantMapError(f"{source}: [start] {key}: value is larger than any number an "
+                                f"FMU variable holds, got {shown(value)}")
         return
     if isinstance(value, float):
         if not math.isfinite(value):

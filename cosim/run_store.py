@@ -10,6 +10,7 @@ raises is recorded as ``runs/<id>/failed.json`` (:func:`record_failure`).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -34,6 +35,10 @@ if TYPE_CHECKING:
 SPEC_JSON = "spec.json"
 FAILED_JSON = "failed.json"
 TMP_PREFIX = ".tmp-"
+
+
+class DamagedRunError(CampaignError):
+    """A run folder whose files cannot be read: refused, never replaced."""
 
 
 @dataclass(frozen=True)
@@ -73,10 +78,63 @@ def _set_numba_threads(n: int | None) -> None:
 
 
 def _publish(tmp: Path, final: Path) -> None:
-    """Move a finished run folder into place (replacing a failed or stale one)."""
+    """Move a finished run folder into place, replacing a failed or stale run folder: the
+    old one is moved aside first and deleted once the new one is in place. Anything but a
+    run folder in the way raises :class:`CampaignError` and nothing is moved."""
+    why = foreign_entry(final)
+    if why is not None:
+        raise CampaignError(f"{final}: {why}")
+    old: Path | None = None
     if final.exists():
-        shutil.rmtree(final)
-    os.rename(tmp, final)
+        old = final.parent / f"{TMP_PREFIX}{final.name}-old-{uuid.uuid4().hex[:10]}"
+        os.rename(final, old)
+    try:
+        os.rename(tmp, final)
+    except OSError:
+        if old is not None:
+            os.rename(old, final)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+RUN_FOLDER_FILES = frozenset({RESULT_CSV, RUN_JSON, SPEC_JSON, FAILED_JSON, "attitude.png"})
+"""What a run folder may hold; anything else makes it foreign."""
+
+
+def foreign_entry(run_dir: Path) -> str | None:
+    """Why ``run_dir`` is not a run folder this protocol may replace (a file, a link, a
+    folder with other files or a damaged JSON file), or None (missing, empty, or a run
+    folder, done or failed)."""
+    if run_dir.is_symlink():
+        return "is a symbolic link, not a run folder; move it away (it is left as it is)"
+    if not run_dir.exists():
+        return None
+    if not run_dir.is_dir():
+        return "is a file, not a run folder; move it away (it is left as it is)"
+    try:
+        names = sorted(p.name for p in run_dir.iterdir())
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror or exc}); it is left as it is"
+    if not names:
+        return None
+    extra = [n for n in names if n not in RUN_FOLDER_FILES]
+    if extra:
+        return (f"holds {extra[0]!r}, which is not part of a run; move it away (the folder is "
+                "left as it is)")
+    for name in (RUN_JSON, SPEC_JSON, FAILED_JSON):
+        if name in names:
+            try:
+                doc = json.loads((run_dir / name).read_text())
+            except (OSError, UnicodeDecodeError, ValueError) as exc:
+                return (f"{name} cannot be read ({type(exc).__name__}); fix it or move the "
+                        "folder away (it is left as it is)")
+            if not isinstance(doc, dict):
+                return f"{name} is not a JSON object; it is left as it is"
+    if run_status(run_dir) is None:
+        return ("holds part of a run only (" + ", ".join(names) + "); move it away (it is left "
+                "as it is)")
+    return None
 
 
 def execute_run(run: CampaignRun, runs_dir: str, numba_threads: int | None = None) -> RunOutcome:
@@ -93,18 +151,25 @@ def execute_run(run: CampaignRun, runs_dir: str, numba_threads: int | None = Non
     final = root / run.run_id
     tmp = root / f"{TMP_PREFIX}{run.run_id}-{uuid.uuid4().hex[:10]}"
     tmp.mkdir()
+    made = False
     try:
         record = run_one(dataclasses.replace(run.spec, out_dir=str(tmp)))
         if record.interrupted:
             raise RuntimeError(record.error or "interrupted")
         write_json(tmp / SPEC_JSON, spec_document(run))
+        made = True
         _publish(tmp, final)
         return RunOutcome(run.run_id, dataclasses.replace(record, out_dir=str(final)),
                           variant=run.variant)
     except Exception as exc:  # a failing run is recorded, the others go on
-        message = f"{type(exc).__name__}: {exc}"
+        message = (str(exc) if isinstance(exc, CampaignError)
+                   else f"{type(exc).__name__}: {exc}")
+        if made:  # a finished run is never deleted: it waits in tmp, published at next start
+            return RunOutcome(run.run_id, None, f"{message}; the finished run is kept in {tmp}",
+                              variant=run.variant)
         shutil.rmtree(tmp, ignore_errors=True)
-        record_failure(run, root, message, traceback.format_exc())
+        with contextlib.suppress(OSError, CampaignError):  # a folder in the way: see outcome
+            record_failure(run, root, message, traceback.format_exc())
         return RunOutcome(run.run_id, None, message, variant=run.variant)
 
 
@@ -146,17 +211,39 @@ def load_record(run_dir: Path, condition: int) -> RunRecord:
     )
 
 
-def remove_half_written(runs_dir: Path) -> None:
-    """Delete the temporary run folders an interrupted session left in ``runs_dir``."""
-    for stale in Path(runs_dir).glob(f"{TMP_PREFIX}*"):
+def remove_half_written(runs_dir: Path) -> list[str]:
+    """Delete the temporary run folders an interrupted session left in ``runs_dir``; a
+    finished one (result.csv, run.json and spec.json written) is published first, when
+    its run folder is free. Returns the ids of the runs so published."""
+    published = []
+    for stale in sorted(Path(runs_dir).glob(f"{TMP_PREFIX}*")):
+        if not stale.is_dir() or stale.is_symlink():
+            continue
+        if run_status(stale) == "done":
+            try:
+                doc = json.loads((stale / SPEC_JSON).read_text())
+                run_id = str(doc["run_id"])
+                final = Path(runs_dir) / run_id
+                if (run_id and "/" not in run_id and not run_id.startswith(".")
+                        and (not final.exists() or run_status(final) == "failed")):
+                    _publish(stale, final)
+                    published.append(run_id)
+                continue  # kept: its place is taken (the folder in the way is reported)
+            except (OSError, ValueError, KeyError, TypeError, CampaignError):
+                continue
         shutil.rmtree(stale, ignore_errors=True)
+    return published
 
 
 def check_existing(run: CampaignRun, run_dir: Path) -> None:
     """Raise :class:`CampaignError` when the done folder ``run_dir`` was made with other
     settings than ``run`` (what does not change the result is not compared)."""
-    stored = json.loads((run_dir / SPEC_JSON).read_text())
-    old = dict(stored.get("spec") or {})
+    try:
+        stored = json.loads((run_dir / SPEC_JSON).read_text())
+        old = dict(stored.get("spec") or {})
+    except (OSError, ValueError, TypeError, AttributeError) as exc:
+        raise DamagedRunError(f"{run_dir / SPEC_JSON}: cannot be read ({type(exc).__name__}); "
+                              "fix it or move the folder away (it is left as it is)") from None
     new = dict(spec_document(run)["spec"])  # type: ignore[call-overload]
     for doc in (old, new):  # what does not change the result
         for loose in ("figure", "plant_process", "step_timeout"):
@@ -186,10 +273,11 @@ def _leaves(doc: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 def finished_on_disk(run: CampaignRun, run_dir: Path, since: float) -> RunOutcome | None:
     """The outcome of ``run`` when its folder holds a run with its settings finished
     after ``since`` (``time.time()``)."""
-    if run_status(run_dir) != "done" or (run_dir / RUN_JSON).stat().st_mtime < since:
-        return None
     try:
+        if run_status(run_dir) != "done" or (run_dir / RUN_JSON).stat().st_mtime < since:
+            return None
         check_existing(run, run_dir)
-    except CampaignError:
+        return RunOutcome(run.run_id, load_record(run_dir, run.spec.condition),
+                          variant=run.variant)
+    except (CampaignError, OSError, ValueError, KeyError, TypeError):
         return None
-    return RunOutcome(run.run_id, load_record(run_dir, run.spec.condition), variant=run.variant)

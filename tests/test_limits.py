@@ -39,8 +39,8 @@ def _one_line(code: int, err: str, *needles: str) -> str:
     [
         (["--step", "1e-300"], ("communication step 1e-300", "1e+05")),  # was a hang
         (["--step", "1e-10"], ("communication steps", "1e+05")),
-        (["--duration", "1e306"], ("--duration", "limit of 1e+09 control steps")),
-        (["--dt", "1e-300"], ("limit of 1e+09 control steps",)),
+        (["--duration", "1e306"], ("--duration", "limit of 1e+12 control steps")),
+        (["--dt", "1e-300"], ("limit of 1e+12 control steps",)),
         (["--step-timeout", "1e10"], ("--step-timeout", "at most 604800")),
         (["--seed", BIG], ("--seed", "below 2**63")),
     ],
@@ -122,8 +122,7 @@ def test_campaign_file_numbers(quadrotor_fmu: Path, tmp_path: Path,
 @pytest.mark.parametrize(
     ("entry", "needles"),
     [
-        (f"[start]\nJ_xx = {BIG}", ("[start] J_xx", "Integer's range")),
-        ("[start]\nn_substeps = 2147483648", ("[start] n_substeps", "Integer's range")),
+        (f"[start]\nJ_xx = {BIG}", ("[start] J_xx", "larger than any number")),
         (f'[outputs]\nphi = {{ name = "phi", scale = {BIG} }}',
          ("[outputs] phi", "scale must be a finite non-zero number")),
     ],
