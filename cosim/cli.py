@@ -453,6 +453,7 @@ def cmd_export_controller(args: argparse.Namespace) -> int:
     from cosim.controller_export import ExportError, export_controller
 
     _controller_config(args, [args.controller])  # flags and file checked: one line, exit 2
+    _check_out_path(args.out, folder=True)
     try:
         path = export_controller(args.controller, args.out, seed=args.seed,
                                  config_path=args.controller_config,
@@ -471,6 +472,7 @@ def cmd_export_system(args: argparse.Namespace) -> int:
     from cosim.scenario import condition
     from plant_fmu.build import ensure_fmu
 
+    _check_out_path(args.out, folder=False)
     plant = args.plant if args.plant is not None else ensure_fmu()
     try:
         pair = system_pair(plant, args.controller_fmu, condition(args.condition), seed=args.seed)
@@ -478,6 +480,27 @@ def cmd_export_system(args: argparse.Namespace) -> int:
     except (PairError, PlantLoadError) as exc:
         raise UsageError(str(exc).splitlines()[0]) from None
     return EXIT_OK
+
+
+def _check_out_path(out: Path, *, folder: bool, option: str = "--out") -> None:
+    """Refuse an output path that cannot be written: a name longer than the file system
+    allows, a file where a folder belongs (or the other way), a file among its parents."""
+    from cosim.safe_output import name_too_long
+
+    long = name_too_long(out)
+    if long is not None:
+        raise UsageError(f"{option} {str(out)[:80]}...: the name {long[:20]}... is longer "
+                         "than the file system allows (255 bytes)")
+    try:
+        if folder and out.exists() and not out.is_dir():
+            raise UsageError(f"{option} {out}: exists and is not a folder")
+        if not folder and out.is_dir():
+            raise UsageError(f"{option} {out}: is a folder, not a file")
+        for parent in out.parents:
+            if parent.exists() and not parent.is_dir():
+                raise UsageError(f"{option} {out}: {parent} is a file, not a folder")
+    except OSError as exc:
+        raise UsageError(f"{option} {out}: {exc.strerror or exc}") from None
 
 
 def _check_controller_map_use(names: list[str], controller_map: Path | None) -> None:
@@ -518,6 +541,7 @@ def _main(argv: Sequence[str] | None) -> int:
         print(f"cosim: interrupted ({stop_name()})", file=sys.stderr)
         return stop_status()
     try:
+        _check_paths(sys.argv[1:] if argv is None else list(argv), args)
         code = COMMANDS[args.command](args)
         return stop_status(code) if code == EXIT_INTERRUPTED else code
     except OutputError as exc:
@@ -543,7 +567,39 @@ def _main(argv: Sequence[str] | None) -> int:
         if isinstance(exc, BuildError):
             print(f"cosim: cannot build the plant FMU: {exc}", file=sys.stderr)
             return EXIT_FAILED
+        if isinstance(exc, OSError):  # a path no check foresaw: still one line
+            from cosim.safe_output import os_reason
+
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"cosim {args.command}: error: {where}{os_reason(exc)}", file=sys.stderr)
+            return EXIT_USAGE
         raise
+
+
+def _check_paths(argv: list[str], args: argparse.Namespace) -> None:
+    """Refuse an empty ``--out`` (it would be the current folder) and any path argument with a
+    name longer than the file system allows, before any work."""
+    from cosim.safe_output import name_too_long
+
+    for i, a in enumerate(argv):
+        if (a == "--out" and i + 1 < len(argv) and not argv[i + 1].strip()) or a == "--out=":
+            raise UsageError("--out is empty; give a folder (or file) name")
+    scheduler = getattr(args, "scheduler", None)
+    if scheduler is not None:
+        from distributed.comm.addressing import parse_address, parse_host_port
+
+        try:
+            scheme, loc = parse_address(scheduler)
+            if scheme in ("tcp", "tls"):
+                parse_host_port(loc)
+        except (ValueError, TypeError) as exc:
+            raise UsageError(f"--scheduler {scheduler!r}: not a Dask scheduler address such as "
+                             f"tcp://host:8786 ({exc})") from None
+    for key, value in vars(args).items():
+        if isinstance(value, Path) and name_too_long(value) is not None:
+            flag = "--" + key.replace("_", "-") if key not in ("fmu", "spec", "file") else key
+            raise UsageError(f"{flag} {str(value)[:60]}...: a name in it is longer than the "
+                             "file system allows (255 bytes)")
 
 
 if __name__ == "__main__":

@@ -100,10 +100,18 @@ def _fmu_file(text: str) -> Path:
         raise argparse.ArgumentTypeError(f"plant file {text} does not exist")
     if not p.is_file() or not zipfile.is_zipfile(p):
         raise argparse.ArgumentTypeError(f"plant file {text} is not an FMU (not a zip archive)")
-    with zipfile.ZipFile(p) as z:
-        if "modelDescription.xml" not in z.namelist():
-            raise argparse.ArgumentTypeError(
-                f"plant file {text} is not an FMU (no modelDescription.xml inside)")
+    try:
+        with zipfile.ZipFile(p) as z:
+            if "modelDescription.xml" not in z.namelist():
+                raise argparse.ArgumentTypeError(
+                    f"plant file {text} is not an FMU (no modelDescription.xml inside)")
+            bad = z.testzip()  # every entry read: a damaged archive is refused here
+    except (zipfile.BadZipFile, NotImplementedError, OSError, EOFError, ValueError) as exc:
+        raise argparse.ArgumentTypeError(f"plant file {text} is not a readable FMU (broken "
+                                         f"zip archive: {exc})") from None
+    if bad is not None:
+        raise argparse.ArgumentTypeError(f"plant file {text} is not a readable FMU (entry "
+                                         f"{bad!r} is damaged)")
     return p
 
 

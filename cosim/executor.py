@@ -136,6 +136,28 @@ def _workers_ignore_ctrl_c() -> Iterator[None]:
         signal.signal(signal.SIGINT, old)
 
 
+@contextlib.contextmanager
+def _quiet_dask() -> Iterator[None]:
+    """Silence Dask's and Tornado's loggers (CommClosedError and the like) and warnings
+    while a cluster shuts down."""
+    import logging
+    import warnings
+
+    loggers = [logging.getLogger(n) for n in ("distributed", "tornado", "asyncio")]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL + 1)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            yield
+    except Exception:  # a shutdown error changes nothing that was recorded
+        pass
+    finally:
+        for lg, lv in zip(loggers, levels, strict=True):
+            lg.setLevel(lv)
+
+
 def local_cluster(n_workers: int, threads: int) -> LocalCluster:
     """A Dask ``LocalCluster`` of ``n_workers`` processes, one Dask thread each, whose
     compiled kernels run ``threads`` numba threads.
@@ -147,6 +169,8 @@ def local_cluster(n_workers: int, threads: int) -> LocalCluster:
     start). The nanny writes those variables into this process's environment too;
     they are put back.
     """
+    import warnings
+
     import dask
     from dask.distributed import LocalCluster
 
@@ -154,7 +178,9 @@ def local_cluster(n_workers: int, threads: int) -> LocalCluster:
                  "NUMBA_NUM_THREADS": str(threads)}
     saved = os.environ.get("NUMBA_NUM_THREADS")
     try:
-        with dask.config.set({"distributed.nanny.pre-spawn-environ": spawn_env}):
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": spawn_env}), \
+                warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Port .* is already in use")
             return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                                 dashboard_address=None, silence_logs=40)
     finally:
@@ -261,7 +287,8 @@ def execute_runs(
         where = "nothing to run"
     elif scheduler is None:
         n_workers, threads = cluster_size(workers, None)
-        n_workers = max(1, min(n_workers, len(todo))) if workers is None else n_workers
+        if n_workers > len(todo):  # a worker per run to do at most, each with more threads
+            n_workers, threads = cluster_size(len(todo), None)
         where = f"LocalCluster of {n_workers} worker process(es) x {threads} kernel thread(s)"
     else:
         n_workers, threads = 0, None
@@ -284,7 +311,7 @@ def execute_runs(
             else:
                 try:
                     client = Client(scheduler, timeout=30)
-                except (OSError, TimeoutError) as exc:
+                except (OSError, TimeoutError, ValueError, TypeError) as exc:
                     raise CampaignError(f"cannot connect to the Dask scheduler {scheduler}: "
                                         f"{exc}") from None
                 n_workers = len(client.scheduler_info().get("workers", {}))
@@ -319,10 +346,11 @@ def execute_runs(
             interrupted = True
         finally:
             bar.close()
-            if client is not None:
-                client.close()
-            if cluster is not None:
-                cluster.close()
+            with _quiet_dask():  # closing workers mid-run logs connection errors: not ours
+                if client is not None:
+                    client.close()
+                if cluster is not None:
+                    cluster.close()
     if interrupted:  # runs that finished while the session shut down are on disk
         for run in todo:
             if run.run_id not in outcomes:

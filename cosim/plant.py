@@ -377,6 +377,13 @@ def start_refusal(
     file, ``[start]``, key), its value and the FMU's own line.
     """
     lines = [*exc.log, exc.reason]
+    if re.search(r"[Ii]nstantiate", exc.reason or ""):  # the model description and binary
+        said = [ln for ln in lines if re.search(r"guid|instantiationToken", ln, re.I)]
+        if said:
+            text = re.sub(r"^\s*\[\w+\] [\w.]*: ", "", said[0]).strip()
+            where = exc.reason.split(": ")[0] if ": " in exc.reason else "the FMU"
+            return PlantLoadError(f"{where}: its model description does not match its binary: "
+                                  f"{text}")
 
     def named(n: str) -> list[str]:
         return [ln for ln in lines if re.search(rf"\b{re.escape(n)}\b", ln)]

@@ -53,6 +53,10 @@ def check_out_dir(path: str | Path, option: str = "--out") -> Path:
     created or written (``/proc/x``, read-only). Returns the path.
     """
     p = Path(path)
+    for part in p.parts:
+        if len(os.fsencode(part)) > 255:
+            raise PreflightError(f"{option} {str(p)[:60]}...: the name {part[:20]}... is "
+                                 "longer than the file system allows (255 bytes)")
     if p.exists() and not p.is_dir():
         raise PreflightError(f"{option} {p}: exists and is not a folder")
     for parent in p.parents:
