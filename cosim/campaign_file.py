@@ -392,6 +392,7 @@ def _check_controllers(campaign: Campaign) -> None:
     """Build every controller x settings combination once, to catch invalid combinations."""
     from cosim.controller_config import check_period
     from cosim.controllers import make_controller
+    from cosim.preflight import check_duration
 
     for ctrl in campaign.controllers:
         for combo in setting_combos(campaign, ctrl):
@@ -399,6 +400,7 @@ def _check_controllers(campaign: Campaign) -> None:
                 options = run_config(campaign, combo)
                 make_controller(ctrl, options)
                 check_period(options.dt, campaign.dt)
+                check_duration(campaign.duration, options.dt, "[campaign] duration")
             except ValueError as exc:
                 shown = ", ".join(f"{k} = {v!r}" for k, v in combo.items()) or "defaults"
                 raise CampaignError(f"{campaign.source}: [controller] ({shown}) for {ctrl}: "

@@ -88,7 +88,7 @@ def _without_compute_time(run_dir: Path) -> np.ndarray:
         (_doc(controllers=["lqr", "pid"]), "unknown controller 'pid'"),
         (_doc(seeds=0), "[campaign] seeds: must be a count >= 1"),
         (_doc(seeds=[]), "[campaign] seeds: is empty"),
-        (_doc(seeds=[0, -1]), "seed -1 is not an integer >= 0"),
+        (_doc(seeds=[0, -1]), "seed -1 is not an integer in [0, 2**63)"),
         (_doc(duration=-1.0), "[campaign] duration: must be a positive finite number"),
         (_doc(duration="30"), "[campaign] duration: must be a positive finite number"),
         (_doc(figures="yes"), "[campaign] figures: must be true or false"),

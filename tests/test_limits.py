@@ -107,6 +107,8 @@ def test_controller_file_numbers(tmp_path: Path, capsys: pytest.CaptureFixture[s
          ("[controller] samples", "integer")),
         (f"seeds = 1\nduration = 0.01\n[controller]\nhorizon = {BIG}",
          ("[controller] horizon", "at most")),
+        ("seeds = 1\nduration = 0.004\n[controller]\ndt = 7",
+         ("[campaign] duration 0.004", "shorter than one control step of 7 s")),
         (f"seeds = 1\nduration = 0.01\n[variations]\nT_a = [{BIG}]",
          ("[variations] T_a", "finite")),
     ],
