@@ -316,6 +316,12 @@ def parse_campaign(data: Mapping[str, object], source: str = "<campaign>",
         p = Path(v) if Path(v).is_absolute() else base / v
         if not p.is_file():
             _fail(src, f"[campaign] {key}", f"file {p} does not exist", show=False)
+        if key == "plant":
+            from cosim.plant import fmu_archive_problem
+
+            problem = fmu_archive_problem(p)
+            if problem is not None:
+                _fail(src, "[campaign] plant", f"file {p} {problem}", show=False)
         paths[key] = str(p)
     settings = _parse_settings(ctrl_table, src)
     variations = _parse_variations(var_table, src)

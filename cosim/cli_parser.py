@@ -100,18 +100,11 @@ def _fmu_file(text: str) -> Path:
         raise argparse.ArgumentTypeError(f"plant file {text} does not exist")
     if not p.is_file() or not zipfile.is_zipfile(p):
         raise argparse.ArgumentTypeError(f"plant file {text} is not an FMU (not a zip archive)")
-    try:
-        with zipfile.ZipFile(p) as z:
-            if "modelDescription.xml" not in z.namelist():
-                raise argparse.ArgumentTypeError(
-                    f"plant file {text} is not an FMU (no modelDescription.xml inside)")
-            bad = z.testzip()  # every entry read: a damaged archive is refused here
-    except (zipfile.BadZipFile, NotImplementedError, OSError, EOFError, ValueError) as exc:
-        raise argparse.ArgumentTypeError(f"plant file {text} is not a readable FMU (broken "
-                                         f"zip archive: {exc})") from None
-    if bad is not None:
-        raise argparse.ArgumentTypeError(f"plant file {text} is not a readable FMU (entry "
-                                         f"{bad!r} is damaged)")
+    from cosim.plant import fmu_archive_problem
+
+    problem = fmu_archive_problem(p)  # every entry read: a damaged archive is refused here
+    if problem is not None:
+        raise argparse.ArgumentTypeError(f"plant file {text} {problem}")
     return p
 
 

@@ -231,6 +231,20 @@ class _Channel:
         self.table = table
 
 
+def fmu_archive_problem(path: str | Path) -> str | None:
+    """Why the file ``path`` is not a readable FMU archive (not a zip, no
+    modelDescription.xml, a damaged central directory or entry), or None. Every entry is
+    read once (the CRC checked), which for an FMU takes milliseconds."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            if "modelDescription.xml" not in z.namelist():
+                return "is not an FMU (no modelDescription.xml inside)"
+            bad = z.testzip()
+    except (zipfile.BadZipFile, NotImplementedError, OSError, EOFError, ValueError) as exc:
+        return f"is not a readable FMU (broken zip archive: {exc})"
+    return None if bad is None else f"is not a readable FMU (entry {bad!r} is damaged)"
+
+
 def unsafe_zip_entries(names: list[str]) -> tuple[list[str], list[str]]:
     """The zip entries that do not stay inside the extraction folder:
     ``(absolute, parent)``: entries with an absolute path or a drive letter

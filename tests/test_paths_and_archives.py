@@ -51,9 +51,11 @@ def test_a_damaged_fmu_archive_is_refused(quadrotor_fmu: Path, tmp_path: Path,
     bad = _damaged(quadrotor_fmu, tmp_path, how)
     for args in (["run", "--controller", "lqr", "--condition", "1", "--duration", "0.01",
                   "--plant", str(bad), "--out", str(tmp_path / "o")],
-                 ["identify", str(bad)]):
+                 ["identify", str(bad)],
+                 ["campaign", str(_campaign(bad, tmp_path)), "--out", str(tmp_path / "c")]):
         code, err = _cli(args, capsys)
         _one_line(code, err, str(bad), "not a readable FMU")
+    assert not (tmp_path / "c").exists()
 
 
 @pytest.mark.parametrize("process", ["isolated", "inprocess"])
