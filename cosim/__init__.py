@@ -18,6 +18,8 @@
   :mod:`cosim.campaign_grid`, :mod:`cosim.run_store`, :mod:`cosim.executor`
   and :mod:`cosim.campaign_summary`.
 * :mod:`cosim.cli`: the ``cosim`` command line; :mod:`cosim.cli_parser`: its arguments.
+* :mod:`cosim.safe_output`: one writer per output folder, runs published at once, and the
+  stop signals; :mod:`cosim.limits`: the bounds of every number the user gives.
 """
 
 
@@ -33,10 +35,11 @@ def main(argv: list[str] | None = None) -> int:
     install_stop_handlers()
     try:
         from cosim.cli import main as cli_main
-    except KeyboardInterrupt:
+
+        code = cli_main(argv)
+    except KeyboardInterrupt:  # before the command's own handling began
         print("cosim: interrupted while starting", file=sys.stderr)
-        return stop_status()
-    code = cli_main(argv)
+        code = stop_status()
     for s in STOP_SIGNALS:
         signal.signal(s, signal.SIG_IGN)
     return code
