@@ -207,7 +207,7 @@ def campaign_command(spec_file: str | Path, *, scheduler: str | None = None,
     except PreflightError as exc:
         raise CampaignError(str(exc)) from None
     try:
-        with exclusive(out_dir):  # one writer per output folder
+        with exclusive(out_dir, inside=True):  # one writer per output folder
             result = run_campaign(campaign, out_dir, scheduler=scheduler, workers=workers,
                                   plant=plant)
     except OutputError as exc:

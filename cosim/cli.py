@@ -80,9 +80,10 @@ _HELD = contextlib.ExitStack()
 """The output folder locks the running command holds (released when :func:`main` returns)."""
 
 
-def _prepare_out(out: Path) -> None:
+def _prepare_out(out: Path, *, replaced: bool = False) -> None:
     """Create the output folder, prove it takes a file and lock it for this command (a
-    second ``cosim`` on it is refused, :func:`cosim.safe_output.exclusive`)."""
+    second ``cosim`` on it is refused, :func:`cosim.safe_output.exclusive`); ``replaced``:
+    the folder is published whole (``cosim run``), so the lock must be beside it."""
     from cosim.preflight import PreflightError, check_out_dir
     from cosim.safe_output import exclusive
 
@@ -90,7 +91,7 @@ def _prepare_out(out: Path) -> None:
         check_out_dir(out)
     except PreflightError as exc:
         raise UsageError(str(exc)) from None
-    _HELD.enter_context(exclusive(out))
+    _HELD.enter_context(exclusive(out, inside=not replaced))
 
 
 def _run_published(spec: RunSpec, out: Path,
@@ -227,7 +228,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                  args.controller_map)
     label = controller_label(args.controller, args.controller_map)
     out = args.out or Path("results") / f"{label}-condition{args.condition}"
-    _prepare_out(out)
+    _prepare_out(out, replaced=True)
     spec = RunSpec(controller=args.controller, condition=args.condition, plant=str(plant),
                    duration=args.duration, seed=args.seed, out_dir=str(out),
                    plant_map=None if args.plant_map is None else str(args.plant_map),

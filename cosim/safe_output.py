@@ -69,12 +69,18 @@ def _owner(path: Path) -> str:
 
 
 @contextlib.contextmanager
-def exclusive(out: Path, option: str = "--out") -> Iterator[None]:
+def exclusive(out: Path, option: str = "--out", *, inside: bool = False) -> Iterator[None]:
     """Hold the lock of ``out`` (its parent must exist) while the block runs; raise
-    :class:`OutputError` at once when another process holds it."""
+    :class:`OutputError` at once when another process holds it.
+
+    ``inside``: when the lock cannot be made beside ``out`` (a parent that cannot be
+    written), take ``out/.cosim-lock`` instead (for a folder that is never replaced whole).
+    """
     from filelock import FileLock, Timeout
 
     path = lock_path(out)
+    if inside and not os.access(path.parent, os.W_OK) and Path(out).is_dir():
+        path = Path(out) / LOCK_SUFFIX
     lock = FileLock(str(path), timeout=0, thread_local=False)
     try:
         lock.acquire()
