@@ -1,5 +1,5 @@
-"""The one place where numbers the user gives are parsed and bounded: command-line flags,
-plant and controller maps, controller files and campaign files.
+"""The bounds of the numbers the user gives (command-line flags, plant and controller maps,
+controller files, campaign files) and of what derives from them.
 
 Every number is bounded to what the code can represent, and so is every quantity derived
 from them: the control steps of a run (duration / dt), the communication steps per
@@ -7,16 +7,18 @@ control period (dt / step), the timeouts, the counts. A value out of bounds rais
 :class:`LimitError` (a ValueError), one line naming the key, the limit and the value
 (shortened when it is hundreds of digits long).
 
-The primitives (:func:`real`, :func:`integer`) live in :mod:`rmcmpc.validate`, which the
-controllers' own configurations use too; this module re-exports them with the bounds of
-the co-simulation.
+The limits are here; so are the checks of the derived quantities (:func:`control_steps`,
+:func:`substeps`). The conversion of one value (a float that an integer too large for one
+does not overflow, a long value shortened in the message, the integer bound
+:data:`MAX_COUNT`) is :mod:`rmcmpc.validate`'s, which the controllers' own configurations
+use too. The command-line flags take their bounds from here (:mod:`cosim.cli_parser`).
 """
 
 from __future__ import annotations
 
 import math
 
-from rmcmpc.validate import INT_LIMIT, ConfigError, shown, to_float
+from rmcmpc.validate import INT_LIMIT, ConfigError
 
 MAX_CONTROL_STEPS = 10**12
 """Control steps of one run (duration / dt); the memory check refuses far fewer on most
@@ -41,43 +43,6 @@ MAX_RUNS = 100_000
 
 class LimitError(ConfigError):
     """A number outside what the code can represent (one line: key, limit, value)."""
-
-
-def real(label: str, value: object, *, lo: float | None = None, hi: float | None = None,
-         lo_open: bool = True, unit: str = "") -> float:
-    """``value`` (a number, or a number's text) as a finite float in the bounds; bools,
-    lists and other text are refused."""
-    if isinstance(value, str):
-        try:
-            value = float(value)
-        except ValueError:
-            raise LimitError(f"{label} {shown(value)} is not a number") from None
-    x = to_float(value)
-    u = f" {unit}" if unit else ""
-    if x is None or not math.isfinite(x):
-        raise LimitError(f"{label} must be a finite number{u}, got {shown(value)}")
-    if lo is not None and (x < lo or (lo_open and x == lo)):
-        raise LimitError(f"{label} must be {'>' if lo_open else '>='} {lo:g}{u}, "
-                         f"got {shown(value)}")
-    if hi is not None and x > hi:
-        raise LimitError(f"{label} must be at most {hi:g}{u}, got {shown(value)}")
-    return x
-
-
-def integer(label: str, value: object, *, lo: int = 0, hi: int = MAX_COUNT) -> int:
-    """``value`` (an int, or an int's text) within ``[lo, hi]``; bools and floats refused."""
-    if isinstance(value, str):
-        try:
-            value = int(value.strip())
-        except ValueError:
-            raise LimitError(f"{label} {shown(value)} is not an integer") from None
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise LimitError(f"{label} must be an integer, got {shown(value)}")
-    if value < lo:
-        raise LimitError(f"{label} must be an integer >= {lo}, got {shown(value)}")
-    if value > hi:
-        raise LimitError(f"{label} must be at most {hi}, got {shown(value)}")
-    return value
 
 
 def control_steps(duration: float, dt: float, label: str = "--duration") -> int:

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from cosim.cli import main
-from cosim.limits import LimitError, control_steps, integer, real, substeps
+from cosim.limits import LimitError, control_steps, substeps
 
 BIG = "9" * 400
 
@@ -148,14 +148,10 @@ def test_plant_map_numbers(quadrotor_fmu: Path, tmp_path: Path,
     _one_line(code, err, *needles)
 
 
-def test_the_primitives() -> None:
+def test_the_derived_quantities() -> None:
     assert control_steps(30.0, 0.002) == 15000
     assert substeps(0.002, 0.001) == 2
-    assert real("x", "2.5", lo=0) == 2.5
-    assert integer("n", "7") == 7
-    for bad in (lambda: control_steps(1e306, 0.002), lambda: substeps(0.002, 1e-300),
-                lambda: real("x", 10**400), lambda: real("x", True), lambda: real("x", "a"),
-                lambda: real("x", float("nan")), lambda: integer("n", 2**31),
-                lambda: integer("n", 1.0), lambda: integer("n", -1)):
+    for bad in (lambda: control_steps(1e306, 0.002), lambda: control_steps(1.0, 5e-324),
+                lambda: substeps(0.002, 1e-300), lambda: substeps(0.002, 5e-324)):
         with pytest.raises(LimitError):
             bad()
