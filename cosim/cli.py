@@ -421,6 +421,11 @@ def cmd_identify(args: argparse.Namespace) -> int:
                           plant_map_path=None if pm is None else str(args.plant_map),
                           model=args.model)
     except (IdentificationError, PlantRuntimeError) as exc:
+        from cosim.plant import start_refusal
+
+        bad = start_refusal({}, exc) if isinstance(exc, PlantRuntimeError) else None
+        if bad is not None:  # the FMU does not match its binary: bad input
+            raise UsageError(str(bad)) from None
         print(f"cosim identify: refused: {str(exc).splitlines()[0]}", file=sys.stderr)
         return EXIT_FAILED
     if out is None:

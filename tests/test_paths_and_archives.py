@@ -75,6 +75,9 @@ def test_an_fmu_whose_guid_does_not_match_its_binary(
                       "--out", str(tmp_path / "o")], capsys)
     _one_line(code, err, "guid.fmu", "does not match its binary", "GUID")
     assert not (tmp_path / "o" / "run.json").exists()
+    if process == "inprocess":
+        code, err = _cli(["identify", str(other)], capsys)
+        _one_line(code, err, "guid.fmu", "does not match its binary")
 
 
 def _campaign(fmu: Path, tmp_path: Path) -> Path:
