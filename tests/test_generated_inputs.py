@@ -42,7 +42,7 @@ VALUES = st.one_of(
 )
 """Values of every kind a user may write where a number belongs."""
 
-SETTINGS = settings(max_examples=40, deadline=None, derandomize=True, database=None,
+SETTINGS = settings(max_examples=60, deadline=None, derandomize=True, database=None,
                     suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
 
 
@@ -152,7 +152,7 @@ def test_numeric_flags_of_run(quadrotor_fmu: Path, scratch: Path, flag: str,
 NUMERIC_OPTIONS = [o for o in options() if o.kind != "choice"]
 
 
-@settings(SETTINGS, max_examples=150)
+@settings(SETTINGS, max_examples=200)
 @given(opt=st.sampled_from(NUMERIC_OPTIONS), value=VALUES)
 def test_numeric_keys_of_a_controller_file(scratch: Path, opt: object, value: object) -> None:
     f = new_dir(scratch).with_suffix(".toml")
@@ -195,7 +195,7 @@ START_KEYS = ["J_xx", "J_yy", "J_zz", "T_a", "n_substeps", "phi_0", "theta_0", "
               "scale"]
 
 
-@settings(SETTINGS, max_examples=25)
+@settings(SETTINGS, max_examples=40)
 @given(key=st.sampled_from(START_KEYS), value=VALUES)
 def test_numeric_keys_of_a_plant_map(quadrotor_fmu: Path, scratch: Path, key: str,
                                      value: object) -> None:
@@ -225,7 +225,7 @@ def scheduler() -> Iterator[str]:
         yield cluster.scheduler_address
 
 
-@settings(SETTINGS, max_examples=25)
+@settings(SETTINGS, max_examples=40)
 @given(key=st.sampled_from(CAMPAIGN_KEYS), value=VALUES)
 def test_numeric_keys_of_a_campaign_file(quadrotor_fmu: Path, scratch: Path, scheduler: str,
                                          key: str, value: object) -> None:
