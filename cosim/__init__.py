@@ -30,7 +30,7 @@ def main(argv: list[str] | None = None) -> int:
     import signal
     import sys
 
-    from cosim.safe_output import STOP_SIGNALS, install_stop_handlers, stop_status
+    from cosim.safe_output import STOP_SIGNALS, install_stop_handlers, stop_signal, stop_status
 
     install_stop_handlers()
     try:
@@ -38,6 +38,11 @@ def main(argv: list[str] | None = None) -> int:
 
         code = cli_main(argv)
     except KeyboardInterrupt:  # before the command's own handling began
+        print("cosim: interrupted while starting", file=sys.stderr)
+        code = stop_status()
+    except Exception:  # an import a stop signal broke ("initialization failed")
+        if stop_signal() is None:
+            raise
         print("cosim: interrupted while starting", file=sys.stderr)
         code = stop_status()
     for s in STOP_SIGNALS:

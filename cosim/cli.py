@@ -565,7 +565,12 @@ def _main(argv: Sequence[str] | None) -> int:
         return stop_status()
     except Exception as exc:
         from cosim.plant import PlantLoadError
+        from cosim.safe_output import stop_signal
         from plant_fmu.build import BuildError
+
+        if stop_signal() is not None:  # what a stop signal broke (an import, a start-up)
+            print(f"cosim: interrupted ({stop_name()})", file=sys.stderr)
+            return stop_status()
 
         if isinstance(exc, PlantLoadError):
             print(f"cosim {args.command}: error: {str(exc).splitlines()[0]}", file=sys.stderr)

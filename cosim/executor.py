@@ -38,6 +38,7 @@ from cosim.run_store import (
     remove_half_written,
     run_status,
 )
+from cosim.safe_output import protected, stop_signal
 
 if TYPE_CHECKING:
     from dask.distributed import LocalCluster
@@ -134,6 +135,18 @@ def _workers_ignore_ctrl_c() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+def _abandon_half_started() -> None:
+    """Close, quietly, a local cluster whose start a stop signal cut short (SIGTERM to the
+    process group kills workers while they start), and keep Dask's exit hook off it."""
+    from distributed.deploy.spec import SpecCluster
+
+    with _quiet_dask():
+        for cluster in list(SpecCluster._instances):
+            cluster.shutdown_on_close = False
+            with contextlib.suppress(Exception):
+                cluster.close(timeout=5)
 
 
 @contextlib.contextmanager
@@ -305,9 +318,19 @@ def execute_runs(
             from dask.distributed import Client, as_completed
 
             if scheduler is None:
-                with _workers_ignore_ctrl_c():  # Ctrl-C stops the client, which closes them
-                    cluster = local_cluster(n_workers, threads)
-                client = Client(cluster)
+                # a stop signal while the cluster starts is acted on once it has started
+                # (stopped half-way, Dask's exit hook fails on it)
+                try:
+                    with protected():
+                        with _workers_ignore_ctrl_c():  # Ctrl-C stops the client: it closes them
+                            cluster = local_cluster(n_workers, threads)
+                        client = Client(cluster)
+                except Exception:
+                    if stop_signal() is None:
+                        raise
+                    _abandon_half_started()  # a worker was killed with the session's group
+                if stop_signal() is not None:
+                    raise KeyboardInterrupt
             else:
                 try:
                     client = Client(scheduler, timeout=30)

@@ -117,3 +117,24 @@ def test_two_ctrl_c_keep_the_table(quadrotor_fmu: Path, tmp_path: Path) -> None:
     assert "--resume" in text
     for run_dir in (out / "runs").iterdir():
         assert not run_dir.name.startswith(".tmp-") or not (run_dir / "run.json").exists()
+
+
+def test_sigterm_to_the_group_while_the_cluster_starts(quadrotor_fmu: Path,
+                                                       tmp_path: Path) -> None:
+    """SIGTERM to the whole process group (timeout, systemd) also kills Dask workers that
+    are starting: the campaign still ends interrupted, quietly, with its summary."""
+    spec = tmp_path / "c.toml"
+    spec.write_text(f'[campaign]\nconditions = "1-2"\ncontrollers = ["lqr"]\nseeds = 1\n'
+                    f'duration = 20\nplant = "{quadrotor_fmu}"\n')
+    for i, delay in enumerate((0.5, 1.5, 2.5, 3.5)):
+        out, err = tmp_path / f"c{i}", tmp_path / f"err{i}"
+        proc = _start(["campaign", str(spec), "--workers", "2", "--out", str(out)], err,
+                      group=True)
+        _wait_for(err, "run(s) on LocalCluster", proc)
+        time.sleep(delay)
+        os.killpg(proc.pid, signal.SIGTERM)
+        code = proc.wait(timeout=120)
+        text = err.read_text()
+        assert code == 143, (delay, text)
+        assert "Traceback" not in text, (delay, text)
+        assert (out / "summary.md").is_file(), (delay, text)
