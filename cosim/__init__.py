@@ -23,6 +23,8 @@ From Python, one call runs an experiment: :func:`cosim.simulate` returns a
   :mod:`cosim.campaign.grid`, :mod:`cosim.campaign.store`, :mod:`cosim.campaign.executor`
   and :mod:`cosim.campaign.summary`.
 * :mod:`cosim.cli`: the ``cosim`` command line; :mod:`cosim.cli_parser`: its arguments.
+* :mod:`cosim.safe_output`: one writer per output folder, runs published at once, and the
+  stop signals; :mod:`cosim.limits`: the bounds of every number the user gives.
 """
 
 from __future__ import annotations
@@ -42,3 +44,30 @@ def __getattr__(name: str) -> Any:
 
         return getattr(api, name)
     raise AttributeError(f"module 'cosim' has no attribute {name!r}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The ``cosim`` console script: the stop-signal handlers first (so that a signal while
+    the command loads ends it in one line too), then :func:`cosim.cli.main`; once it
+    returns, stop signals are ignored while the process exits."""
+    import signal
+    import sys
+
+    from cosim.safe_output import STOP_SIGNALS, install_stop_handlers, stop_signal, stop_status
+
+    install_stop_handlers()
+    try:
+        from cosim.cli import main as cli_main
+
+        code = cli_main(argv)
+    except KeyboardInterrupt:  # before the command's own handling began
+        print("cosim: interrupted while starting", file=sys.stderr)
+        code = stop_status()
+    except Exception:  # an import a stop signal broke ("initialization failed")
+        if stop_signal() is None:
+            raise
+        print("cosim: interrupted while starting", file=sys.stderr)
+        code = stop_status()
+    for s in STOP_SIGNALS:
+        signal.signal(s, signal.SIG_IGN)
+    return code

@@ -6,15 +6,17 @@ commands and :func:`main`.
 
 Exit status: 0 success; 1 a run ended incomplete (plant or controller error,
 files still written) or the plant could not be built; 2 bad arguments (one
-line on stderr); 130 interrupted with Ctrl-C (what was recorded is written).
+line on stderr); 130, 143, 129 stopped by SIGINT (Ctrl-C), SIGTERM, SIGHUP (what was
+recorded is written, :mod:`cosim.safe_output`).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -31,7 +33,8 @@ from cosim.fmi.controller import controller_label, is_fmu_controller
 
 if TYPE_CHECKING:
     from cosim.controller_config import ControllerConfig
-    from cosim.results import RunRecord
+    from cosim.experiment import RunSpec
+    from cosim.results import RunRecord, RunResult
 
 
 class UsageError(Exception):
@@ -64,16 +67,51 @@ def _preflight(args: argparse.Namespace, config: ControllerConfig) -> None:
     if last >= SEED_LIMIT:
         raise UsageError(f"--seed {args.seed} --seeds {args.seeds}: the last seed {last} is "
                          "not below 2**63")
+    from cosim.limits import MAX_RUNS
+
+    runs = (getattr(args, "seeds", 1) * len(getattr(args, "conditions", [0]))
+            * len(getattr(args, "controllers", [0])))
+    if runs > MAX_RUNS:
+        raise UsageError(f"--seeds {args.seeds}: {runs} runs (conditions x controllers x "
+                         f"seeds) are more than the limit of {MAX_RUNS}")
 
 
-def _prepare_out(out: Path) -> None:
-    """Create the output folder and prove it takes a file, before the run."""
+_HELD = contextlib.ExitStack()
+"""The output folder locks the running command holds (released when :func:`main` returns)."""
+
+
+def _prepare_out(out: Path, *, replaced: bool = False) -> None:
+    """Create the output folder, prove it takes a file and lock it for this command (a
+    second ``cosim`` on it is refused, :func:`cosim.safe_output.exclusive`); ``replaced``:
+    the folder is published whole (``cosim run``), so the lock must be beside it."""
     from cosim.preflight import PreflightError, check_out_dir
+    from cosim.safe_output import exclusive
 
     try:
         check_out_dir(out)
     except PreflightError as exc:
         raise UsageError(str(exc)) from None
+    _HELD.enter_context(exclusive(out, inside=not replaced))
+
+
+def _run_published(spec: RunSpec, out: Path,
+                   progress: Callable[[int], None] | None) -> RunResult:
+    """``run_spec`` into a staging folder beside ``out`` (locked by :func:`_prepare_out`),
+    published as a whole to ``out`` once its files are written; ``out`` must be empty or
+    hold a finished run (:func:`cosim.safe_output.check_run_folder`)."""
+    import dataclasses
+
+    from cosim.experiment import run_spec
+    from cosim.safe_output import check_run_folder, discard, publish, staging_folder
+
+    check_run_folder(out)
+    tmp = staging_folder(out)
+    try:
+        result = run_spec(dataclasses.replace(spec, out_dir=str(tmp)), progress=progress)
+        publish(tmp, out)
+    finally:
+        discard(tmp)
+    return result
 
 
 # --------------------------------------------------------------------------- commands
@@ -177,8 +215,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     """``cosim run``: one run, indices printed, files written."""
     from tqdm import tqdm
 
-    from cosim.experiment import RunSpec, run_spec
+    from cosim.experiment import RunSpec
     from cosim.indices import format_indices
+    from cosim.safe_output import stop_name, stop_signal
 
     config = _controller_config(args, [args.controller])
     _preflight(args, config)
@@ -192,7 +231,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.rtf is not None and not args.realtime:
         raise UsageError("--rtf sets the pace of --realtime; give --realtime too")
     _set_threads(args.threads, timed=args.realtime or config.sampling.deadline is not None)
-    _prepare_out(out)
+    _prepare_out(out, replaced=True)
     spec = RunSpec(controller=args.controller, condition=args.condition, plant=str(plant),
                    duration=args.duration, seed=args.seed, out_dir=str(out),
                    plant_map=None if args.plant_map is None else str(args.plant_map),
@@ -210,7 +249,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         bars[0].update(k)
 
     try:
-        result = run_spec(spec, progress=progress)
+        result = _run_published(spec, out, progress)
     finally:
         for bar in bars:
             bar.close()
@@ -235,6 +274,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"wrote {out / 'result.csv'}, {out / 'run.json'}, {figures}")
     if result.interrupted:
         print(f"cosim: {result.error}; partial result written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if stop_signal() is not None:  # it came while the files were written: they all are
+        print(f"cosim: {stop_name()} while the files were written; they are all written",
+              file=sys.stderr)
         return EXIT_INTERRUPTED
     if not result.complete:
         print(f"cosim: run incomplete: {result.error}", file=sys.stderr)
@@ -277,6 +320,7 @@ def cmd_table(args: argparse.Namespace) -> int:
     from cosim.experiment import RunSpec
     from cosim.figures import plot_comparison
     from cosim.results import build_table, format_table_md, load_result, write_table
+    from cosim.safe_output import protected, stop_name, stop_signal
 
     config = _controller_config(args, args.controllers)
     out: Path = args.out
@@ -320,19 +364,22 @@ def cmd_table(args: argparse.Namespace) -> int:
     table = build_table(records, args.conditions, list(labels.values()), args.outlier_factor)
     title = (f"Performance indices, {args.duration:g} s per run, "
              f"controllers {', '.join(labels.values())}")
-    paths = write_table(table, out, title)
-    figures = []
-    for c in args.conditions:
-        done = [r for r in records if r.condition == c and r.seed == seeds[0] and r.out_dir]
-        if done:
-            results = [load_result(r.out_dir) for r in done]  # type: ignore[arg-type]
-            figures.append(plot_comparison(results, out / f"condition{c}.png"))
+    with protected():  # a signal now is noted: the table of the finished runs is written
+        paths = write_table(table, out, title)
+        figures = []
+        for c in args.conditions:
+            done = [r for r in records if r.condition == c and r.seed == seeds[0] and r.out_dir]
+            if done:
+                results = [load_result(r.out_dir) for r in done]  # type: ignore[arg-type]
+                figures.append(plot_comparison(results, out / f"condition{c}.png"))
+    interrupted = interrupted or stop_signal() is not None
     print(format_table_md(table, title))
     print(f"wrote {paths['md']}, {paths['csv']}, {paths['runs']}, {len(figures)} comparison "
           f"figure(s) and {len(records)} run folder(s) under {out / 'runs'}"
           + (f" ({reused} reused)" if args.resume else ""))
     if interrupted:
-        print("cosim: interrupted (KeyboardInterrupt); partial table written", file=sys.stderr)
+        print(f"cosim: interrupted ({stop_name()}); the table of the {len(records)} finished "
+              "run(s) is written, and --resume goes on from them", file=sys.stderr)
         return EXIT_INTERRUPTED
     if made.failures:
         print(f"cosim: {len(made.failures)} run(s) failed (see their failed.json; retried with "
@@ -401,6 +448,11 @@ def cmd_identify(args: argparse.Namespace) -> int:
                           plant_map_path=None if pm is None else str(args.plant_map),
                           model=args.model)
     except (IdentificationError, PlantRuntimeError) as exc:
+        from cosim.plant.fmu import start_refusal
+
+        bad = start_refusal({}, exc) if isinstance(exc, PlantRuntimeError) else None
+        if bad is not None:  # the FMU does not match its binary: bad input
+            raise UsageError(str(bad)) from None
         print(f"cosim identify: refused: {str(exc).splitlines()[0]}", file=sys.stderr)
         return EXIT_FAILED
     if out is None:
@@ -434,6 +486,7 @@ def cmd_export_controller(args: argparse.Namespace) -> int:
     from cosim.fmi.export import ExportError, export_controller
 
     _controller_config(args, [args.controller])  # flags and file checked: one line, exit 2
+    _check_out_path(args.out, folder=True)
     try:
         path = export_controller(args.controller, args.out, seed=args.seed,
                                  config_path=args.controller_config,
@@ -452,6 +505,7 @@ def cmd_export_system(args: argparse.Namespace) -> int:
     from cosim.scenario import condition
     from plant_fmu.build import ensure_fmu
 
+    _check_out_path(args.out, folder=False)
     plant = args.plant if args.plant is not None else ensure_fmu()
     try:
         pair = system_pair(plant, args.controller_fmu, condition(args.condition), seed=args.seed)
@@ -459,6 +513,27 @@ def cmd_export_system(args: argparse.Namespace) -> int:
     except (PairError, PlantLoadError) as exc:
         raise UsageError(str(exc).splitlines()[0]) from None
     return EXIT_OK
+
+
+def _check_out_path(out: Path, *, folder: bool, option: str = "--out") -> None:
+    """Refuse an output path that cannot be written: a name longer than the file system
+    allows, a file where a folder belongs (or the other way), a file among its parents."""
+    from cosim.safe_output import name_too_long
+
+    long = name_too_long(out)
+    if long is not None:
+        raise UsageError(f"{option} {str(out)[:80]}...: the name {long[:20]}... is longer "
+                         "than the file system allows (255 bytes)")
+    try:
+        if folder and out.exists() and not out.is_dir():
+            raise UsageError(f"{option} {out}: exists and is not a folder")
+        if not folder and out.is_dir():
+            raise UsageError(f"{option} {out}: is a folder, not a file")
+        for parent in out.parents:
+            if parent.exists() and not parent.is_dir():
+                raise UsageError(f"{option} {out}: {parent} is a file, not a folder")
+    except OSError as exc:
+        raise UsageError(f"{option} {out}: {exc.strerror or exc}") from None
 
 
 def _check_controller_map_use(names: list[str], controller_map: Path | None) -> None:
@@ -475,10 +550,36 @@ COMMANDS = {"run": cmd_run, "table": cmd_table, "build-plant": cmd_build_plant,
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``cosim`` console script; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    """Entry point of the ``cosim`` console script; returns the exit status.
+
+    SIGINT, SIGTERM and SIGHUP stop a command alike (:mod:`cosim.safe_output`): exit
+    status 128 + the signal's number (130, 143, 129).
+    """
+    from cosim.safe_output import install_stop_handlers
+
+    restore = install_stop_handlers()
     try:
-        return COMMANDS[args.command](args)
+        return _main(argv)
+    finally:
+        _HELD.close()
+        restore()
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    from cosim.safe_output import OutputError, stop_name, stop_status
+
+    try:
+        args = build_parser().parse_args(argv)
+    except KeyboardInterrupt:
+        print(f"cosim: interrupted ({stop_name()})", file=sys.stderr)
+        return stop_status()
+    try:
+        _check_paths(sys.argv[1:] if argv is None else list(argv), args)
+        code = COMMANDS[args.command](args)
+        return stop_status(code) if code == EXIT_INTERRUPTED else code
+    except OutputError as exc:
+        print(f"cosim {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     except UsageError as exc:
         print(f"cosim {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -487,11 +588,16 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"({exc or 'MemoryError'})", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("cosim: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        print(f"cosim: interrupted ({stop_name()})", file=sys.stderr)
+        return stop_status()
     except Exception as exc:
         from cosim.plant.fmu import PlantLoadError
+        from cosim.safe_output import stop_signal
         from plant_fmu.build import BuildError
+
+        if stop_signal() is not None:  # what a stop signal broke (an import, a start-up)
+            print(f"cosim: interrupted ({stop_name()})", file=sys.stderr)
+            return stop_status()
 
         if isinstance(exc, PlantLoadError):
             print(f"cosim {args.command}: error: {str(exc).splitlines()[0]}", file=sys.stderr)
@@ -499,7 +605,39 @@ def main(argv: Sequence[str] | None = None) -> int:
         if isinstance(exc, BuildError):
             print(f"cosim: cannot build the plant FMU: {exc}", file=sys.stderr)
             return EXIT_FAILED
+        if isinstance(exc, OSError):  # a path no check foresaw: still one line
+            from cosim.safe_output import os_reason
+
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"cosim {args.command}: error: {where}{os_reason(exc)}", file=sys.stderr)
+            return EXIT_USAGE
         raise
+
+
+def _check_paths(argv: list[str], args: argparse.Namespace) -> None:
+    """Refuse an empty ``--out`` (it would be the current folder) and any path argument with a
+    name longer than the file system allows, before any work."""
+    from cosim.safe_output import name_too_long
+
+    for i, a in enumerate(argv):
+        if (a == "--out" and i + 1 < len(argv) and not argv[i + 1].strip()) or a == "--out=":
+            raise UsageError("--out is empty; give a folder (or file) name")
+    scheduler = getattr(args, "scheduler", None)
+    if scheduler is not None:
+        from distributed.comm.addressing import parse_address, parse_host_port
+
+        try:
+            scheme, loc = parse_address(scheduler)
+            if scheme in ("tcp", "tls"):
+                parse_host_port(loc)
+        except (ValueError, TypeError) as exc:
+            raise UsageError(f"--scheduler {scheduler!r}: not a Dask scheduler address such as "
+                             f"tcp://host:8786 ({exc})") from None
+    for key, value in vars(args).items():
+        if isinstance(value, Path) and name_too_long(value) is not None:
+            flag = "--" + key.replace("_", "-") if key not in ("fmu", "spec", "file") else key
+            raise UsageError(f"{flag} {str(value)[:60]}...: a name in it is longer than the "
+                             "file system allows (255 bytes)")
 
 
 if __name__ == "__main__":

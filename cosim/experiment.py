@@ -5,7 +5,8 @@ or a controller FMU), opens the plant (:func:`cosim.plant.isolation.open_plant`,
 with the run's start values), scales the condition's disturbance for a plant
 variation, runs the closed loop (:func:`cosim.master.run_closed_loop`, which
 holds the command over the control period when the FMU's communication step is
-shorter, and paces it with ``realtime``) and saves the result and the figures.
+shorter, and paces it with ``realtime``) and saves the figures and the result (run.json
+last, with stop signals held off meanwhile).
 :func:`run_one` reduces that to a small picklable
 :class:`cosim.results.RunRecord`: the unit a campaign (or a Dask worker)
 loops over.
@@ -26,6 +27,7 @@ from cosim.fmi.controller import is_fmu_controller, load_fmu_controller
 from cosim.master import run_closed_loop
 from cosim.plant.isolation import DEFAULT_STEP_TIMEOUT, open_plant
 from cosim.results import RunRecord, RunResult, save_result
+from cosim.safe_output import protected, stop_name
 from cosim.scenario import Condition, condition
 from rmcmpc.interface import Controller
 
@@ -114,14 +116,17 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
     if spec.start_values:
         result.plant["start_values"] = dict(spec.start_values)
     result.controller_config["options"] = spec.options.to_dict()
+    if result.interrupted and result.error and stop_name() != "KeyboardInterrupt":
+        result.error = result.error.replace("KeyboardInterrupt", stop_name())
     if spec.out_dir is not None:
-        save_result(result, spec.out_dir)
-        if spec.figure:
-            from cosim.figures import plot_compute, plot_run
+        with protected():  # a signal now is noted, not raised: every file or none is written
+            if spec.figure:
+                from cosim.figures import plot_compute, plot_run
 
-            plot_run(result, Path(spec.out_dir) / "attitude.png")
-            if result.realtime is not None:
-                plot_compute(result, Path(spec.out_dir) / "compute.png")
+                plot_run(result, Path(spec.out_dir) / "attitude.png")
+                if result.realtime is not None:
+                    plot_compute(result, Path(spec.out_dir) / "compute.png")
+            save_result(result, spec.out_dir)  # run.json last: it is there once all are
     return result
 
 

@@ -26,16 +26,19 @@ from typing import TYPE_CHECKING
 
 from cosim.campaign.spec import CampaignError
 from cosim.campaign.store import (
+    DamagedRunError,
     RunOutcome,
     check_existing,
     execute_run,
     finished_on_disk,
+    foreign_entry,
     load_record,
     record_failure,
     remove_half_written,
     run_status,
 )
 from cosim.results import RunRecord
+from cosim.safe_output import protected, stop_signal
 
 if TYPE_CHECKING:
     from dask.distributed import LocalCluster
@@ -134,6 +137,40 @@ def _workers_ignore_ctrl_c() -> Iterator[None]:
         signal.signal(signal.SIGINT, old)
 
 
+def _abandon_half_started() -> None:
+    """Close, quietly, a local cluster whose start a stop signal cut short (SIGTERM to the
+    process group kills workers while they start), and keep Dask's exit hook off it."""
+    from distributed.deploy.spec import SpecCluster
+
+    with _quiet_dask():
+        for cluster in list(SpecCluster._instances):
+            cluster.shutdown_on_close = False
+            with contextlib.suppress(Exception):
+                cluster.close(timeout=5)
+
+
+@contextlib.contextmanager
+def _quiet_dask() -> Iterator[None]:
+    """Silence Dask's and Tornado's loggers (CommClosedError and the like) and warnings
+    while a cluster shuts down."""
+    import logging
+    import warnings
+
+    loggers = [logging.getLogger(n) for n in ("distributed", "tornado", "asyncio")]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL + 1)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            yield
+    except Exception:  # a shutdown error changes nothing that was recorded
+        pass
+    finally:
+        for lg, lv in zip(loggers, levels, strict=True):
+            lg.setLevel(lv)
+
+
 def local_cluster(n_workers: int, threads: int) -> LocalCluster:
     """A Dask ``LocalCluster`` of ``n_workers`` processes, one Dask thread each, whose
     compiled kernels run ``threads`` numba threads.
@@ -145,6 +182,8 @@ def local_cluster(n_workers: int, threads: int) -> LocalCluster:
     start). The nanny writes those variables into this process's environment too;
     they are put back.
     """
+    import warnings
+
     import dask
     from dask.distributed import LocalCluster
 
@@ -152,7 +191,9 @@ def local_cluster(n_workers: int, threads: int) -> LocalCluster:
                  "NUMBA_NUM_THREADS": str(threads)}
     saved = os.environ.get("NUMBA_NUM_THREADS")
     try:
-        with dask.config.set({"distributed.nanny.pre-spawn-environ": spawn_env}):
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": spawn_env}), \
+                warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Port .* is already in use")
             return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                                 dashboard_address=None, silence_logs=40)
     finally:
@@ -160,6 +201,29 @@ def local_cluster(n_workers: int, threads: int) -> LocalCluster:
             os.environ.pop("NUMBA_NUM_THREADS", None)
         else:
             os.environ["NUMBA_NUM_THREADS"] = saved
+
+
+def refuse_foreign_entries(runs: Sequence[CampaignRun], root: Path) -> None:
+    """Raise :class:`CampaignError` naming the first run folder of ``runs`` under ``root``
+    that is something else (a file, a folder with other files, a damaged spec.json): it is
+    never deleted or overwritten."""
+    if root.is_symlink() or (root.exists() and not root.is_dir()):
+        raise CampaignError(f"{root}: is not a folder; move it away (it is left as it is)")
+    bad = [(r.run_id, why) for r in runs
+           if (why := foreign_entry(root / r.run_id)) is not None]
+    if bad:
+        more = f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""
+        raise CampaignError(f"{root / bad[0][0]}: {bad[0][1]}{more}")
+
+
+def _load_done(run_dir: Path, run: CampaignRun) -> RunRecord:
+    """The record of a done run folder; a damaged run.json is :class:`CampaignError`."""
+    try:
+        return load_record(run_dir, run.spec.condition)
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise CampaignError(f"{run_dir / 'run.json'}: cannot be read ({type(exc).__name__}: "
+                            f"{str(exc)[:100]}); fix it or move the folder away (it is left "
+                            "as it is)") from None
 
 
 def execute_runs(
@@ -200,7 +264,11 @@ def execute_runs(
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):
         raise CampaignError("two runs of the campaign have the same run id")
-    remove_half_written(root)
+    refuse_foreign_entries(runs, root)
+    recovered = remove_half_written(root)
+    if recovered:
+        say(f"{desc}: {len(recovered)} run(s) finished in an earlier session are published "
+            f"({', '.join(recovered[:3])}{', ...' if len(recovered) > 3 else ''})")
     done: dict[str, RunOutcome] = {}
     todo: list[CampaignRun] = []
     retried = 0
@@ -210,12 +278,14 @@ def execute_runs(
         if status == "done" and resume:
             try:
                 check_existing(run, run_dir)
+            except DamagedRunError:
+                raise
             except CampaignError:
                 if not redo_changed:
                     raise
                 todo.append(run)
                 continue
-            done[run.run_id] = RunOutcome(run.run_id, load_record(run_dir, run.spec.condition),
+            done[run.run_id] = RunOutcome(run.run_id, _load_done(run_dir, run),
                                           resumed=True, variant=run.variant)
         else:
             retried += status == "failed"
@@ -230,7 +300,8 @@ def execute_runs(
         where = "nothing to run"
     elif scheduler is None:
         n_workers, threads = cluster_size(workers, None)
-        n_workers = max(1, min(n_workers, len(todo))) if workers is None else n_workers
+        if n_workers > len(todo):  # a worker per run to do at most, each with more threads
+            n_workers, threads = cluster_size(len(todo), None)
         where = f"LocalCluster of {n_workers} worker process(es) x {threads} kernel thread(s)"
     else:
         n_workers, threads = 0, None
@@ -247,13 +318,23 @@ def execute_runs(
             from dask.distributed import Client, as_completed
 
             if scheduler is None:
-                with _workers_ignore_ctrl_c():  # Ctrl-C stops the client, which closes them
-                    cluster = local_cluster(n_workers, threads)
-                client = Client(cluster)
+                # a stop signal while the cluster starts is acted on once it has started
+                # (stopped half-way, Dask's exit hook fails on it)
+                try:
+                    with protected():
+                        with _workers_ignore_ctrl_c():  # Ctrl-C stops the client: it closes them
+                            cluster = local_cluster(n_workers, threads)
+                        client = Client(cluster)
+                except Exception:
+                    if stop_signal() is None:
+                        raise
+                    _abandon_half_started()  # a worker was killed with the session's group
+                if stop_signal() is not None:
+                    raise KeyboardInterrupt
             else:
                 try:
                     client = Client(scheduler, timeout=30)
-                except (OSError, TimeoutError) as exc:
+                except (OSError, TimeoutError, ValueError, TypeError) as exc:
                     raise CampaignError(f"cannot connect to the Dask scheduler {scheduler}: "
                                         f"{exc}") from None
                 n_workers = len(client.scheduler_info().get("workers", {}))
@@ -288,10 +369,11 @@ def execute_runs(
             interrupted = True
         finally:
             bar.close()
-            if client is not None:
-                client.close()
-            if cluster is not None:
-                cluster.close()
+            with _quiet_dask():  # closing workers mid-run logs connection errors: not ours
+                if client is not None:
+                    client.close()
+                if cluster is not None:
+                    cluster.close()
     if interrupted:  # runs that finished while the session shut down are on disk
         for run in todo:
             if run.run_id not in outcomes:

@@ -231,6 +231,20 @@ class _Channel:
         self.table = table
 
 
+def fmu_archive_problem(path: str | Path) -> str | None:
+    """Why the file ``path`` is not a readable FMU archive (not a zip, no
+    modelDescription.xml, a damaged central directory or entry), or None. Every entry is
+    read once (the CRC checked), which for an FMU takes milliseconds."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            if "modelDescription.xml" not in z.namelist():
+                return "is not an FMU (no modelDescription.xml inside)"
+            bad = z.testzip()
+    except (zipfile.BadZipFile, NotImplementedError, OSError, EOFError, ValueError) as exc:
+        return f"is not a readable FMU (broken zip archive: {exc})"
+    return None if bad is None else f"is not a readable FMU (entry {bad!r} is damaged)"
+
+
 def unsafe_zip_entries(names: list[str]) -> tuple[list[str], list[str]]:
     """The zip entries that do not stay inside the extraction folder:
     ``(absolute, parent)``: entries with an absolute path or a drive letter
@@ -377,6 +391,13 @@ def start_refusal(
     file, ``[start]``, key), its value and the FMU's own line.
     """
     lines = [*exc.log, exc.reason]
+    if re.search(r"[Ii]nstantiate", exc.reason or ""):  # the model description and binary
+        said = [ln for ln in lines if re.search(r"guid|instantiationToken", ln, re.I)]
+        if said:
+            text = re.sub(r"^\s*\[\w+\] [\w.]*: ", "", said[0]).strip()
+            where = exc.reason.split(": ")[0] if ": " in exc.reason else "the FMU"
+            return PlantLoadError(f"{where}: its model description does not match its binary: "
+                                  f"{text}")
 
     def named(n: str) -> list[str]:
         return [ln for ln in lines if re.search(rf"\b{re.escape(n)}\b", ln)]
