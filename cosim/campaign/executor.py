@@ -267,7 +267,7 @@ def execute_runs(
     refuse_foreign_entries(runs, root)
     recovered = remove_half_written(root)
     if recovered:
-        say(f"{desc}: {len(recovered)} run(s) finished in an earlier session are published "
+        say(f"{desc}: {len(recovered)} run(s) finished before an interruption are published "
             f"({', '.join(recovered[:3])}{', ...' if len(recovered) > 3 else ''})")
     done: dict[str, RunOutcome] = {}
     todo: list[CampaignRun] = []
