@@ -164,8 +164,8 @@ def run_campaign(
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     result = execute_runs(the_runs, out / "runs", scheduler=scheduler, workers=workers,
                           progress=progress, desc=campaign.name)
-    result.extra["started_utc"] = started
     with protected():  # a signal now is noted: the summary of the finished runs is written
+        result.extra["started_utc"] = started
         src = Path(campaign.source)
         if src.is_file() and src.resolve() != (out / "campaign.toml").resolve():
             shutil.copyfile(src, out / "campaign.toml")

@@ -333,11 +333,12 @@ def cmd_table(args: argparse.Namespace) -> int:
                             on_outcome=show)
     except CampaignError as exc:
         raise UsageError(str(exc)) from None
-    records, interrupted, reused = made.records, made.interrupted, made.resumed
-    table = build_table(records, args.conditions, list(labels.values()), args.outlier_factor)
-    title = (f"Performance indices, {args.duration:g} s per run, "
-             f"controllers {', '.join(labels.values())}")
     with protected():  # a signal now is noted: the table of the finished runs is written
+        records, interrupted, reused = made.records, made.interrupted, made.resumed
+        table = build_table(records, args.conditions, list(labels.values()),
+                            args.outlier_factor)
+        title = (f"Performance indices, {args.duration:g} s per run, "
+                 f"controllers {', '.join(labels.values())}")
         paths = write_table(table, out, title)
         figures = []
         for c in args.conditions:

@@ -195,7 +195,7 @@ def local_cluster(n_workers: int, threads: int) -> LocalCluster:
                 warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Port .* is already in use")
             return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                                dashboard_address=None, silence_logs=40)
+                                dashboard_address=None, silence_logs=50)
     finally:
         if saved is None:
             os.environ.pop("NUMBA_NUM_THREADS", None)
@@ -369,18 +369,20 @@ def execute_runs(
             interrupted = True
         finally:
             bar.close()
-            with _quiet_dask():  # closing workers mid-run logs connection errors: not ours
+            # closing workers mid-run logs connection errors (not ours); a signal now is noted
+            with protected(), _quiet_dask():
                 if client is not None:
                     client.close()
                 if cluster is not None:
                     cluster.close()
-    if interrupted:  # runs that finished while the session shut down are on disk
-        for run in todo:
-            if run.run_id not in outcomes:
-                found = finished_on_disk(run, root / run.run_id, session_start)
-                if found is not None:
-                    outcomes[run.run_id] = found
-    ordered = tuple(outcomes[r.run_id] for r in runs if r.run_id in outcomes)
+    with protected():  # what finished is collected whatever signal comes now
+        if interrupted:  # runs that finished while the session shut down are on disk
+            for run in todo:
+                if run.run_id not in outcomes:
+                    found = finished_on_disk(run, root / run.run_id, session_start)
+                    if found is not None:
+                        outcomes[run.run_id] = found
+        ordered = tuple(outcomes[r.run_id] for r in runs if r.run_id in outcomes)
     return CampaignResult(
         runs=tuple(runs), outcomes=ordered, wall_time=time.perf_counter() - t0,
         workers=n_workers, threads=threads, scheduler=scheduler or "LocalCluster",
