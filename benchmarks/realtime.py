@@ -17,7 +17,11 @@ Usage::
 3. ``--survey S``: RMCMPC paced for S simulated seconds under each thread setting
    (1 thread, 2 threads on OpenMP, 2 on the workqueue layer), quiet and loaded: misses,
    compute p99 and the mean samples a step took.
-4. What the anytime machinery costs: one sampling pass (P = 500, H = 100, rigid6,
+4. The machine's own stalls: an idle loop reads the clock for ``--duration`` seconds
+   and counts the gaps longer than 0.2, 0.5, 1 and 1.8 ms (preemption, the hypervisor).
+   A stall longer than a step's slack makes that step late whatever the controller does,
+   so these counts per 15,000 periods are the floor under the misses.
+5. What the anytime machinery costs: one sampling pass (P = 500, H = 100, rigid6,
    float64) as one launch and split into 2, 4, 8 and 16 launches over consecutive block
    ranges (the passes alternate; medians of 300 each, on 1 and 2 threads), and one
    reading of the monotonic clock (:func:`time.perf_counter`).
@@ -127,6 +131,24 @@ def split_cost(passes: int = 300) -> list[dict]:
     return out
 
 
+def stalls(seconds: float) -> dict[str, int | float]:
+    """Gaps in a tight clock-reading loop of ``seconds``: counts above 0.2, 0.5, 1 and
+    1.8 ms, and the longest [ms]."""
+    pc = time.perf_counter
+    gaps: list[float] = []
+    end = pc() + seconds
+    last = pc()
+    while last < end:
+        now = pc()
+        if now - last > 1e-4:
+            gaps.append(now - last)
+        last = now
+    out: dict[str, int | float] = {f"over_{t}_ms": sum(g > t * 1e-3 for g in gaps)
+                                   for t in (0.2, 0.5, 1.0, 1.8)}
+    out["longest_ms"] = max(gaps, default=0.0) * 1e3
+    return out
+
+
 def clock_cost(n: int = 1_000_000) -> float:
     """Seconds per :func:`time.perf_counter` call (the loop's own time included)."""
     pc = time.perf_counter
@@ -215,6 +237,11 @@ def main(argv: list[str] | None = None) -> int:
                       f" | {_ms(rt['compute_p50_s'])} / {_ms(rt['compute_p99_s'])} / "
                       f"{_ms(rt['compute_max_s'])} | {rt['samples_mean']:.0f} of 3000 |")
                 rows.append({"survey": name, "load": load, "cpu": cpu, **rt})
+    st = stalls(args.duration)
+    print(f"\nstalls of an idle loop over {args.duration:g} s (the floor under the misses): "
+          + ", ".join(f"{v} over {k[5:-3]} ms" for k, v in st.items() if k != "longest_ms")
+          + f", the longest {st['longest_ms']:.2f} ms")
+    rows.append({"stalls": True, "cpu": cpu, "seconds": args.duration, **st})
     print("\nsplit launches: one sampling pass (P = 500, H = 100) as N launches\n")
     print("| threads | launches | pass [ms] | x one launch | per extra launch [us] |")
     print("|---|---|---|---|---|")

@@ -12,6 +12,9 @@ import math
 import time
 from collections import deque
 
+#: A launch is planned at this many times the recent time of its rounds: the slack
+#: covers launches slower than the estimate, which the deadline does not forgive.
+MARGIN = 1.2
 #: How many recent times a :class:`RecentTimes` keeps.
 WINDOW = 16
 #: A recent time older than this [s] is forgotten, so that an estimate raised by one
@@ -66,7 +69,7 @@ class LaunchPlanner:
         if now >= until or left <= 0:
             return 0
         per_round = self.round.estimate(now)
-        rounds = 1 if math.isnan(per_round) else int((until - now) / per_round)
+        rounds = 1 if math.isnan(per_round) else int((until - now) / (MARGIN * per_round))
         return min(max(rounds, 0) * threads, left)
 
     def record(self, seconds: float, blocks: int, threads: int) -> None:
