@@ -71,9 +71,12 @@ def cosim_run(out: Path, controller: str, condition: int, duration: float, extra
            str(condition), "--duration", str(duration), "--out", str(out), *extra]
     p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT,
                        env={**os.environ, **(env or {})})
-    if p.returncode != 0:
+    if p.returncode not in (0, 1) or not (out / "run.json").is_file():
         raise SystemExit(f"{' '.join(cmd)} failed ({p.returncode}): {p.stderr.strip()}")
-    return json.loads((out / "run.json").read_text())
+    meta = json.loads((out / "run.json").read_text())  # exit 1: a run that ended early
+    if not meta["complete"]:
+        print(f"({controller}: {meta['error']})")
+    return meta
 
 
 def _iae(meta: dict) -> list[float]:

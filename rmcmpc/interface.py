@@ -90,6 +90,7 @@ class Controller(ABC):
         costs ``elite_costs_n``, ``elite_costs_s``, and of a sampling controller's
         last step ``samples`` (evaluated, all passes and phases), ``iterations``
         (passes completed with all samples, the fewer of the two phases),
+        ``passes`` (passes that moved the mean, on all or some samples),
         ``truncated`` and ``fallback`` (1.0 when a pass was cut short or skipped,
         and when the previous plan was kept).
         """

@@ -90,6 +90,7 @@ class SamplingPhase:
         #: time spent in the kernel's launches [s].
         self.samples_done = 0
         self.passes_done = 0
+        self.passes_weighed = 0  # passes that moved the mean (at least P* samples)
         self.truncated = False
         self.fallback = False
         self.launch_time = 0.0
@@ -104,11 +105,15 @@ class SamplingPhase:
         prediction x_n, Eq. 28).
 
         until: a :func:`time.perf_counter` time [s] by which sampling stops, or
-        None (every pass takes all P samples). Under it a pass stops after the
-        launches that fit (:class:`rmcmpc.anytime.LaunchPlanner`), its elite and
-        weights come from the samples evaluated, and the passes not yet begun
-        are skipped; a pass with fewer than P* samples changes nothing, so a first
-        pass that short keeps the previous plan shifted one step (the mean).
+        None (every pass takes all P samples). Under it each pass gets an equal
+        share of the time left (so all I iterations move the mean, as without a
+        deadline, each on fewer samples: with one iteration the mean follows a
+        disturbance too slowly, method.md section 9); a pass stops after the
+        launches that fit its share (:class:`rmcmpc.anytime.LaunchPlanner`), its
+        elite and weights come from the samples evaluated, and a pass with fewer
+        than P* samples ends the sampling (the passes not yet begun are skipped)
+        and changes nothing, so a first pass that short keeps the previous plan
+        shifted one step (the mean).
 
         The loop is in Python, not in a cached compiled caller of the parallel
         kernel: numba's cache of such a caller, written by several processes
@@ -121,7 +126,9 @@ class SamplingPhase:
             self.U[:, :] = mean
             keys = derive_keys(self.cfg.seed, step, self.cfg.iterations, self.phase)
             for it, key in enumerate(keys):  # I sampling passes (method.md section 3)
-                n = self._sample_roll_out_and_cost(x0, mean, base, ref, key, until)
+                share = None if until is None else (
+                    time.perf_counter() + (until - time.perf_counter()) / (len(keys) - it))
+                n = self._sample_roll_out_and_cost(x0, mean, base, ref, key, share)
                 if n < self.cfg.samples:
                     self.truncated = True
                 if n < self.cfg.elite:  # too few to weigh: U* stays the mean
@@ -129,9 +136,8 @@ class SamplingPhase:
                     break
                 self._select_weight_and_average(mean, base, step, it, n)
                 self.samples_done += n
-                if n < self.cfg.samples:
-                    break  # the budget is spent: later passes are skipped
-                self.passes_done += 1
+                self.passes_done += n == self.cfg.samples
+                self.passes_weighed += 1
                 mean[:, :] = self.U  # the next pass samples around this pass's U*
             if self.passes_done < self.cfg.iterations:
                 self.truncated = True

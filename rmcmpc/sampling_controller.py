@@ -139,6 +139,7 @@ class SamplingController(Controller):
         return {
             "samples": float(sum(p.samples_done for p in phases)),
             "iterations": float(min(p.passes_done for p in phases)),
+            "passes": float(min(p.passes_weighed for p in phases)),
             "truncated": float(any(p.truncated for p in phases)),
             "fallback": float(any(p.fallback for p in phases)),
         }

@@ -19,7 +19,7 @@ from cosim.controller_config import ConfigError, build_config
 from cosim.experiment import RunSpec, run_spec
 from cosim.realtime.pacer import Pacer
 from cosim.realtime.record import REALTIME_COLUMNS
-from rmcmpc.anytime import LaunchPlanner, RecentTimes
+from rmcmpc.anytime import MARGIN, LaunchPlanner, RecentTimes
 from rmcmpc.config import MCMPCConfig, RMCMPCConfig
 from rmcmpc.mcmpc import MCMPC
 from rmcmpc.phase import shift
@@ -72,9 +72,10 @@ def test_planner_offers_what_fits() -> None:
     assert p.blocks(now + 1.0, left=16, threads=2) == 2  # no estimate: one round
     p.record(0.010, blocks=4, threads=2)  # 5 ms a round
     p.record(0.010, blocks=4, threads=2)
-    assert p.blocks(time.perf_counter() + 0.0151, left=16, threads=2) == 6
+    # three rounds fit with the planner's slack: 3 x MARGIN x 5 ms
+    assert p.blocks(time.perf_counter() + 3 * MARGIN * 0.005 + 2e-4, left=16, threads=2) == 6
     assert p.blocks(time.perf_counter() + 1.0, left=16, threads=2) == 16
-    assert p.blocks(time.perf_counter() + 0.001, left=16, threads=2) == 0
+    assert p.blocks(time.perf_counter() + 0.0055, left=16, threads=2) == 0  # 5 ms < MARGIN x 5
     assert p.blocks(time.perf_counter() - 1.0, left=16, threads=2) == 0
 
 
@@ -103,6 +104,23 @@ def test_a_tight_deadline_takes_fewer_samples_and_weighs_only_those() -> None:
     same = MCMPC(dataclasses.replace(cfg, samples=n, deadline=None))
     same.reset(X0)
     np.testing.assert_array_equal(u, same.step(0.0, X0))
+
+
+def test_a_tight_deadline_runs_every_iteration_on_fewer_samples() -> None:
+    """Each pass gets its share of the time: all I passes move the mean."""
+    cfg = MCMPCConfig(samples=16384, horizon=40, sigma=0.01, iterations=3, seed=3,
+                      deadline=3e-3)
+    ctrl = MCMPC(cfg)
+    previous = set_threads(1)
+    try:
+        _warm_up(ctrl, cfg.deadline)
+        ctrl.reset(X0)
+        ctrl.step(0.0, X0)
+        d = ctrl.diagnostics()
+    finally:
+        set_threads(previous)
+    assert d["truncated"] == 1.0 and d["iterations"] == 0.0, d
+    assert d["passes"] == 3.0 and 3 * cfg.elite <= d["samples"] < cfg.samples, d
 
 
 @pytest.mark.parametrize("cls", [MCMPC, RMCMPC])
