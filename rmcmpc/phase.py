@@ -126,8 +126,7 @@ class SamplingPhase:
             self.U[:, :] = mean
             keys = derive_keys(self.cfg.seed, step, self.cfg.iterations, self.phase)
             for it, key in enumerate(keys):  # I sampling passes (method.md section 3)
-                share = None if until is None else (
-                    time.perf_counter() + (until - time.perf_counter()) / (len(keys) - it))
+                share = None if until is None else self._share(until, len(keys) - it)
                 n = self._sample_roll_out_and_cost(x0, mean, base, ref, key, share)
                 if n < self.cfg.samples:
                     self.truncated = True
@@ -142,6 +141,16 @@ class SamplingPhase:
             if self.passes_done < self.cfg.iterations:
                 self.truncated = True
         return self.U.copy()
+
+    def _share(self, until: float, passes_left: int) -> float:
+        """When this pass's sampling ends: an equal share of the time to ``until`` among
+        the passes left, or all of it where a share would not fit one round of blocks."""
+        now = time.perf_counter()
+        share = now + (until - now) / passes_left
+        threads = numba.get_num_threads()
+        if self.planner.blocks(share, self._blocks, threads) == 0:
+            return until
+        return share
 
     def _sample_roll_out_and_cost(self, x0: np.ndarray, mean: np.ndarray, base: np.ndarray,
                                   ref: np.ndarray, key: np.uint64, until: float | None) -> int:
