@@ -156,6 +156,22 @@ def staging_folder(out: Path) -> Path:
     return tmp
 
 
+def swap_in(new: Path, final: Path, aside: Path | None) -> None:
+    """Put folder ``new`` at ``final``: a folder there is first moved to ``aside`` (None:
+    there is none to keep), put back if the move of ``new`` fails, and deleted only
+    once ``new`` is in place, so a finished result is never without a copy on disk."""
+    if aside is not None:
+        os.rename(final, aside)
+    try:
+        os.rename(new, final)
+    except OSError:
+        if aside is not None:
+            os.rename(aside, final)
+        raise
+    if aside is not None:
+        shutil.rmtree(aside, ignore_errors=True)
+
+
 def publish(tmp: Path, out: Path, option: str = "--out") -> None:
     """Move the written folder ``tmp`` to ``out`` at once (signals held off meanwhile).
 
@@ -164,18 +180,10 @@ def publish(tmp: Path, out: Path, option: str = "--out") -> None:
     """
     with protected():
         check_run_folder(out, option)
-        old: Path | None = None
+        aside = None
         if out.exists() and any(out.iterdir()):
-            old = out.parent / f"{STAGING_PREFIX}{_stem(out)}-old-{uuid.uuid4().hex[:8]}"
-            os.rename(out, old)
-        try:
-            os.rename(tmp, out)
-        except OSError:
-            if old is not None:
-                os.rename(old, out)
-            raise
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+            aside = out.parent / f"{STAGING_PREFIX}{_stem(out)}-old-{uuid.uuid4().hex[:8]}"
+        swap_in(tmp, out, aside)
 
 
 def discard(tmp: Path) -> None:

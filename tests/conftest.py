@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-pytest.register_assert_rewrite("raw_fmu")
+pytest.register_assert_rewrite("raw_fmu", "cli_run")
 
 from raw_fmu import Unzipped, unzip  # noqa: E402
 

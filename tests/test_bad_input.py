@@ -10,6 +10,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from cli_run import one_line
 from third_party.fmus import broken_copy
 
 from cosim.cli import main
@@ -53,16 +54,6 @@ def _cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]
     return code, captured.err
 
 
-def _one_line(code: int, err: str, *needles: str) -> str:
-    assert code == 2, err
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    for needle in needles:
-        assert needle in lines[0], lines[0]
-    return lines[0]
-
-
 @pytest.fixture
 def a_file(tmp_path: Path) -> Path:
     f = tmp_path / "a_file"
@@ -83,7 +74,7 @@ def test_unusable_out_is_refused_before_the_run(
                     ["table", "--controllers", "lqr", "--conditions", "1"]):
             code, err = _cli([*cmd, "--duration", "0.01", "--plant", str(quadrotor_fmu),
                               "--out", out], capsys)
-            _one_line(code, err, f"--out {out}", needle)
+            one_line(code, err, f"--out {out}", needle)
 
 
 def test_unusable_campaign_out_is_refused(
@@ -94,10 +85,10 @@ def test_unusable_campaign_out_is_refused(
                     f'seeds = 1\nduration = 0.01\nplant = "{quadrotor_fmu}"\n')
     for out, needle in _outs(a_file):
         code, err = _cli(["campaign", str(spec), "--out", out], capsys)
-        _one_line(code, err, needle)
+        one_line(code, err, needle)
     spec.write_text(spec.read_text().replace("duration = 0.01", "duration = 1e9"))
     code, err = _cli(["campaign", str(spec), "--out", str(tmp_path / "c")], capsys)
-    _one_line(code, err, "[campaign] duration 1e+09", "GiB of memory")
+    one_line(code, err, "[campaign] duration 1e+09", "GiB of memory")
 
 
 @pytest.mark.parametrize(
@@ -127,7 +118,7 @@ def test_run_length_memory_and_seed_are_checked_first(
     if cmd[0] == "run":
         cmd += ["--condition", "1"]
     code, err = _cli(cmd, capsys)
-    _one_line(code, err, needle)
+    one_line(code, err, needle)
     assert not out.exists()  # refused before any work
 
 
@@ -158,7 +149,7 @@ def test_invalid_start_values_of_a_map_name_the_map_and_key(
     code, err = _cli(["run", "--controller", "lqr", "--condition", "2", "--duration", "0.004",
                       "--plant", str(quadrotor_fmu), "--plant-map", str(pm),
                       "--plant-process", process, "--out", str(out)], capsys)
-    line = _one_line(code, err, str(pm), needle)
+    line = one_line(code, err, str(pm), needle)
     assert "indices" not in line.lower()
     assert _cli.out == ""  # type: ignore[attr-defined]  # no indices of a 0-step run
 
@@ -178,7 +169,7 @@ def test_fmu_with_an_absolute_zip_entry_is_refused_at_load(
     assert entry in zipfile.ZipFile(fmu).namelist()
     code, err = _cli(["run", "--controller", "lqr", "--condition", "1", "--duration", "0.01",
                       "--plant", str(fmu), "--out", str(tmp_path / "o")], capsys)
-    _one_line(code, err, f"zip entry {entry!r} has an absolute path or a drive letter")
+    one_line(code, err, f"zip entry {entry!r} has an absolute path or a drive letter")
     code, _ = _cli(["inspect", str(fmu)], capsys)
     assert code == 0
     assert re.search(r"PROBLEM .*zip entry .* has an absolute path", _cli.out)  # type: ignore[attr-defined]

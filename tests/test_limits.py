@@ -8,30 +8,17 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_run import cli, one_line
 
-from cosim.cli import main
 from cosim.limits import LimitError, control_steps, substeps
 
 BIG = "9" * 400
 
 
-def _cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
-    try:
-        code = main(args)
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    return code, capsys.readouterr().err
-
-
 def _one_line(code: int, err: str, *needles: str) -> str:
-    assert code == 2, err
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert len(lines[0]) < 400, lines[0]  # a 400-digit value is shortened
-    for needle in needles:
-        assert needle in lines[0], lines[0]
-    return lines[0]
+    line = one_line(code, err, *needles)
+    assert len(line) < 400, line  # a 400-digit value is shortened
+    return line
 
 
 @pytest.mark.parametrize(
@@ -50,7 +37,7 @@ def test_flags_at_the_edge(quadrotor_fmu: Path, tmp_path: Path,
                            needles: tuple[str, ...]) -> None:
     out = tmp_path / "o"
     t0 = time.monotonic()
-    code, err = _cli(["run", "--controller", "lqr", "--condition", "1", "--plant",
+    code, err = cli(["run", "--controller", "lqr", "--condition", "1", "--plant",
                       str(quadrotor_fmu), "--out", str(out), *args], capsys)
     assert time.monotonic() - t0 < 30
     _one_line(code, err, *needles)
@@ -68,7 +55,7 @@ def test_flags_at_the_edge(quadrotor_fmu: Path, tmp_path: Path,
 def test_table_counts_at_the_edge(quadrotor_fmu: Path, tmp_path: Path,
                                   capsys: pytest.CaptureFixture[str], args: list[str],
                                   needles: tuple[str, ...]) -> None:
-    code, err = _cli(["table", "--controllers", "lqr", "--duration", "0.01", "--plant",
+    code, err = cli(["table", "--controllers", "lqr", "--duration", "0.01", "--plant",
                       str(quadrotor_fmu), "--out", str(tmp_path / "t"), *args], capsys)
     _one_line(code, err, *needles)
 
@@ -89,7 +76,7 @@ def test_controller_file_numbers(tmp_path: Path, capsys: pytest.CaptureFixture[s
                                  text: str, needles: tuple[str, ...]) -> None:
     f = tmp_path / "c.toml"
     f.write_text(text + "\n")
-    _one_line(*_cli(["config", str(f)], capsys), str(f), *needles)
+    _one_line(*cli(["config", str(f)], capsys), str(f), *needles)
 
 
 @pytest.mark.parametrize(
@@ -119,7 +106,7 @@ def test_campaign_file_numbers(quadrotor_fmu: Path, tmp_path: Path,
     f = tmp_path / "k.toml"
     f.write_text(f'[campaign]\nconditions = "1"\ncontrollers = ["lqr", "mcmpc"]\n'
                  f'plant = "{quadrotor_fmu}"\n{extra}\n')
-    _one_line(*_cli(["campaign", str(f), "--out", str(tmp_path / "k")], capsys), *needles)
+    _one_line(*cli(["campaign", str(f), "--out", str(tmp_path / "k")], capsys), *needles)
 
 
 @pytest.mark.parametrize(
@@ -142,7 +129,7 @@ def test_plant_map_numbers(quadrotor_fmu: Path, tmp_path: Path,
     else:
         text += entry + "\n"
     m.write_text(text)
-    code, err = _cli(["run", "--controller", "lqr", "--condition", "1", "--duration", "0.01",
+    code, err = cli(["run", "--controller", "lqr", "--condition", "1", "--duration", "0.01",
                       "--plant", str(quadrotor_fmu), "--plant-map", str(m),
                       "--out", str(tmp_path / "o")], capsys)
     _one_line(code, err, *needles)

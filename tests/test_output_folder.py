@@ -11,17 +11,9 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_run import cli
 
-from cosim.cli import main
 from cosim.safe_output import lock_path
-
-
-def _cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
-    try:
-        code = main(args)
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    return code, capsys.readouterr().err
 
 
 def _run_args(fmu: Path, out: Path, duration: str = "0.02") -> list[str]:
@@ -57,7 +49,7 @@ def test_second_writer_is_refused_at_once(quadrotor_fmu: Path, tmp_path: Path,
     try:
         _wait_for_lock(out, first)
         t0 = time.monotonic()
-        code, err = _cli(_run_args(quadrotor_fmu, out), capsys)
+        code, err = cli(_run_args(quadrotor_fmu, out), capsys)
         assert time.monotonic() - t0 < 30
         assert first.poll() is None, "the first run ended before the second was refused"
         assert code == 2 and "Traceback" not in err
@@ -72,23 +64,27 @@ def test_second_writer_is_refused_at_once(quadrotor_fmu: Path, tmp_path: Path,
 
 
 def test_two_writers_started_together(quadrotor_fmu: Path, tmp_path: Path) -> None:
-    """One of two runs started together writes the folder; the other exits 2 at once."""
+    """Of two runs started together, one writes the folder and the other exits 2 at once;
+    where the first is done before the second starts its run, the second replaces it
+    whole. Either way the folder holds one whole run."""
     out = tmp_path / "c"
-    procs = [_cosim(*_run_args(quadrotor_fmu, out, "1")) for _ in range(2)]
+    procs = [_cosim(*_run_args(quadrotor_fmu, out, "10")) for _ in range(2)]
     done = [p.communicate(timeout=300) for p in procs]
     codes = sorted(p.returncode for p in procs)
-    assert codes == [0, 2], done
-    err = next(e for p, (_, e) in zip(procs, done, strict=True) if p.returncode == 2)
-    assert "another cosim process" in err and "Traceback" not in err
+    assert codes in ([0, 2], [0, 0]), done
+    if codes == [0, 2]:
+        err = next(e for p, (_, e) in zip(procs, done, strict=True) if p.returncode == 2)
+        assert "another cosim process" in err and "Traceback" not in err
     _rows_consistent(out / "result.csv")
+    assert sorted(p.name for p in out.iterdir()) == ["attitude.png", "result.csv", "run.json"]
 
 
 def test_rerun_replaces_a_finished_run_as_a_whole(quadrotor_fmu: Path, tmp_path: Path,
                                                   capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "c"
-    assert _cli(_run_args(quadrotor_fmu, out, "0.02"), capsys)[0] == 0
+    assert cli(_run_args(quadrotor_fmu, out, "0.02"), capsys)[0] == 0
     (out / "attitude.png").unlink()  # an older run without its figure is still a run
-    assert _cli(_run_args(quadrotor_fmu, out, "0.04") + ["--seed", "1"], capsys)[0] == 0
+    assert cli(_run_args(quadrotor_fmu, out, "0.04") + ["--seed", "1"], capsys)[0] == 0
     assert sorted(p.name for p in out.iterdir()) == ["attitude.png", "result.csv", "run.json"]
     with open(out / "result.csv") as fh:
         assert len(fh.readlines()) == 1 + 20 + 1  # header, 20 steps, final state
@@ -101,7 +97,7 @@ def test_folder_with_other_files_is_refused_untouched(
     out.mkdir()
     (out / "notes.txt").write_text("keep me")
     (out / "run.json").write_text("{}")
-    code, err = _cli(_run_args(quadrotor_fmu, out), capsys)
+    code, err = cli(_run_args(quadrotor_fmu, out), capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1 and "notes.txt" in err, err
     assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "run.json"]
     assert (out / "notes.txt").read_text() == "keep me"

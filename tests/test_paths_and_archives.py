@@ -9,27 +9,11 @@ import zipfile
 from pathlib import Path
 
 import pytest
-
-from cosim.cli import main
+from cli_run import cli, one_line
 
 LONG = "a" * 300
 
 
-def _cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
-    try:
-        code = main(args)
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    return code, capsys.readouterr().err
-
-
-def _one_line(code: int, err: str, *needles: str) -> None:
-    assert code == 2, err
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    for n in needles:
-        assert n in lines[0], lines[0]
 
 
 def _damaged(fmu: Path, tmp_path: Path, how: str) -> Path:
@@ -53,8 +37,8 @@ def test_a_damaged_fmu_archive_is_refused(quadrotor_fmu: Path, tmp_path: Path,
                   "--plant", str(bad), "--out", str(tmp_path / "o")],
                  ["identify", str(bad)],
                  ["campaign", str(_campaign(bad, tmp_path)), "--out", str(tmp_path / "c")]):
-        code, err = _cli(args, capsys)
-        _one_line(code, err, str(bad), "not a readable FMU")
+        code, err = cli(args, capsys)
+        one_line(code, err, str(bad), "not a readable FMU")
     assert not (tmp_path / "c").exists()
 
 
@@ -70,14 +54,14 @@ def test_an_fmu_whose_guid_does_not_match_its_binary(
                 data = re.sub(rb'guid="[^"]*"', b'guid="{00000000-0000-0000-0000-000000000000}"',
                               data)
             zo.writestr(info, data)
-    code, err = _cli(["run", "--controller", "lqr", "--condition", "1", "--duration", "0.01",
+    code, err = cli(["run", "--controller", "lqr", "--condition", "1", "--duration", "0.01",
                       "--plant", str(other), "--plant-process", process,
                       "--out", str(tmp_path / "o")], capsys)
-    _one_line(code, err, "guid.fmu", "does not match its binary", "GUID")
+    one_line(code, err, "guid.fmu", "does not match its binary", "GUID")
     assert not (tmp_path / "o" / "run.json").exists()
     if process == "inprocess":
-        code, err = _cli(["identify", str(other)], capsys)
-        _one_line(code, err, "guid.fmu", "does not match its binary")
+        code, err = cli(["identify", str(other)], capsys)
+        one_line(code, err, "guid.fmu", "does not match its binary")
 
 
 def _campaign(fmu: Path, tmp_path: Path) -> Path:
@@ -101,8 +85,8 @@ def test_a_name_longer_than_the_file_system_allows(
             "export-controller": ["export-controller", "--controller", "lqr"],
             "identify": ["identify", str(quadrotor_fmu)],
             "build-plant": ["build-plant"]}[cmd]
-    code, err = _cli([*args, "--out", out], capsys)
-    _one_line(code, err, "--out", "longer than the file system allows")
+    code, err = cli([*args, "--out", out], capsys)
+    one_line(code, err, "--out", "longer than the file system allows")
 
 
 @pytest.mark.parametrize("cmd", ["run", "table", "campaign"])
@@ -115,8 +99,8 @@ def test_an_empty_out_is_refused(quadrotor_fmu: Path, tmp_path: Path,
             "table": ["table", "--controllers", "lqr", "--conditions", "1", "--duration", "0.01",
                       "--plant", str(quadrotor_fmu)],
             "campaign": ["campaign", str(_campaign(quadrotor_fmu, tmp_path))]}[cmd]
-    code, err = _cli([*args, "--out", ""], capsys)
-    _one_line(code, err, "--out is empty")
+    code, err = cli([*args, "--out", ""], capsys)
+    one_line(code, err, "--out is empty")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["k.toml"]  # nothing written
 
 
@@ -124,11 +108,11 @@ def test_export_out_where_a_file_is(quadrotor_fmu: Path, tmp_path: Path,
                                     capsys: pytest.CaptureFixture[str]) -> None:
     f = tmp_path / "a_file"
     f.write_text("x")
-    code, err = _cli(["export-controller", "--controller", "lqr", "--out", str(f)], capsys)
-    _one_line(code, err, str(f), "not a folder")
-    code, err = _cli(["export-system", "--controller-fmu", str(quadrotor_fmu), "--condition",
+    code, err = cli(["export-controller", "--controller", "lqr", "--out", str(f)], capsys)
+    one_line(code, err, str(f), "not a folder")
+    code, err = cli(["export-system", "--controller-fmu", str(quadrotor_fmu), "--condition",
                       "1", "--out", str(f / "x.ssp")], capsys)
-    _one_line(code, err, str(f), "is a file")
+    one_line(code, err, str(f), "is a file")
     assert f.read_text() == "x"
 
 
@@ -138,14 +122,14 @@ def test_a_scheduler_that_is_not_an_address(quadrotor_fmu: Path, tmp_path: Path,
     args = (["table", "--controllers", "lqr", "--conditions", "1", "--duration", "0.01",
              "--plant", str(quadrotor_fmu)] if cmd == "table"
             else ["campaign", str(_campaign(quadrotor_fmu, tmp_path))])
-    code, err = _cli([*args, "--scheduler", "not an address", "--out", str(tmp_path / "o")],
+    code, err = cli([*args, "--scheduler", "not an address", "--out", str(tmp_path / "o")],
                      capsys)
-    _one_line(code, err, "--scheduler", "not a Dask scheduler address")
+    one_line(code, err, "--scheduler", "not a Dask scheduler address")
 
 
 def test_workers_are_capped_at_the_runs_to_do(quadrotor_fmu: Path, tmp_path: Path,
                                               capsys: pytest.CaptureFixture[str]) -> None:
-    code, err = _cli(["table", "--controllers", "lqr", "--conditions", "1", "--duration",
+    code, err = cli(["table", "--controllers", "lqr", "--conditions", "1", "--duration",
                       "0.01", "--workers", "16", "--plant", str(quadrotor_fmu),
                       "--plant-process", "inprocess", "--out", str(tmp_path / "o")], capsys)
     assert code == 0, err

@@ -9,6 +9,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+from cli_run import cli, one_line
 
 from cosim.campaign.grid import CampaignRun
 from cosim.campaign.store import execute_run, run_status
@@ -16,27 +17,10 @@ from cosim.cli import main
 from cosim.experiment import RunSpec
 
 
-def _cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
-    try:
-        code = main(args)
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    return code, capsys.readouterr().err
-
-
 def _table(fmu: Path, out: Path, *extra: str) -> list[str]:
     return ["table", "--controllers", "lqr", "--conditions", "1", "--duration", "0.02",
             "--workers", "1", "--plant", str(fmu), "--plant-process", "inprocess",
             "--out", str(out), *extra]
-
-
-def _refused(code: int, err: str, *needles: str) -> None:
-    assert code == 2, err
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    for n in needles:
-        assert n in lines[0], lines[0]
 
 
 @pytest.fixture(scope="module")
@@ -68,8 +52,8 @@ def test_a_file_named_like_a_run_is_refused_and_kept(
     run_dir = table / "runs" / "c1-lqr-s0"
     shutil.rmtree(run_dir)
     run_dir.write_text("my notes\n")
-    code, err = _cli(_table(quadrotor_fmu, table, *(["--resume"] if resume else [])), capsys)
-    _refused(code, err, str(run_dir), "is a file")
+    code, err = cli(_table(quadrotor_fmu, table, *(["--resume"] if resume else [])), capsys)
+    one_line(code, err, str(run_dir), "is a file")
     assert run_dir.read_text() == "my notes\n"
 
 
@@ -80,8 +64,8 @@ def test_other_files_in_a_run_folder_are_refused_and_kept(
     run_dir = table / "runs" / "c1-lqr-s0"
     (run_dir / "notes.txt").write_text("keep")
     before = _snapshot(run_dir)
-    code, err = _cli(_table(quadrotor_fmu, table, *(["--resume"] if resume else [])), capsys)
-    _refused(code, err, str(run_dir), "notes.txt")
+    code, err = cli(_table(quadrotor_fmu, table, *(["--resume"] if resume else [])), capsys)
+    one_line(code, err, str(run_dir), "notes.txt")
     assert _snapshot(run_dir) == before
 
 
@@ -100,8 +84,8 @@ def test_damaged_json_on_resume_is_refused_and_kept(
     run_dir = table / "runs" / "c1-lqr-s0"
     (run_dir / name).write_bytes(content)
     before = _snapshot(run_dir)
-    code, err = _cli(_table(quadrotor_fmu, table, "--resume"), capsys)
-    _refused(code, err, str(run_dir))
+    code, err = cli(_table(quadrotor_fmu, table, "--resume"), capsys)
+    one_line(code, err, str(run_dir))
     assert name in err
     assert _snapshot(run_dir) == before
 
@@ -111,7 +95,7 @@ def test_a_finished_run_left_in_its_temporary_folder_is_published(
 ) -> None:
     runs = table / "runs"
     (runs / "c1-lqr-s0").rename(runs / ".tmp-c1-lqr-s0-0123456789")
-    code, err = _cli(_table(quadrotor_fmu, table, "--resume"), capsys)
+    code, err = cli(_table(quadrotor_fmu, table, "--resume"), capsys)
     assert code == 0, err
     assert "published" in err and "1 already done" in err
     assert run_status(runs / "c1-lqr-s0") == "done"

@@ -14,7 +14,6 @@ import contextlib
 import dataclasses
 import json
 import math
-import os
 import shutil
 import time
 import traceback
@@ -28,6 +27,7 @@ from cosim.campaign.spec import CampaignError
 from cosim.experiment import run_one
 from cosim.indices import ANGLES, Indices
 from cosim.results import RESULT_CSV, RUN_JSON, RunRecord, realtime_counts, write_json
+from cosim.safe_output import swap_in
 
 if TYPE_CHECKING:
     from cosim.campaign.grid import CampaignRun
@@ -84,18 +84,10 @@ def _publish(tmp: Path, final: Path) -> None:
     why = foreign_entry(final)
     if why is not None:
         raise CampaignError(f"{final}: {why}")
-    old: Path | None = None
+    aside = None
     if final.exists():
-        old = final.parent / f"{TMP_PREFIX}{final.name}-old-{uuid.uuid4().hex[:10]}"
-        os.rename(final, old)
-    try:
-        os.rename(tmp, final)
-    except OSError:
-        if old is not None:
-            os.rename(old, final)
-        raise
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+        aside = final.parent / f"{TMP_PREFIX}{final.name}-old-{uuid.uuid4().hex[:10]}"
+    swap_in(tmp, final, aside)
 
 
 RUN_FOLDER_FILES = frozenset({RESULT_CSV, RUN_JSON, SPEC_JSON, FAILED_JSON, "attitude.png"})

@@ -1,0 +1,28 @@
+"""The ``cosim`` command line run in this process, for tests: exit status and stderr,
+and the check of a one-line refusal."""
+
+from __future__ import annotations
+
+import pytest
+
+from cosim.cli import main
+
+
+def cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    """Exit status and stderr of ``cosim ARGS`` (argparse's exits included)."""
+    try:
+        code = main(args)
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    return code, capsys.readouterr().err
+
+
+def one_line(code: int, err: str, *needles: str) -> str:
+    """The one stderr line of a refusal (exit 2, no traceback) holding every needle."""
+    assert code == 2, err
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+    return lines[0]
