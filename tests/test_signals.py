@@ -100,7 +100,7 @@ def test_two_ctrl_c_keep_the_table(quadrotor_fmu: Path, tmp_path: Path) -> None:
     """Two SIGINTs 0.3 s apart to the whole process group (as a terminal sends them) while
     the second of two runs is under way: the first run's table is written."""
     out, err = tmp_path / "tb", tmp_path / "err"
-    proc = _start(["table", "--controllers", "lqr", "--conditions", "1,2", "--duration", "20",
+    proc = _start(["table", "--controllers", "lqr", "--conditions", "1,2", "--duration", "60",
                    "--seeds", "2", "--workers", "1", "--plant", str(quadrotor_fmu),
                    "--plant-process", "inprocess", "--out", str(out)], err, group=True)
     _wait_for(err, "condition 1 lqr seed 0", proc, timeout=240)  # a run finished
@@ -125,7 +125,7 @@ def test_sigterm_to_the_group_while_the_cluster_starts(quadrotor_fmu: Path,
     are starting: the campaign still ends interrupted, quietly, with its summary."""
     spec = tmp_path / "c.toml"
     spec.write_text(f'[campaign]\nconditions = "1-2"\ncontrollers = ["lqr"]\nseeds = 1\n'
-                    f'duration = 20\nplant = "{quadrotor_fmu}"\n')
+                    f'duration = 300\nplant = "{quadrotor_fmu}"\n')  # runs outlast the signal
     for i, delay in enumerate((0.5, 1.5, 2.5, 3.5)):
         out, err = tmp_path / f"c{i}", tmp_path / f"err{i}"
         proc = _start(["campaign", str(spec), "--workers", "2", "--out", str(out)], err,
