@@ -202,7 +202,8 @@ def run_closed_loop(
             raise
         y = plant.read()
         if timed:
-            _warm_up(controller, np.array(y[:nm]), t0, condition, deadline, period)
+            _warm_up(controller, np.array(y[:nm]), t0, condition,
+                     _paced_deadline(period, share) if deadline is None else deadline)
         controller.reset(np.array(y[:nm]), t0, condition.target)
         controller.set_deadline(deadline)
         if timed and gc_was_on:
@@ -218,9 +219,7 @@ def run_closed_loop(
             outputs[k] = y
             n_out = k + 1
             if adaptive:
-                own = share.estimate(row0)
-                step_deadline = period * (1.0 - FIRST_MASTER_SHARE) if math.isnan(own) \
-                    else max(period - own, 0.05 * period)
+                step_deadline = _paced_deadline(period, share)
                 controller.set_deadline(step_deadline)
             c0 = perf()
             u = controller.step(t_now, y[:nm])
@@ -308,7 +307,6 @@ def run_closed_loop(
     if record is not None:
         from cosim.realtime.machine import machine_record
 
-        record.rows[rows:] = np.nan
         realtime_summary = summarise(
             record.rows, compute, rows, paced=realtime, rtf=rtf if realtime else None,
             adaptive=adaptive, loop_wall_s=loop,
@@ -344,16 +342,24 @@ def run_closed_loop(
     )
 
 
+def _paced_deadline(period: float, share: RecentTimes) -> float:
+    """The deadline of a paced step with none given: the period [s] less the master's
+    recent share of it (:data:`FIRST_MASTER_SHARE` of it until that is measured)."""
+    own = share.estimate()
+    if math.isnan(own):
+        return period * (1.0 - FIRST_MASTER_SHARE)
+    return max(period - own, 0.05 * period)
+
+
 def _warm_up(controller: Controller, y0: np.ndarray, t0: float, condition: Condition,
-             deadline: float | None, period: float) -> None:
+             deadline: float) -> None:
     """Controller steps on the first measurement before a timed loop: :data:`WARM_UP_FREE`
-    without a deadline, then :data:`WARM_UP_STEPS` under the run's (the period's share when
-    none); the reset after it undoes them."""
+    without a deadline, then :data:`WARM_UP_STEPS` under ``deadline`` [s]; the reset after
+    it undoes them."""
     controller.reset(y0, t0, condition.target)
     controller.set_deadline(None)
     for _ in range(WARM_UP_FREE):
         controller.step(t0, y0)
-    controller.set_deadline(deadline if deadline is not None
-                            else period * (1.0 - FIRST_MASTER_SHARE))
+    controller.set_deadline(deadline)
     for _ in range(WARM_UP_STEPS):
         controller.step(t0, y0)

@@ -67,7 +67,7 @@ class SamplingPhase:
         self.scratch = np.empty((H, 3))
         self.elite_idx = np.zeros(cfg.elite, dtype=np.int64)
         self.elite_cost = np.zeros(cfg.elite)
-        self._P, self._elite = np.int64(P), np.int64(cfg.elite)  # converted once, not per pass
+        self._elite = np.int64(cfg.elite)  # converted once, not per pass
         self._blocks = kernel.n_blocks(P)
         self.planner = LaunchPlanner()  # the machine's launch times: kept across runs
         lo, hi = cfg.input_bounds()
@@ -128,8 +128,6 @@ class SamplingPhase:
             for it, key in enumerate(keys):  # I sampling passes (method.md section 3)
                 share = None if until is None else self._share(until, len(keys) - it)
                 n = self._sample_roll_out_and_cost(x0, mean, base, ref, key, share)
-                if n < self.cfg.samples:
-                    self.truncated = True
                 if n < self.cfg.elite:  # too few to weigh: U* stays the mean
                     self.fallback = self.fallback or it == 0
                     break
@@ -138,8 +136,7 @@ class SamplingPhase:
                 self.passes_done += n == self.cfg.samples
                 self.passes_weighed += 1
                 mean[:, :] = self.U  # the next pass samples around this pass's U*
-            if self.passes_done < self.cfg.iterations:
-                self.truncated = True
+            self.truncated = self.passes_done < self.cfg.iterations  # cut short or skipped
         return self.U.copy()
 
     def _share(self, until: float, passes_left: int) -> float:

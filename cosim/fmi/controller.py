@@ -262,7 +262,6 @@ class FmuController(Controller):
                 f"controller's {table[:-1]} must have causality {wanted!r}")
         return var.valueReference, mapped.scale
 
-    # The Controller interface's two properties, as every controller writes them (shape only).
     @property
     def n_measured(self) -> int:
         return self.controller_map.n_measured
