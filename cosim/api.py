@@ -133,7 +133,9 @@ def simulate(controller: str, condition: int, duration: float = 30.0, seed: int 
              plant: str | Path | None = None, plant_map: str | Path | None = None,
              controller_config: str | Path | None = None, *, step: float | None = None,
              plant_process: str | None = None, controller_map: str | Path | None = None,
-             realtime: bool = False, rtf: float = 1.0, **options: object) -> Result:
+             realtime: bool = False, rtf: float = 1.0,
+             start: Mapping[str, float | int | bool] | None = None,
+             **options: object) -> Result:
     """Run ``controller`` on the paper's condition ``condition`` (1-8) and return the record.
 
     Parameters are those of ``cosim run``: ``controller`` is ``rmcmpc``,
@@ -146,7 +148,9 @@ def simulate(controller: str, condition: int, duration: float = 30.0, seed: int 
     ``"isolated"`` or ``"inprocess"`` (default: isolated for a given ``plant``,
     in-process for ours); ``realtime``: pace the loop on the wall clock, ``rtf``
     times faster than real time (``cosim run --realtime --rtf F``; the kernel's
-    threads are this process's, see :func:`rmcmpc.runtime.set_threads`).
+    threads are this process's, see :func:`rmcmpc.runtime.set_threads`);
+    ``start``: plant FMU start values by the FMU's names (``cosim run --start``,
+    e.g. ``{"tau_max_x": 0.2}``).
     ``options``: controller options by their flat names (``samples=100``,
     ``horizon=20``, ``preset="paper-fit"``, ``J_xx=0.013``, ``deadline=0.0015``,
     and the weight matrices, e.g. ``Q_n=[...]``), over the controller file.
@@ -193,7 +197,8 @@ def simulate(controller: str, condition: int, duration: float = 30.0, seed: int 
 
         ctrl = make_controller(controller, config, seed)
         cond = make_condition(condition)
-        fmu = FmuPlant(plant_path, None if plant_map is None else PlantMap.from_toml(plant_map))
+        fmu = FmuPlant(plant_path, None if plant_map is None else PlantMap.from_toml(plant_map),
+                       start_values=dict(start or {}), start_origin="start")
         try:
             fmu.require(n_measured=ctrl.n_measured, disturbance=not cond.disturbance.is_zero,
                         initial_state=not cond.initial_state.is_zero,
@@ -205,7 +210,8 @@ def simulate(controller: str, condition: int, duration: float = 30.0, seed: int 
                    out_dir=None, figure=False,
                    plant_map=None if plant_map is None else str(plant_map),
                    controller_map=None if controller_map is None else str(controller_map),
-                   plant_process=plant_process, realtime=bool(realtime), rtf=float(rtf))
+                   plant_process=plant_process, realtime=bool(realtime), rtf=float(rtf),
+                   start_values=tuple((start or {}).items()))
     run = run_spec(spec)
     return Result(data=_structured(run), indices=run.indices().to_dict(),
                   config=config.to_dict(), run=run)

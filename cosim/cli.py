@@ -178,11 +178,23 @@ def _check_controller(name: str, config: ControllerConfig, seed: int,
         raise UsageError(str(exc)) from None
 
 
+def _start_values(args: argparse.Namespace) -> tuple[tuple[str, float | int | bool], ...]:
+    """The ``--start NAME=VALUE`` flags as RunSpec start values; a name given twice is refused."""
+    seen: dict[str, float | int | bool] = {}
+    for name, value in args.start:
+        if name in seen:
+            raise UsageError(f"--start {name}: given twice ({seen[name]!r} and {value!r})")
+        seen[name] = value
+    return tuple(seen.items())
+
+
 def _check_plant(plant: Path, plant_map: Path | None = None,
                  conditions: Sequence[int] = (), controllers: Sequence[str] = (),
                  config: ControllerConfig | None = None, step: float | None = None,
-                 controller_map: Path | None = None) -> None:
-    """Load the plant (and its map) and check it serves every controller x condition."""
+                 controller_map: Path | None = None,
+                 start_values: Sequence[tuple[str, float | int | bool]] = ()) -> None:
+    """Load the plant (and its map) and check it serves every controller x condition and
+    takes ``start_values`` (names, types and declared ranges)."""
     from cosim.controllers import make_controller
     from cosim.fmi.controller import load_fmu_controller
     from cosim.plant.fmu import FmuPlant, PlantLoadError, unsafe_zip_entries
@@ -191,7 +203,7 @@ def _check_plant(plant: Path, plant_map: Path | None = None,
 
     try:
         pm = None if plant_map is None else PlantMap.from_toml(plant_map)
-        fmu = FmuPlant(plant, pm)
+        fmu = FmuPlant(plant, pm, start_values=dict(start_values), start_origin="--start")
         for name in controllers:
             ctrl = (load_fmu_controller(name, controller_map, dt=config.dt)
                     if is_fmu_controller(name) else make_controller(name, config))
@@ -224,8 +236,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     _check_controller(args.controller, config, args.seed, args.step, args.controller_map)
     _check_controller_map_use([args.controller], args.controller_map)
     plant = _resolve_plant(args)
+    start = _start_values(args)
     _check_plant(plant, args.plant_map, [args.condition], [args.controller], config, args.step,
-                 args.controller_map)
+                 args.controller_map, start)
     label = controller_label(args.controller, args.controller_map)
     out = args.out or Path("results") / f"{label}-condition{args.condition}"
     if args.rtf is not None and not args.realtime:
@@ -236,7 +249,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                    duration=args.duration, seed=args.seed, out_dir=str(out),
                    plant_map=None if args.plant_map is None else str(args.plant_map),
                    controller_map=None if args.controller_map is None else str(args.controller_map),
-                   options=config, step=args.step, realtime=args.realtime,
+                   options=config, step=args.step, start_values=start, realtime=args.realtime,
                    rtf=1.0 if args.rtf is None else args.rtf,
                    **isolation_kwargs(args))  # type: ignore[arg-type]
     n = int(round(args.duration / spec.dt))
@@ -329,8 +342,9 @@ def cmd_table(args: argparse.Namespace) -> int:
         _check_controller(name, config, args.seed, args.step, args.controller_map)
     _check_controller_map_use(args.controllers, args.controller_map)
     plant = _resolve_plant(args)
+    start = _start_values(args)
     _check_plant(plant, args.plant_map, args.conditions, args.controllers, config, args.step,
-                 args.controller_map)
+                 args.controller_map, start)
     _prepare_out(out)
     seeds = [args.seed + i for i in range(args.seeds)]
     labels = {ctrl: controller_label(ctrl, args.controller_map) for ctrl in args.controllers}
@@ -339,7 +353,7 @@ def cmd_table(args: argparse.Namespace) -> int:
                 seed=s, out_dir=str(out / "runs" / f"c{c}-{labels[ctrl]}-s{s}"),
                 plant_map=None if args.plant_map is None else str(args.plant_map),
                 controller_map=None if args.controller_map is None else str(args.controller_map),
-                options=config, step=args.step,
+                options=config, step=args.step, start_values=start,
                 **isolation_kwargs(args))  # type: ignore[arg-type]
         for c in args.conditions for ctrl in args.controllers for s in seeds
     ]

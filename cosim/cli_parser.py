@@ -94,6 +94,30 @@ def parse_controllers(text: str) -> list[str]:
     return list(dict.fromkeys(names))
 
 
+def start_item(text: str) -> tuple[str, float | int | bool]:
+    """One ``--start NAME=VALUE``: a plant FMU variable and its start value (a boolean
+    ``true``/``false``, an integer or a finite number, in the FMU's own unit)."""
+    name, sep, raw = text.partition("=")
+    name, raw = name.strip(), raw.strip()
+    if not sep or not name or not raw:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=VALUE, e.g. tau_max_x=0.2")
+    value: float | int | bool
+    if raw.lower() in ("true", "false"):
+        value = raw.lower() == "true"
+    else:
+        try:
+            value = int(raw)
+        except ValueError:
+            try:
+                value = float(raw)
+            except ValueError:
+                raise argparse.ArgumentTypeError(
+                    f"{name}: value {raw!r} is not a number or a boolean") from None
+    if isinstance(value, float) and not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{name}: value must be finite, got {raw}")
+    return name, value
+
+
 def _fmu_file(text: str) -> Path:
     p = Path(text)
     if not p.exists():
@@ -214,6 +238,11 @@ def _add_plant_option(p: argparse.ArgumentParser) -> None:
                         "stand for ours (docs/plants.md; `cosim inspect` suggests one)")
     p.add_argument("--controller-map", type=Path, default=None, metavar="MAP.toml",
                    help="controller map of a controller FMU (--controller fmu:PATH.fmu)")
+    p.add_argument("--start", type=start_item, action="append", default=[],
+                   metavar="NAME=VALUE",
+                   help="a start value of the plant FMU, set before initialisation "
+                        "(repeatable; our FMU's names, e.g. tau_max_x=0.2, or with --plant-map "
+                        "the plant's own); recorded in run.json")
 
 
 def _add_identify_parser(sub: argparse._SubParsersAction) -> None:

@@ -48,9 +48,10 @@ class RunSpec:
 
     Plant variations (plant mismatch: the controllers keep their configured
     prediction model): ``start_values``, raw FMU start values as
-    ``(("J_xx", 0.013), ...)`` set before initialisation (recorded in
-    run.json under ``plant``); ``disturbance_scale`` multiplies the
-    condition's disturbance amplitude (1.0: Table 2's 0.05 N m).
+    ``(("J_xx", 0.013), ...)`` set before initialisation (``cosim run --start``, a
+    campaign's ``[start]`` or ``[variations]``; recorded in run.json under ``plant``);
+    ``disturbance_scale`` multiplies the condition's disturbance amplitude (1.0: Table
+    2's 0.05 N m).
 
     Real time: ``realtime`` paces the loop on the wall clock, ``rtf`` times
     faster than real time; the deadline per control step is
@@ -68,7 +69,7 @@ class RunSpec:
     out_dir: str | None = None
     figure: bool = True
     plant_map: str | None = None  # plant map (TOML) of a third-party FMU; None: our FMU
-    start_values: tuple[tuple[str, float], ...] = ()
+    start_values: tuple[tuple[str, float | int | bool], ...] = ()
     disturbance_scale: float = 1.0
     controller_map: str | None = None  # map of a controller FMU (controller "fmu:PATH.fmu")
     plant_process: str | None = None  # isolated | inprocess; None: see plant_process.open_plant
@@ -95,6 +96,8 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
         cond = _scale_disturbance(cond, spec.disturbance_scale)
     amplitude = getattr(cond.disturbance, "amplitude", (0.0, 0.0, 0.0))
     for line in constraint_warnings(spec.options, amplitude, spec.controller):
+        print(f"cosim: warning: {line}", file=sys.stderr)
+    for line in saturation_warnings(spec, amplitude):
         print(f"cosim: warning: {line}", file=sys.stderr)
     if is_fmu_controller(spec.controller):  # fmu:PATH.fmu, see cosim.fmi.controller
         ctrl: Controller = load_fmu_controller(spec.controller, spec.controller_map, dt=spec.dt,
@@ -128,6 +131,22 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
                     plot_compute(result, Path(spec.out_dir) / "compute.png")
             save_result(result, spec.out_dir)  # run.json last: it is there once all are
     return result
+
+
+def saturation_warnings(spec: RunSpec, amplitude: tuple[float, ...]) -> list[str]:
+    """One line per axis where our plant FMU's saturation ``tau_max_<axis>`` [N m] (a start
+    value) is below the disturbance ``amplitude`` [N m]: no command can then hold attitude."""
+    if spec.plant_map is not None:  # a third-party FMU's variables mean what its map says
+        return []
+    start = dict(spec.start_values)
+    out = []
+    for axis, d in zip("xyz", amplitude, strict=True):
+        bound = start.get(f"tau_max_{axis}", 0.0)
+        if isinstance(bound, (int, float)) and 0 < bound < abs(d):
+            out.append(f"the plant's tau_max_{axis} = {bound:g} N m is below the disturbance "
+                       f"amplitude {abs(d):g} N m: no controller can hold attitude on that "
+                       "axis, and the run will drift")
+    return out
 
 
 def _scale_disturbance(cond: Condition, scale: float) -> Condition:

@@ -324,3 +324,11 @@ def test_non_zero_disturbance_on_a_plant_without_inputs(
         plant.write(np.zeros(3), np.zeros(3))  # zero disturbance is fine
         with pytest.raises(PlantRuntimeError, match="no disturbance inputs"):
             plant.write(np.zeros(3), np.array([0.05, 0.0, 0.0]))
+
+
+def test_our_name_of_a_mapped_variable_as_start_value(third_party_fmus: dict[str, Path],
+                                                       deg_map: PlantMap) -> None:
+    msg = load_error(third_party_fmus["deg"], deg_map, start_values={"phi_0": 0.1},
+                     start_origin="--start")
+    assert "--start phi_0: no such variable in the FMU (phi_0 is our name for its variable " \
+           "'roll0'" in msg

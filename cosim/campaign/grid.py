@@ -37,6 +37,7 @@ def id_value(v: object) -> str:
 
 
 def _start_values(variant: Mapping[str, float]) -> tuple[tuple[str, float], ...]:
+    """The plant start values of a ``[variations]`` combination."""
     from rmcmpc.models import QuadrotorParams
 
     nominal = QuadrotorParams()
@@ -51,7 +52,8 @@ def _start_values(variant: Mapping[str, float]) -> tuple[tuple[str, float], ...]
 
 
 def expand(campaign: Campaign, plant: str | Path | None = None) -> list[CampaignRun]:
-    """The campaign's runs in a stable order (variations, settings, condition, controller, seed).
+    """The campaign's runs in a stable order (variations and ``[start]`` values, settings,
+    condition, controller, seed).
 
     ``plant``: the FMU to use when the campaign file names none. Runs of
     controllers that take no setting are not multiplied by setting axes.
@@ -63,10 +65,16 @@ def expand(campaign: Campaign, plant: str | Path | None = None) -> list[Campaign
     seen: set[str] = set()
     var_names = [v.name for v in campaign.variations]
     axis_settings = {s.name for s in campaign.settings if s.axis}
-    for var_combo in itertools.product(*(v.values for v in campaign.variations)):
-        variation = dict(zip(var_names, var_combo, strict=True))
-        start = _start_values(variation)
-        dscale = float(variation.get("disturbance_scale", 1.0))
+    start_names = [s.name for s in campaign.start]
+    start_axes = {s.name for s in campaign.start if s.axis}
+    combos = itertools.product(itertools.product(*(v.values for v in campaign.variations)),
+                               itertools.product(*(s.values for s in campaign.start)))
+    for var_combo, start_combo in combos:
+        variation: dict[str, object] = dict(zip(var_names, var_combo, strict=True))
+        start_given = dict(zip(start_names, start_combo, strict=True))
+        start = _start_values(variation) + tuple(start_given.items())  # type: ignore[arg-type]
+        dscale = float(variation.get("disturbance_scale", 1.0))  # type: ignore[arg-type]
+        variation.update((k, v) for k, v in start_given.items() if k in start_axes)
         for c in campaign.conditions:
             for ctrl in campaign.controllers:
                 for combo in setting_combos(campaign, ctrl):
@@ -88,3 +96,35 @@ def expand(campaign: Campaign, plant: str | Path | None = None) -> list[Campaign
                         )
                         runs.append(CampaignRun(run_id, spec, variant))
     return runs
+
+
+def check_start(campaign: Campaign, plant: str | Path | None = None) -> None:
+    """Check every ``[start]`` value against the plant FMU before any run: the variable
+    exists and can be set before initialisation, the value fits its type and declared
+    range (load time), and the FMU takes it (one start per value; a third-party FMU in its
+    own process, as its runs).
+
+    Raises :class:`CampaignError` with the plant's one-line message.
+    """
+    import numpy as np
+
+    from cosim.plant.fmu import PlantLoadError, PlantRuntimeError, start_refusal
+    from cosim.plant.isolation import open_plant
+
+    plant_path = campaign.plant or plant
+    if not campaign.start or plant_path is None:
+        return
+    for i in range(max(len(s.values) for s in campaign.start)):  # every value once
+        values = {s.name: s.values[min(i, len(s.values) - 1)] for s in campaign.start}
+        try:
+            fmu = open_plant(plant_path, campaign.plant_map,
+                             start_values=values)  # type: ignore[arg-type]
+            try:
+                fmu.start(np.zeros(6), 0.0, campaign.dt)
+            except PlantRuntimeError as exc:
+                raise start_refusal(fmu.start_value_origins(), exc) or exc from None
+            finally:
+                fmu.close()
+        except (PlantLoadError, PlantRuntimeError) as exc:
+            text = str(exc).splitlines()[0].replace("start value ", "[start] ")
+            raise CampaignError(f"{campaign.source}: {text}") from None

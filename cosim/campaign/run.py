@@ -30,6 +30,10 @@ section 8), so a campaign runs a grid of them. It is described by a TOML file::
     T_a = [0.02, 0.03]             # the plant's actuator lag [s]
     disturbance_scale = [1.0, 2.0] # x the condition's disturbance amplitude (0.05 N m)
 
+    [start]                        # plant FMU start values before initialisation
+    tau_max_x = 0.2                #   (as cosim run --start); a list is a grid axis
+    tau_max_y = [0.2, 0.3]
+
 Every run's controller configuration is the controller file (if any), then
 the ``[controller]`` options over it, then Table 2 for the rest
 (:func:`cosim.controller_config.build_config`). Every ``[controller]`` value
@@ -42,6 +46,10 @@ Plant variations set FMU start values (J_xx, J_yy, J_zz, T_a) or scale the
 disturbance input; the controllers' prediction model keeps the nominal
 Table 2 parameters: a variation is a plant mismatch the controller does not
 know about. J_scale and T_a need the project's FMU (no ``plant_map``).
+``[start]`` sets any start value of the plant FMU by its own name (our FMU's
+names, or the third-party FMU's with a ``plant_map``), checked against the FMU
+before the first run; a variable that a ``[variations]`` key also sets
+(J_scale: J_xx, J_yy, J_zz; T_a: T_a) is refused.
 Unknown keys, empty grids and bad values raise :class:`CampaignError`, one
 message naming the file, the key and the value.
 
@@ -86,7 +94,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from cosim.campaign.executor import CampaignResult, execute_runs
-from cosim.campaign.grid import CampaignRun, expand
+from cosim.campaign.grid import CampaignRun, check_start, expand
 from cosim.campaign.spec import Campaign, CampaignError, load_campaign
 from cosim.campaign.summary import (
     RUNS_CSV,
@@ -180,6 +188,7 @@ def campaign_command(spec_file: str | Path, *, scheduler: str | None = None,
         from plant_fmu.build import ensure_fmu
 
         plant = ensure_fmu()
+    check_start(campaign, plant)
     out_dir = Path(out) if out is not None else default_out_dir(campaign)
     try:
         check_run_memory(campaign.duration, campaign.dt, "[campaign] duration")

@@ -26,7 +26,9 @@ if TYPE_CHECKING:
 CAMPAIGN_KEYS = ("name", "conditions", "controllers", "seeds", "seed", "duration", "dt",
                  "plant", "plant_map", "outlier_factor", "figures")
 VARIATION_KEYS = ("J_scale", "T_a", "disturbance_scale")
-TABLES = ("campaign", "controller", "variations")
+TABLES = ("campaign", "controller", "variations", "start")
+VARIATION_SETS = {"J_scale": ("J_xx", "J_yy", "J_zz"), "T_a": ("T_a",)}
+"""The plant FMU start values each ``[variations]`` key sets."""
 
 
 class CampaignError(ValueError):
@@ -51,7 +53,8 @@ class Campaign:
     """A validated campaign file (see the module docstring for the keys and units).
 
     ``dt``: the communication step [s]; ``settings``: the ``[controller]``
-    options by flat name (:data:`cosim.controller_config.FLAGS`);
+    options by flat name (:data:`cosim.controller_config.FLAGS`); ``start``: the
+    ``[start]`` plant FMU start values (a list is a grid axis);
     ``controller_file`` / ``controller_doc`` / ``controller_sha256``: the
     controller file named by ``[controller] controller_config``, its parsed
     TOML (the base layer of every run's configuration) and its SHA-256.
@@ -65,6 +68,7 @@ class Campaign:
     dt: float = 0.002
     settings: tuple[Setting, ...] = ()
     variations: tuple[Setting, ...] = ()
+    start: tuple[Setting, ...] = ()
     controller_file: str | None = None
     controller_doc: Mapping[str, Any] = field(default_factory=dict, compare=False)
     controller_sha256: str | None = None
@@ -246,6 +250,34 @@ def _parse_variations(table: Mapping[str, object], src: str) -> tuple[Setting, .
     return tuple(out)
 
 
+def _parse_start(table: Mapping[str, object], variations: tuple[Setting, ...],
+                 src: str) -> tuple[Setting, ...]:
+    """``[start]``: plant FMU variable -> a start value, or a list of them (a grid axis).
+    Each value is checked as a plant map's ``[start]``; a variable that a ``[variations]``
+    key also sets is refused."""
+    from cosim.plant.maps import PlantMapError, check_start_value
+
+    setters = {n: v.name for v in variations for n in VARIATION_SETS.get(v.name, ())}
+    out = []
+    for name, raw in table.items():
+        where = f"[start] {name}"
+        if name in setters:
+            _fail(src, where, f"is also set by [variations] {setters[name]}; give it in one "
+                  "table", show=False)
+        values = raw if isinstance(raw, list) else [raw]
+        if not values:
+            _fail(src, where, "is an empty list: give at least one value", raw)
+        for v in values:
+            try:
+                check_start_value(src, name, v)
+            except PlantMapError as exc:
+                raise CampaignError(str(exc)) from None
+        if len(set(values)) != len(values):
+            _fail(src, where, "lists a value twice", raw)
+        out.append(Setting(name, tuple(values), isinstance(raw, list)))
+    return tuple(out)
+
+
 def _positive(table: Mapping[str, object], key: str, default: float | None, src: str) -> float:
     v = table.get(key, default)
     if v is None:
@@ -327,6 +359,7 @@ def parse_campaign(data: Mapping[str, object], source: str = "<campaign>",
         paths[key] = str(p)
     settings = _parse_settings(ctrl_table, src)
     variations = _parse_variations(var_table, src)
+    start = _parse_start(data.get("start", {}), variations, src)  # type: ignore[arg-type]
     ctrl_file, ctrl_doc, ctrl_sha = _controller_file(ctrl_table.get("controller_config"), base,
                                                      src)
     if paths["plant_map"] is not None:
@@ -336,7 +369,7 @@ def parse_campaign(data: Mapping[str, object], source: str = "<campaign>",
                       "(J_xx, J_yy, J_zz, T_a) and cannot be used with a plant_map", show=False)
     campaign = Campaign(name=name.strip(), conditions=conditions, controllers=controllers,
                         seeds=seeds, duration=duration, dt=dt, settings=settings,
-                        variations=variations, controller_file=ctrl_file,
+                        variations=variations, start=start, controller_file=ctrl_file,
                         controller_doc=ctrl_doc, controller_sha256=ctrl_sha, plant=paths["plant"],
                         plant_map=paths["plant_map"], outlier_factor=outlier, figures=figures,
                         source=source)

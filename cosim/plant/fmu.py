@@ -503,6 +503,7 @@ class FmuPlant:
         plant_map: PlantMap | None = None,
         *,
         start_values: Mapping[str, float | int | bool] | None = None,
+        start_origin: str = "start value",
     ) -> None:
         self.path = Path(path)
         self.plant_map = PlantMap.identity() if plant_map is None else plant_map
@@ -537,12 +538,14 @@ class FmuPlant:
         self._start: dict[str, tuple[ModelVariable, float | int | bool]] = {}
         self._start_origin: dict[str, str] = {}
         for name, value in merged.items():
-            origin = "start value" if name in (start_values or {}) else f"{pm.source}: [start]"
+            origin = start_origin if name in (start_values or {}) else f"{pm.source}: [start]"
             var = self._vars.get(name)
             if var is None:
+                ours = self._mapped_name(name)
                 raise PlantLoadError(
                     f"{self.path}: {origin} {name}: no such variable in the FMU"
-                    f"{did_you_mean(name, self._vars)}"
+                    + (f" ({name} is our name for its {ours}; give the FMU's own name)" if ours
+                       else did_you_mean(name, self._vars))
                 )
             if name in used:
                 raise PlantLoadError(
@@ -596,6 +599,18 @@ class FmuPlant:
         self._callbacks: Any = None
 
     # ------------------------------------------------------------------ load
+    def _mapped_name(self, name: str) -> str | None:
+        """The FMU variable the plant map ties our ``name`` to, as ``'Roll' ([initial])``,
+        or None (no map, or not one of its names)."""
+        if self._own:
+            return None
+        pm = self.plant_map
+        for table, mapping in (("outputs", pm.outputs), ("inputs", pm.inputs),
+                               ("initial", pm.initial)):
+            if name in mapping:
+                return f"variable {mapping[name].name!r} ([{table}] of {pm.source})"
+        return None
+
     def _where(self, table: str, ours: str) -> str:
         if self._own:
             return f"{self.path}: {ours}"
