@@ -133,3 +133,46 @@ def format_indices(ind: Indices, convention: str = "per-step") -> str:
     lines.append("peak |u| [N m]: " + ", ".join(
         f"{ax} {ind.peak_u[i]:.4g}" for i, ax in enumerate(AXES)))
     return "\n".join(lines)
+
+
+#: An input counts as at its bound within this distance [N m] (the applied command is
+#: clamped onto the box, so a saturated step sits on it to rounding).
+AT_BOUND_TOL = 1e-9
+
+
+def constraint_stats(outputs: np.ndarray, command: np.ndarray,
+                     u_min: np.ndarray | None = None, u_max: np.ndarray | None = None,
+                     angle_max: float | None = None,
+                     rate_max: np.ndarray | None = None) -> dict[str, object]:
+    """How a run met the bounds: the input box ``u_min``/``u_max`` [N m], shape (3,),
+    the angle bound ``angle_max`` on |phi| and |theta| [rad] and the rate bound
+    ``rate_max`` [rad/s], shape (3,) (each None: not checked).
+
+    ``outputs`` (n, >= 6): angles [rad] then rates [rad/s], one row per control step;
+    ``command`` (n, 3): the applied command [N m]. Returns, per axis x, y, z,
+    ``peak_u`` [N m] and ``at_bound_share`` (the share of steps whose command lies
+    on or beyond a bound, within :data:`AT_BOUND_TOL`; with a bound only); and, per
+    state bound, ``violations`` (steps outside the set, any component) and
+    ``worst_excess`` (the largest excess over the bound [rad] or [rad/s], 0 when none).
+    """
+    u = np.asarray(command, dtype=float)
+    x = np.asarray(outputs, dtype=float)
+    out: dict[str, object] = {"steps": int(u.shape[0]),
+                              "peak_u": dict(zip(AXES, map(float, np.max(np.abs(u), axis=0,
+                                                                           initial=0.0)),
+                                                 strict=True))}
+    if u_min is not None or u_max is not None:
+        low = np.full(3, -np.inf) if u_min is None else np.asarray(u_min, dtype=float)
+        high = np.full(3, np.inf) if u_max is None else np.asarray(u_max, dtype=float)
+        at = (u <= low + AT_BOUND_TOL) | (u >= high - AT_BOUND_TOL)
+        share = at.mean(axis=0) if u.shape[0] else np.zeros(3)
+        out["at_bound_share"] = dict(zip(AXES, map(float, share), strict=True))
+    for key, cols, bound in (("angle", slice(0, 2), angle_max), ("rate", slice(3, 6), rate_max)):
+        if bound is None:
+            continue
+        excess = np.abs(x[:, cols]) - np.asarray(bound, dtype=float)
+        worst = float(np.max(excess, initial=0.0))
+        out[key] = {"bound": np.asarray(bound, dtype=float).tolist(),
+                    "violations": int(np.count_nonzero((excess > 0).any(axis=1))),
+                    "worst_excess": max(worst, 0.0)}
+    return out

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.indices import ANGLES, AXES, INDEX_NAMES, Indices, compute_indices
+from cosim.indices import ANGLES, AXES, INDEX_NAMES, Indices, compute_indices, constraint_stats
 from cosim.realtime.record import REALTIME_COLUMNS, REALTIME_UNITS
 
 STATE_COLUMNS = ("phi", "theta", "psi", "omega_x", "omega_y", "omega_z")
@@ -180,6 +180,33 @@ class RunResult:
             parts.append(self.realtime_rows)
         return np.hstack(parts)
 
+    def bounds(self) -> dict[str, object] | None:
+        """The run's bounds: the controller's ``[constraints]`` and, for our plant FMU, its
+        saturation ``tau_max_x/y/z`` [N m] (where the controller sets no input box), as
+        ``u_min``, ``u_max`` (3,) or None, ``angle_max`` [rad] and ``rate_max`` (3,)
+        [rad/s] or None; None when the run has none."""
+        c = dict(self.controller_config.get("options", {}).get("constraints") or {})
+        start = self.plant.get("start_values") or {}
+        tau_max = [float(start.get(f"tau_max_{a}", 0.0)) for a in AXES]
+        if (c.get("u_min") is None and c.get("u_max") is None and any(tau_max)
+                and self.plant.get("plant_map") is None):
+            c["u_max"] = [m if m > 0 else math.inf for m in tau_max]
+            c["u_min"] = [-m for m in c["u_max"]]
+        found = {k: c.get(k) for k in ("u_min", "u_max", "angle_max", "rate_max")}
+        if all(v is None for v in found.values()):
+            return None
+        return found
+
+    def constraint_stats(self) -> dict[str, object] | None:
+        """:func:`cosim.indices.constraint_stats` of the control rows against
+        :meth:`bounds` (None when the run has none): peak |u|, the share of steps at
+        an input bound, and the state-bound violations."""
+        b = self.bounds()
+        if b is None:
+            return None
+        k = self.n_steps
+        return constraint_stats(self.outputs[:k], self.command[:k], **b)  # type: ignore[arg-type]
+
     def summary(self) -> dict[str, object]:
         """The JSON document saved as run.json."""
         cfg = self.controller_config
@@ -204,6 +231,7 @@ class RunResult:
             "divergence": self.divergence(),
             "max_abs_angle_deg": dict(zip(ANGLES, map(float, self.max_abs_angle_deg()),
                                           strict=True)),
+            "constraints": self.constraint_stats(),
             "compute_time_s": self.compute_time_stats(),
             "error_time_s": self.error_time,
             "timing_s_per_step": self.timing,

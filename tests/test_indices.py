@@ -96,3 +96,22 @@ def test_dict_round_trip_and_labels() -> None:
 def test_bad_shapes() -> None:
     with pytest.raises(ValueError, match="as many rows"):
         compute_indices(t[:5], np.zeros((4, 3)), np.zeros((5, 3)), np.zeros((5, 3)), DT)
+
+
+def test_constraint_stats_counts_bounds_and_violations() -> None:
+    from cosim.indices import constraint_stats
+
+    outputs = np.zeros((4, 6))
+    outputs[1, 0] = 0.9   # |phi| 0.1 over 0.8
+    outputs[2, 1] = -1.0  # |theta| 0.2 over
+    outputs[3, 4] = 3.0   # omega_y 1.0 over a rate bound of 2
+    command = np.array([[0.2, 0.0, 0.0], [-0.2, 0.1, 0.0], [0.1999999, 0.0, -0.3], [0.0, 0, 0]])
+    s = constraint_stats(outputs, command, u_min=np.full(3, -0.2), u_max=np.full(3, 0.2),
+                         angle_max=0.8, rate_max=np.full(3, 2.0))
+    assert s["peak_u"] == {"x": 0.2, "y": 0.1, "z": 0.3}
+    assert s["at_bound_share"] == {"x": 0.5, "y": 0.0, "z": 0.25}
+    assert s["angle"]["violations"] == 2
+    assert s["angle"]["worst_excess"] == pytest.approx(0.2)
+    assert s["rate"]["violations"] == 1 and s["rate"]["worst_excess"] == pytest.approx(1.0)
+    plain = constraint_stats(outputs, command)
+    assert set(plain) == {"steps", "peak_u"}

@@ -30,6 +30,8 @@ def test_run_start_saturates_the_plant_and_is_recorded(
     assert code == 0, err
     plant = json.loads((out / "run.json").read_text())["plant"]
     assert plant["start_values"] == {"tau_max_x": 0.08, "n_substeps": 2}
+    stats = json.loads((out / "run.json").read_text())["constraints"]  # the plant's bound
+    assert stats["at_bound_share"]["x"] > 0 and stats["at_bound_share"]["y"] == 0
     rows = _csv(out / "result.csv")
     commanded = max(abs(float(r["u_x"])) for r in rows)
     actual = max(abs(float(r["tau_x"])) for r in rows)
