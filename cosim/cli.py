@@ -390,10 +390,11 @@ def cmd_table(args: argparse.Namespace) -> int:
 
 
 def cmd_build_plant(args: argparse.Namespace) -> int:
-    """``cosim build-plant``: build the FMU (FMI 2.0 or 3.0) and print its path."""
-    from plant_fmu.build import build_fmu
+    """``cosim build-plant``: build the FMU (FMI 2.0 or 3.0; ``--vehicle attitude`` or
+    ``full``) and print its path."""
+    from plant_fmu.build import VEHICLES, build_fmu
 
-    path = build_fmu(args.out, args.fmi)
+    path = build_fmu(args.out, args.fmi, VEHICLES[args.vehicle])
     print(path)
     return EXIT_OK
 

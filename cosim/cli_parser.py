@@ -335,5 +335,9 @@ def build_parser() -> argparse.ArgumentParser:
     build.add_argument("--out", type=Path, default=None, metavar="DIR",
                        help="output folder (default plant_fmu/build)")
     build.add_argument("--fmi", type=int, choices=(2, 3), default=2,
-                       help="FMI version: 2 (Quadrotor.fmu, default) or 3 (Quadrotor-fmi3.fmu)")
+                       help="FMI version: 2 (Quadrotor.fmu, default) or 3 (Quadrotor-fmi3.fmu; "
+                       "QuadrotorFull-fmi3.fmu with --vehicle full)")
+    build.add_argument("--vehicle", choices=("attitude", "full"), default="attitude",
+                       help="attitude (Quadrotor.fmu, default) or full (QuadrotorFull.fmu: "
+                       "position, attitude and four lagged rotors)")
     return parser

@@ -4,9 +4,12 @@ Usage::
 
     python plant_fmu/build.py [--out DIR]           # writes DIR/Quadrotor.fmu (FMI 2.0)
     python plant_fmu/build.py --fmi 3 [--out DIR]   # writes DIR/Quadrotor-fmi3.fmu (FMI 3.0)
+    python plant_fmu/build.py --vehicle full [--fmi 3] [--out DIR]
+                                  # writes DIR/QuadrotorFull.fmu (QuadrotorFull-fmi3.fmu)
 
 or from Python ``build_fmu(out_dir, fmi_version=2)`` / ``ensure_fmu()`` (both take
-``model=``, an ``FmuModel``: the quadrotor by default).
+``model=``, an ``FmuModel``: the quadrotor by default, ``FULL_VEHICLE`` for the
+whole vehicle).
 
 The binary is compiled with the system C compiler (``$CC``, else ``cc`` or
 ``gcc``) against the FMI 2.0 or 3.0 headers shipped by the installed fmpy
@@ -63,6 +66,12 @@ UNITS: dict[str, dict[str, int]] = {
     "N.m": {"kg": 1, "m": 2, "s": -2},
     "kg.m2": {"kg": 1, "m": 2},
     "s": {"s": 1},
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.s/m": {"kg": 1, "s": -1},
+    "kg": {"kg": 1},
 }
 """Units a model may use, with their SI base-unit exponents."""
 
@@ -112,6 +121,12 @@ class FmuModel:
 
 QUADROTOR = FmuModel(identifier="Quadrotor", model_file="quadrotor.c")
 """The plant of method.md section 1."""
+
+FULL_VEHICLE = FmuModel(identifier="QuadrotorFull", model_file="full_vehicle.c")
+"""The whole quadrotor: position, attitude and four lagged rotors (plant_fmu/README.md)."""
+
+VEHICLES: dict[str, FmuModel] = {"attitude": QUADROTOR, "full": FULL_VEHICLE}
+"""The plants ``--vehicle`` chooses from (``attitude`` is the default)."""
 
 
 @dataclass(frozen=True)
@@ -573,21 +588,28 @@ def ensure_fmu(
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command line: ``python plant_fmu/build.py [--fmi {2,3}] [--out DIR]``; prints the FMU
-    path."""
+    """Command line: ``python plant_fmu/build.py [--vehicle {attitude,full}] [--fmi {2,3}]
+    [--out DIR]``; prints the FMU path."""
     parser = argparse.ArgumentParser(
-        description="Build the Quadrotor plant FMU (FMI 2.0 or 3.0 Co-Simulation)."
+        description="Build a plant FMU (FMI 2.0 or 3.0 Co-Simulation): the quadrotor's "
+        "attitude (Quadrotor) or the whole vehicle (QuadrotorFull)."
     )
     parser.add_argument(
         "--out", type=Path, default=None, help=f"output folder (default {DEFAULT_OUT_DIR})"
     )
     parser.add_argument(
         "--fmi", type=int, choices=FMI_VERSIONS, default=2,
-        help="FMI version: 2 (Quadrotor.fmu, default) or 3 (Quadrotor-fmi3.fmu)",
+        help="FMI version: 2 (Quadrotor.fmu, default) or 3 (Quadrotor-fmi3.fmu; "
+        "QuadrotorFull-fmi3.fmu with --vehicle full)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--vehicle", choices=tuple(VEHICLES), default="attitude",
+        help="attitude (Quadrotor.fmu, default) or full (QuadrotorFull.fmu: position, "
+        "attitude and four rotors)",
     )  # fmt: skip
     args = parser.parse_args(argv)
     try:
-        path = build_fmu(args.out, args.fmi)
+        path = build_fmu(args.out, args.fmi, VEHICLES[args.vehicle])
     except BuildError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

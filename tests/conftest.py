@@ -39,3 +39,19 @@ def unzipped(quadrotor_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> U
 def unzipped3(quadrotor_fmu3: Path, tmp_path_factory: pytest.TempPathFactory) -> Unzipped:
     """The FMI 3.0 FMU extracted once: (folder, model description, name -> value reference)."""
     return unzip(quadrotor_fmu3, tmp_path_factory.mktemp("quadrotor3_unzipped"))
+
+
+@pytest.fixture(scope="session")
+def full_vehicle_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Path of ``QuadrotorFull.fmu`` (the whole vehicle, FMI 2.0) built once per session."""
+    from plant_fmu.build import FULL_VEHICLE
+
+    return build_fmu(tmp_path_factory.mktemp("full_vehicle"), model=FULL_VEHICLE)
+
+
+@pytest.fixture(scope="session")
+def full_vehicle_fmu3(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Path of ``QuadrotorFull-fmi3.fmu`` (the whole vehicle, FMI 3.0) built once per session."""
+    from plant_fmu.build import FULL_VEHICLE
+
+    return build_fmu(tmp_path_factory.mktemp("full_vehicle3"), fmi_version=3, model=FULL_VEHICLE)

@@ -1,0 +1,273 @@
+/*
+ * full_vehicle.c -- the whole quadrotor (SPEC section 11): translational and
+ * rotational rigid-body dynamics driven by four rotors, each with a
+ * first-order thrust lag, in the "+" layout.
+ *
+ * Frames: world z up; body x forward, y left, z up; ZYX Euler angles,
+ * R = Rz(psi) Ry(theta) Rx(phi) maps body to world.
+ * Rotors: 1 at (+L, 0, 0) front, 2 at (0, +L, 0) left, 3 at (-L, 0, 0) back,
+ * 4 at (0, -L, 0) right; each thrust f_i acts along body +z.
+ *
+ *   f_i'   = (clip(f_cmd_i, 0, f_max) - f_i) / T_a          (i = 1..4)
+ *   F      = f_1 + f_2 + f_3 + f_4
+ *   tau_x  = L (f_2 - f_4),  tau_y = L (f_3 - f_1),
+ *   tau_z  = k_yaw (f_1 - f_2 + f_3 - f_4)
+ *   p'     = v
+ *   M v'   = R e3 F + wind - drag v - M g e3                (world frame)
+ *   Euler kinematics and J omega' = tau + d - omega x J omega as in
+ *   quadrotor.c (diagonal J), with the moments of the actual thrusts.
+ *
+ * State (16): x, y, z [m]; vx, vy, vz [m/s]; phi, theta, psi [rad];
+ * omega_x, omega_y, omega_z [rad/s]; f_1 .. f_4 [N].
+ * Only the model lives here; the FMI API is in fmi2_glue.c and fmi3_glue.c.
+ */
+#include <math.h>
+#include <stdio.h>
+
+#include "model.h"
+
+/* Value references = indices into VARIABLES below. */
+enum {
+    VR_F_CMD_1, VR_F_CMD_2, VR_F_CMD_3, VR_F_CMD_4,
+    VR_WIND_X, VR_WIND_Y, VR_WIND_Z,
+    VR_D_X, VR_D_Y, VR_D_Z,
+    VR_X, VR_Y, VR_Z,
+    VR_VX, VR_VY, VR_VZ,
+    VR_PHI, VR_THETA, VR_PSI,
+    VR_OMEGA_X, VR_OMEGA_Y, VR_OMEGA_Z,
+    VR_F_1, VR_F_2, VR_F_3, VR_F_4,
+    VR_TAU_X, VR_TAU_Y, VR_TAU_Z, VR_THRUST,
+    VR_M, VR_L, VR_J_XX, VR_J_YY, VR_J_ZZ, VR_T_A, VR_K_YAW, VR_F_MAX, VR_DRAG, VR_G,
+    VR_X_0, VR_Y_0, VR_Z_0,
+    VR_VX_0, VR_VY_0, VR_VZ_0,
+    VR_PHI_0, VR_THETA_0, VR_PSI_0,
+    VR_OMEGA_X_0, VR_OMEGA_Y_0, VR_OMEGA_Z_0,
+    VR_F_1_0, VR_F_2_0, VR_F_3_0, VR_F_4_0,
+    VR_N_SUBSTEPS,
+    N_VARIABLES
+};
+
+/* State indices. */
+enum {
+    X_X, X_Y, X_Z, X_VX, X_VY, X_VZ,
+    X_PHI, X_THETA, X_PSI, X_WX, X_WY, X_WZ,
+    X_F1, X_F2, X_F3, X_F4,
+    N_STATES
+};
+
+/* |theta| at or beyond this is refused: the Euler kinematics are singular at
+ * +-90 deg (as in quadrotor.c). */
+#define THETA_LIMIT_DEG 89.9
+#define RAD_TO_DEG (180.0 / 3.14159265358979323846)
+
+/* Largest n_substeps (as in quadrotor.c: bounds the work of one DoStep). */
+#define MAX_SUBSTEPS 10000
+
+/* Hover thrust per rotor at the default mass and gravity: M g / 4 [N]. */
+#define HOVER_THRUST (1.0 * 9.81 / 4.0)
+
+static const ModelVariable VARIABLES[N_VARIABLES] = {
+    {"f_cmd_1", MODEL_REAL, MODEL_INPUT, "N", "Commanded thrust of rotor 1 (front, +x)", 0.0},
+    {"f_cmd_2", MODEL_REAL, MODEL_INPUT, "N", "Commanded thrust of rotor 2 (left, +y)", 0.0},
+    {"f_cmd_3", MODEL_REAL, MODEL_INPUT, "N", "Commanded thrust of rotor 3 (back, -x)", 0.0},
+    {"f_cmd_4", MODEL_REAL, MODEL_INPUT, "N", "Commanded thrust of rotor 4 (right, -y)", 0.0},
+    {"wind_x", MODEL_REAL, MODEL_INPUT, "N", "Wind force along world x", 0.0},
+    {"wind_y", MODEL_REAL, MODEL_INPUT, "N", "Wind force along world y", 0.0},
+    {"wind_z", MODEL_REAL, MODEL_INPUT, "N", "Wind force along world z (up)", 0.0},
+    {"d_x", MODEL_REAL, MODEL_INPUT, "N.m", "Disturbance moment about the body x axis", 0.0},
+    {"d_y", MODEL_REAL, MODEL_INPUT, "N.m", "Disturbance moment about the body y axis", 0.0},
+    {"d_z", MODEL_REAL, MODEL_INPUT, "N.m", "Disturbance moment about the body z axis", 0.0},
+    {"x", MODEL_REAL, MODEL_OUTPUT, "m", "Position along world x", 0.0},
+    {"y", MODEL_REAL, MODEL_OUTPUT, "m", "Position along world y", 0.0},
+    {"z", MODEL_REAL, MODEL_OUTPUT, "m", "Position along world z (up)", 0.0},
+    {"vx", MODEL_REAL, MODEL_OUTPUT, "m/s", "Velocity along world x", 0.0},
+    {"vy", MODEL_REAL, MODEL_OUTPUT, "m/s", "Velocity along world y", 0.0},
+    {"vz", MODEL_REAL, MODEL_OUTPUT, "m/s", "Velocity along world z (up)", 0.0},
+    {"phi", MODEL_REAL, MODEL_OUTPUT, "rad", "Roll angle (ZYX Euler)", 0.0},
+    {"theta", MODEL_REAL, MODEL_OUTPUT, "rad", "Pitch angle (ZYX Euler)", 0.0},
+    {"psi", MODEL_REAL, MODEL_OUTPUT, "rad", "Yaw angle (ZYX Euler)", 0.0},
+    {"omega_x", MODEL_REAL, MODEL_OUTPUT, "rad/s", "Body rate about x", 0.0},
+    {"omega_y", MODEL_REAL, MODEL_OUTPUT, "rad/s", "Body rate about y", 0.0},
+    {"omega_z", MODEL_REAL, MODEL_OUTPUT, "rad/s", "Body rate about z", 0.0},
+    {"f_1", MODEL_REAL, MODEL_OUTPUT, "N", "Actual thrust of rotor 1 (after the lag)", 0.0},
+    {"f_2", MODEL_REAL, MODEL_OUTPUT, "N", "Actual thrust of rotor 2 (after the lag)", 0.0},
+    {"f_3", MODEL_REAL, MODEL_OUTPUT, "N", "Actual thrust of rotor 3 (after the lag)", 0.0},
+    {"f_4", MODEL_REAL, MODEL_OUTPUT, "N", "Actual thrust of rotor 4 (after the lag)", 0.0},
+    {"tau_x", MODEL_REAL, MODEL_OUTPUT, "N.m", "Actual roll moment L (f_2 - f_4)", 0.0},
+    {"tau_y", MODEL_REAL, MODEL_OUTPUT, "N.m", "Actual pitch moment L (f_3 - f_1)", 0.0},
+    {"tau_z", MODEL_REAL, MODEL_OUTPUT, "N.m", "Actual yaw moment k_yaw (f_1 - f_2 + f_3 - f_4)",
+     0.0},
+    {"thrust", MODEL_REAL, MODEL_OUTPUT, "N", "Actual collective thrust f_1 + f_2 + f_3 + f_4",
+     0.0},
+    {"M", MODEL_REAL, MODEL_PARAMETER, "kg", "Mass", 1.0},
+    {"L", MODEL_REAL, MODEL_PARAMETER, "m", "Arm length (rotor distance from the centre)", 0.3},
+    {"J_xx", MODEL_REAL, MODEL_PARAMETER, "kg.m2", "Moment of inertia about x", 0.010},
+    {"J_yy", MODEL_REAL, MODEL_PARAMETER, "kg.m2", "Moment of inertia about y", 0.011},
+    {"J_zz", MODEL_REAL, MODEL_PARAMETER, "kg.m2", "Moment of inertia about z", 0.015},
+    {"T_a", MODEL_REAL, MODEL_PARAMETER, "s", "Rotor thrust time constant (first-order lag)", 0.02},
+    {"k_yaw", MODEL_REAL, MODEL_PARAMETER, "m",
+     "Yaw reaction moment per newton of thrust (rotors 1 and 3 positive)", 0.02},
+    {"f_max", MODEL_REAL, MODEL_PARAMETER, "N",
+     "Largest rotor thrust: commands are clipped to 0..f_max before the lag", 5.0},
+    {"drag", MODEL_REAL, MODEL_PARAMETER, "N.s/m", "Linear translational drag coefficient", 0.0},
+    {"g", MODEL_REAL, MODEL_PARAMETER, "m/s2", "Gravitational acceleration (along world -z)",
+     9.81},
+    {"x_0", MODEL_REAL, MODEL_PARAMETER, "m", "Initial position along world x", 0.0},
+    {"y_0", MODEL_REAL, MODEL_PARAMETER, "m", "Initial position along world y", 0.0},
+    {"z_0", MODEL_REAL, MODEL_PARAMETER, "m", "Initial position along world z", 0.0},
+    {"vx_0", MODEL_REAL, MODEL_PARAMETER, "m/s", "Initial velocity along world x", 0.0},
+    {"vy_0", MODEL_REAL, MODEL_PARAMETER, "m/s", "Initial velocity along world y", 0.0},
+    {"vz_0", MODEL_REAL, MODEL_PARAMETER, "m/s", "Initial velocity along world z", 0.0},
+    {"phi_0", MODEL_REAL, MODEL_PARAMETER, "rad", "Initial roll angle", 0.0},
+    {"theta_0", MODEL_REAL, MODEL_PARAMETER, "rad", "Initial pitch angle", 0.0},
+    {"psi_0", MODEL_REAL, MODEL_PARAMETER, "rad", "Initial yaw angle", 0.0},
+    {"omega_x_0", MODEL_REAL, MODEL_PARAMETER, "rad/s", "Initial body rate about x", 0.0},
+    {"omega_y_0", MODEL_REAL, MODEL_PARAMETER, "rad/s", "Initial body rate about y", 0.0},
+    {"omega_z_0", MODEL_REAL, MODEL_PARAMETER, "rad/s", "Initial body rate about z", 0.0},
+    {"f_1_0", MODEL_REAL, MODEL_PARAMETER, "N", "Initial thrust of rotor 1 (default M g / 4)",
+     HOVER_THRUST},
+    {"f_2_0", MODEL_REAL, MODEL_PARAMETER, "N", "Initial thrust of rotor 2 (default M g / 4)",
+     HOVER_THRUST},
+    {"f_3_0", MODEL_REAL, MODEL_PARAMETER, "N", "Initial thrust of rotor 3 (default M g / 4)",
+     HOVER_THRUST},
+    {"f_4_0", MODEL_REAL, MODEL_PARAMETER, "N", "Initial thrust of rotor 4 (default M g / 4)",
+     HOVER_THRUST},
+    {"n_substeps", MODEL_INTEGER, MODEL_PARAMETER, "",
+     "Classic RK4 sub-steps per communication step (inputs held over the step)", 1.0},
+};
+
+const ModelInfo MODEL_INFO = {
+    "QuadrotorFull",
+    "Whole quadrotor: position, velocity, ZYX Euler angles, body rates and four rotors "
+    "in the + layout with first-order thrust lag, wind force and disturbance moments",
+    N_VARIABLES,
+    VARIABLES,
+    N_STATES,
+    VR_N_SUBSTEPS,
+    MAX_SUBSTEPS,
+};
+
+/* Parameters that must be > 0, and the one that must be >= 0. */
+static const int POSITIVE[] = {VR_M, VR_L, VR_J_XX, VR_J_YY, VR_J_ZZ,
+                               VR_T_A, VR_K_YAW, VR_F_MAX, VR_G};
+
+/* The set-time check of one value, on its own (no other parameter involved). */
+int model_check_real(unsigned int vr, double value, char *msg, size_t msg_len)
+{
+    size_t i;
+    for (i = 0; i < sizeof POSITIVE / sizeof POSITIVE[0]; i++) {
+        if ((unsigned int)POSITIVE[i] == vr && !(value > 0.0 && isfinite(value))) {
+            snprintf(msg, msg_len, "parameter %s = %g must be > 0 and finite",
+                     VARIABLES[vr].name, value);
+            return 1;
+        }
+    }
+    if (vr == VR_DRAG && !(value >= 0.0 && isfinite(value))) {
+        snprintf(msg, msg_len, "parameter drag = %g must be >= 0 and finite", value);
+        return 1;
+    }
+    return 0;
+}
+
+int model_validate(const double *v, char *msg, size_t msg_len)
+{
+    unsigned int vr;
+    for (vr = 0; vr < N_VARIABLES; vr++)
+        if (model_check_real(vr, v[vr], msg, msg_len)) return 1;
+    if (v[VR_N_SUBSTEPS] < 1.0 || v[VR_N_SUBSTEPS] > MAX_SUBSTEPS) {
+        snprintf(msg, msg_len, "parameter n_substeps = %.0f must be in 1..%d", v[VR_N_SUBSTEPS],
+                 MAX_SUBSTEPS);
+        return 1;
+    }
+    for (vr = VR_F_1_0; vr <= VR_F_4_0; vr++) {
+        if (!(v[vr] >= 0.0 && v[vr] <= v[VR_F_MAX])) {
+            snprintf(msg, msg_len, "parameter %s = %g must be in 0..f_max = %g",
+                     VARIABLES[vr].name, v[vr], v[VR_F_MAX]);
+            return 1;
+        }
+    }
+    if (fabs(v[VR_THETA_0]) * RAD_TO_DEG >= THETA_LIMIT_DEG) {
+        snprintf(msg, msg_len,
+                 "parameter theta_0 = %g rad (%g deg) is at or beyond the Euler-angle "
+                 "singularity (|theta| >= %g deg)",
+                 v[VR_THETA_0], v[VR_THETA_0] * RAD_TO_DEG, THETA_LIMIT_DEG);
+        return 1;
+    }
+    return 0;
+}
+
+void model_initial_state(const double *v, double *x)
+{
+    int i;
+    /* the state and its initial-value parameters are in the same order */
+    for (i = 0; i < N_STATES; i++) x[i] = v[VR_X_0 + i];
+}
+
+/* A rotor command after the rotor's saturation at 0..f_max. */
+static double clip_thrust(double f, double f_max)
+{
+    return fmin(fmax(f, 0.0), f_max);
+}
+
+void model_derivatives(const double *v, const double *x, double *dx)
+{
+    const double M = v[VR_M], L = v[VR_L], Ta = v[VR_T_A], k_yaw = v[VR_K_YAW];
+    const double Jxx = v[VR_J_XX], Jyy = v[VR_J_YY], Jzz = v[VR_J_ZZ];
+    const double drag = v[VR_DRAG], g = v[VR_G], f_max = v[VR_F_MAX];
+    const double phi = x[X_PHI], theta = x[X_THETA], psi = x[X_PSI];
+    const double wx = x[X_WX], wy = x[X_WY], wz = x[X_WZ];
+    const double f1 = x[X_F1], f2 = x[X_F2], f3 = x[X_F3], f4 = x[X_F4];
+    const double sphi = sin(phi), cphi = cos(phi);
+    const double stheta = sin(theta), ctheta = cos(theta), ttheta = tan(theta);
+    const double spsi = sin(psi), cpsi = cos(psi);
+    const double F = f1 + f2 + f3 + f4;
+    const double tau_x = L * (f2 - f4), tau_y = L * (f3 - f1);
+    const double tau_z = k_yaw * (f1 - f2 + f3 - f4);
+    /* R e3: the body z axis in the world frame */
+    const double bx = cpsi * stheta * cphi + spsi * sphi;
+    const double by = spsi * stheta * cphi - cpsi * sphi;
+    const double bz = ctheta * cphi;
+
+    dx[X_X] = x[X_VX];
+    dx[X_Y] = x[X_VY];
+    dx[X_Z] = x[X_VZ];
+    dx[X_VX] = (bx * F + v[VR_WIND_X] - drag * x[X_VX]) / M;
+    dx[X_VY] = (by * F + v[VR_WIND_Y] - drag * x[X_VY]) / M;
+    dx[X_VZ] = (bz * F + v[VR_WIND_Z] - drag * x[X_VZ]) / M - g;
+    dx[X_PHI] = wx + wy * sphi * ttheta + wz * cphi * ttheta;
+    dx[X_THETA] = wy * cphi - wz * sphi;
+    dx[X_PSI] = wy * sphi / ctheta + wz * cphi / ctheta;
+    dx[X_WX] = ((Jyy - Jzz) * wy * wz + tau_x + v[VR_D_X]) / Jxx;
+    dx[X_WY] = ((Jzz - Jxx) * wx * wz + tau_y + v[VR_D_Y]) / Jyy;
+    dx[X_WZ] = ((Jxx - Jyy) * wx * wy + tau_z + v[VR_D_Z]) / Jzz;
+    dx[X_F1] = (clip_thrust(v[VR_F_CMD_1], f_max) - f1) / Ta;
+    dx[X_F2] = (clip_thrust(v[VR_F_CMD_2], f_max) - f2) / Ta;
+    dx[X_F3] = (clip_thrust(v[VR_F_CMD_3], f_max) - f3) / Ta;
+    dx[X_F4] = (clip_thrust(v[VR_F_CMD_4], f_max) - f4) / Ta;
+}
+
+int model_check_state(const double *v, const double *x, char *msg, size_t msg_len)
+{
+    const double theta_deg = x[X_THETA] * RAD_TO_DEG;
+    (void)v;
+    if (fabs(theta_deg) >= THETA_LIMIT_DEG) {
+        snprintf(msg, msg_len,
+                 "theta = %.6g deg reaches the Euler-angle singularity (|theta| >= %g deg)",
+                 theta_deg, THETA_LIMIT_DEG);
+        return 1;
+    }
+    return 0;
+}
+
+/* The outputs: the state (in the same order), then the actual moments and the
+ * collective thrust of the actual rotor thrusts. */
+void model_outputs(const double *x, double *v)
+{
+    const double f1 = x[X_F1], f2 = x[X_F2], f3 = x[X_F3], f4 = x[X_F4];
+    int i;
+    for (i = 0; i < N_STATES; i++) v[VR_X + i] = x[i];
+    v[VR_TAU_X] = v[VR_L] * (f2 - f4);
+    v[VR_TAU_Y] = v[VR_L] * (f3 - f1);
+    v[VR_TAU_Z] = v[VR_K_YAW] * (f1 - f2 + f3 - f4);
+    v[VR_THRUST] = f1 + f2 + f3 + f4;
+}
