@@ -504,17 +504,7 @@ class FmuPlant:
         *,
         start_values: Mapping[str, float | int | bool] | None = None,
     ) -> None:
-        self.path = Path(path)
-        self.plant_map = PlantMap.identity() if plant_map is None else plant_map
-        self._own = plant_map is None
-        md = read_description(self.path)
-        self.model_description = md
-        self._api = _Api(md.fmiVersion)
-        self.guid: str = md.guid
-        self.model_name: str = md.modelName
-        self.log: list[str] = []
-        self._vars = {v.name: v for v in md.modelVariables}
-
+        self._read_fmu(path, plant_map, PlantMap.identity)
         pm = self.plant_map
         self._outputs = [self._bind("outputs", k, pm.outputs[k]) for k in STATE_OUTPUTS]
         self._actuators = (
@@ -530,9 +520,33 @@ class FmuPlant:
         )
         self._initial = {k: self._bind("initial", k, pm.initial[k]) for k in pm.initial}
 
+        self._take_start_values(start_values, self._commands + self._disturbances)
+        self._setup_channels(self._outputs + self._actuators, self._commands + self._disturbances,
+                             n_read=9)
+
+    def _read_fmu(self, path: str | Path, plant_map: Any, identity: Any) -> None:
+        """Read and check the model description of ``path``; ``plant_map`` ``None``
+        means our own FMU, mapped by ``identity()``."""
+        self.path = Path(path)
+        self.plant_map = identity() if plant_map is None else plant_map
+        self._own = plant_map is None
+        md = read_description(self.path)
+        self.model_description = md
+        self._api = _Api(md.fmiVersion)
+        self.guid: str = md.guid
+        self.model_name: str = md.modelName
+        self.log: list[str] = []
+        self._vars = {v.name: v for v in md.modelVariables}
+
+    def _take_start_values(
+        self, start_values: Mapping[str, float | int | bool] | None, inputs: list[_Channel]
+    ) -> None:
+        """Check the map's ``[start]`` merged with ``start_values`` against the FMU's
+        variables (``inputs``: the bound input channels, which no start value may set)."""
+        pm = self.plant_map
         merged: dict[str, float | int | bool] = dict(pm.start)
         merged.update(start_values or {})
-        used = {c.fmu_name: f"[{c.table}] {c.ours}" for c in self._commands + self._disturbances}
+        used = {c.fmu_name: f"[{c.table}] {c.ours}" for c in inputs}
         used.update({c.fmu_name: f"[initial] {c.ours}" for c in self._initial.values()})
         self._start: dict[str, tuple[ModelVariable, float | int | bool]] = {}
         self._start_origin: dict[str, str] = {}
@@ -566,8 +580,12 @@ class FmuPlant:
             self._start[name] = (var, coerced)
             self._start_origin[name] = origin
 
-        self._out_channels = self._outputs + self._actuators
-        self._in_channels = self._commands + self._disturbances
+    def _setup_channels(self, outputs: list[_Channel], inputs: list[_Channel], n_read: int) -> None:
+        """The buffers of the stepping loop for the bound ``outputs`` and ``inputs``
+        (:meth:`read` returns ``n_read`` values, NaN after the bound outputs), and the
+        fields of a plant that is loaded but not started."""
+        self._out_channels = outputs
+        self._in_channels = inputs
         n_out, n_in = len(self._out_channels), len(self._in_channels)
         self._out_vr = (ctypes.c_uint * n_out)(*[c.vr for c in self._out_channels])
         self._out_buf = (ctypes.c_double * n_out)()
@@ -588,7 +606,7 @@ class FmuPlant:
         self._get_args: tuple[Any, ...] = ()
         self._step_tail: tuple[Any, ...] = ()
         self._step_flags: tuple[Any, ...] = ()
-        self._y = np.full(9, np.nan)
+        self._y = np.full(n_read, np.nan)
         self._fmu: Any = None
         self._unzipdir: str | None = None
         self._state = "loaded"  # loaded | instantiated | running | failed | closed
@@ -691,6 +709,11 @@ class FmuPlant:
                     f"{self.path}: the condition starts from a non-zero attitude, but {src} "
                     f"does not map {', '.join(missing)} in [initial]"
                 )
+        self._check_step(dt)
+
+    def _check_step(self, dt: float) -> None:
+        """``dt`` [s] is a positive finite step the FMU can take (an FMU without variable
+        communication steps only its default experiment's stepSize); PlantLoadError."""
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive finite step size [s], got {dt!r}")
         cs = self.model_description.coSimulation
@@ -745,7 +768,6 @@ class FmuPlant:
         Calling it again starts a fresh instance. ``dt`` [s] is the
         communication step the master will use (checked by :meth:`require`).
         """
-        from fmpy import extract
 
         x0 = np.asarray(x0, dtype=float)
         if x0.shape != (6,) or not np.all(np.isfinite(x0)):
@@ -757,6 +779,14 @@ class FmuPlant:
                     f"{self.path}: the initial state needs {k} = {value:g}, but {src} has no "
                     f"[initial] {k}"
                 )
+        self._launch(dict(zip(INITIAL_STATE, x0.tolist(), strict=True)), t0)
+
+    def _launch(self, initial: Mapping[str, float], t0: float) -> None:
+        """Instantiate and initialise a fresh instance at ``t0`` [s]: the start values,
+        the mapped initial-state parameters named in ``initial`` (our name -> SI value),
+        zero inputs; then read the outputs."""
+        from fmpy import extract
+
         self._release()
         self.log.clear()
         if self._unzipdir is None:
@@ -797,9 +827,11 @@ class FmuPlant:
             vrs.append(var.valueReference)
             vals.append(value)
         for ch in self._initial.values():
+            if ch.ours not in initial:
+                continue
             vrs, vals = by_type.setdefault(api.real, ([], []))
             vrs.append(ch.vr)
-            vals.append(float(x0[INITIAL_STATE.index(ch.ours)]) / ch.scale)
+            vals.append(float(initial[ch.ours]) / ch.scale)
         setters = api.setters(fmu)
         for typ, (vrs, vals) in by_type.items():
             self._call(f"{api.prefix}Set{typ} of start values", t0, setters[typ], vrs, vals)

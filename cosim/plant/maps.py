@@ -36,7 +36,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import Any, ClassVar
 
 from cosim.plant import names
 from rmcmpc.validate import shown, to_float
@@ -97,6 +97,10 @@ def _frozen(d: Mapping[str, Any]) -> Mapping[str, Any]:
     return MappingProxyType(dict(d))
 
 
+_Rules = dict[str, tuple[str, ...]]
+_Groups = dict[str, tuple[tuple[str, ...], ...]]
+
+
 @dataclass(frozen=True)
 class PlantMap:
     """Which FMU variable stands for each of our names (see the module doc).
@@ -114,24 +118,35 @@ class PlantMap:
     start: Mapping[str, float | int | bool] = field(default_factory=dict)
     source: str | None = None
 
+    TABLES: ClassVar[tuple[str, ...]] = TABLES
+    """The tables a map file of this kind may have."""
+    ALLOWED: ClassVar[_Rules] = _ALLOWED
+    """Our names each of the tables ``outputs``, ``inputs``, ``initial`` may map."""
+    REQUIRED: ClassVar[_Rules] = _REQUIRED
+    """Our names each table must map."""
+    ALL_OR_NONE: ClassVar[_Groups] = _ALL_OR_NONE
+    """Groups of names that are mapped all together or not at all."""
+    ONE_OF: ClassVar[_Groups] = {}
+    """Per table, groups of which exactly one is mapped (whole, by ``ALL_OR_NONE``)."""
+
     def __post_init__(self) -> None:
         where = self.source or "plant map"
         for table in ("outputs", "inputs", "initial"):
             entries = getattr(self, table)
             for key, value in entries.items():
-                if key not in _ALLOWED[table]:
+                if key not in self.ALLOWED[table]:
                     raise PlantMapError(
                         f"{where}: [{table}] {key}: unknown name"
-                        f"{names.did_you_mean(key, _ALLOWED[table], list_all=True)}"
+                        f"{names.did_you_mean(key, self.ALLOWED[table], list_all=True)}"
                     )
                 if not isinstance(value, Mapped):
                     raise PlantMapError(
                         f"{where}: [{table}] {key}: expected a Mapped, got {value!r}"
                     )
-            missing = [k for k in _REQUIRED[table] if k not in entries]
+            missing = [k for k in self.REQUIRED[table] if k not in entries]
             if missing:
                 raise PlantMapError(f"{where}: [{table}] is missing {', '.join(missing)}")
-            for group in _ALL_OR_NONE[table]:
+            for group in self.ALL_OR_NONE[table]:
                 present = [k for k in group if k in entries]
                 if present and len(present) != len(group):
                     absent = [k for k in group if k not in entries]
@@ -139,6 +154,13 @@ class PlantMap:
                         f"{where}: [{table}] maps {', '.join(present)} but not {', '.join(absent)}:"
                         f" map all of {', '.join(group)} or none"
                     )
+            choices = self.ONE_OF.get(table, ())
+            if choices:
+                mapped = [g for g in choices if any(k in entries for k in g)]
+                if len(mapped) != 1:
+                    options = " or ".join(", ".join(g) for g in choices)
+                    state = "maps both" if mapped else "maps neither"
+                    raise PlantMapError(f"{where}: [{table}] {state}: map one of {options}")
         for key, value in self.start.items():
             if not isinstance(key, str) or not key:
                 raise PlantMapError(f"{where}: [start] has an empty variable name")
@@ -209,11 +231,16 @@ class PlantMap:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "plant map") -> PlantMap:
         """Build and validate a map from the parsed TOML tables (see :meth:`from_toml`)."""
+        return cls(**cls._parse_tables(data, source))
+
+    @classmethod
+    def _parse_tables(cls, data: Mapping[str, Any], source: str) -> dict[str, Any]:
+        """The constructor's arguments from the parsed TOML tables (checked as read)."""
         for table in data:
-            if table not in TABLES:
+            if table not in cls.TABLES:
                 raise PlantMapError(
                     f"{source}: unknown table [{table}]"
-                    f"{names.did_you_mean(table, TABLES, list_all=True)}"
+                    f"{names.did_you_mean(table, cls.TABLES, list_all=True)}"
                 )
         parsed: dict[str, dict[str, Mapped]] = {}
         for table in ("outputs", "inputs", "initial"):
@@ -224,10 +251,10 @@ class PlantMap:
                 raise PlantMapError(f"{source}: the table [{table}] is missing")
             entries: dict[str, Mapped] = {}
             for key, value in raw.items():
-                if key not in _ALLOWED[table]:
+                if key not in cls.ALLOWED[table]:
                     raise PlantMapError(
                         f"{source}: [{table}] {key}: unknown name"
-                        f"{names.did_you_mean(key, _ALLOWED[table], list_all=True)}"
+                        f"{names.did_you_mean(key, cls.ALLOWED[table], list_all=True)}"
                     )
                 entries[key] = parse_mapped(source, table, key, value)
             parsed[table] = entries
@@ -236,13 +263,8 @@ class PlantMap:
             raise PlantMapError(f"{source}: [start] must be a table, got {start!r}")
         for key, value in start.items():
             check_start_value(source, key, value)
-        return cls(
-            outputs=parsed["outputs"],
-            inputs=parsed["inputs"],
-            initial=parsed["initial"],
-            start=dict(start),
-            source=source,
-        )
+        return {"outputs": parsed["outputs"], "inputs": parsed["inputs"],
+                "initial": parsed["initial"], "start": dict(start), "source": source}
 
 
 def parse_mapped(source: str, table: str, key: str, value: Any) -> Mapped:
@@ -299,3 +321,100 @@ def check_start_value(source: str, key: str, value: Any) -> None:
         f"{shown(value)}"
     )
 
+
+
+ALLOCATION_DEFAULTS: Mapping[str, float] = MappingProxyType({"L": 0.3, "k_yaw": 0.02})
+"""The rotor allocation of our whole-vehicle FMU: arm ``L`` [m], yaw moment per newton
+``k_yaw`` [m] (plant_fmu/README.md)."""
+
+
+@dataclass(frozen=True)
+class VehicleMap(PlantMap):
+    """How a whole-vehicle FMU's variables stand for the names of ours (``QuadrotorFull``).
+
+    ``outputs``: ``x, y, z, vx, vy, vz, phi .. omega_z`` required, ``tau_x/y/z``
+    all or none; ``inputs``: either the rotor commands ``f_cmd_1 .. f_cmd_4``
+    [N] or the thrust and moments ``thrust_cmd`` [N], ``tau_cmd_x/y/z`` [N m]
+    (exactly one of the two groups, whole), the wind ``wind_x/y/z`` [N] and
+    the disturbance ``d_x/y/z`` [N m] each all or none; ``initial``: any of
+    ``x_0 .. omega_z_0``, ``f_1_0 .. f_4_0`` all or none; ``start`` as in
+    :class:`PlantMap`; ``allocation``: ``L`` [m] and ``k_yaw`` [m], with which
+    the plant turns rotor commands into thrust and moments for an FMU with
+    thrust-and-moment inputs (defaults: our FMU's 0.3 and 0.02). A map file
+    has the tables of :class:`PlantMap` and an optional ``[allocation]``::
+
+        [inputs]
+        thrust_cmd = "F"
+        tau_cmd_x = "Mx"
+        ...
+        [allocation]
+        L = 0.25
+        k_yaw = 0.016
+    """
+
+    allocation: Mapping[str, float] = field(default_factory=lambda: dict(ALLOCATION_DEFAULTS))
+
+    TABLES: ClassVar[tuple[str, ...]] = (*TABLES, "allocation")
+    ALLOWED: ClassVar[_Rules] = {
+        "outputs": names.VEHICLE_OUTPUTS,
+        "inputs": (names.ROTOR_INPUTS + names.WRENCH_INPUTS + names.WIND_INPUTS
+                   + names.DISTURBANCE_INPUTS),
+        "initial": names.VEHICLE_INITIAL + names.ROTOR_INITIAL,
+    }
+    REQUIRED: ClassVar[_Rules] = {
+        "outputs": names.VEHICLE_STATE_OUTPUTS, "inputs": (), "initial": (),
+    }
+    ALL_OR_NONE: ClassVar[_Groups] = {
+        "outputs": (names.ACTUATOR_OUTPUTS,),
+        "inputs": (names.ROTOR_INPUTS, names.WRENCH_INPUTS, names.WIND_INPUTS,
+                   names.DISTURBANCE_INPUTS),
+        "initial": (names.ROTOR_INITIAL,),
+    }
+    ONE_OF: ClassVar[_Groups] = {"inputs": (names.ROTOR_INPUTS, names.WRENCH_INPUTS)}
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        where = self.source or "vehicle map"
+        merged = dict(ALLOCATION_DEFAULTS)
+        for key, value in self.allocation.items():
+            if key not in ALLOCATION_DEFAULTS:
+                hint = names.did_you_mean(key, ALLOCATION_DEFAULTS, list_all=True)
+                raise PlantMapError(f"{where}: [allocation] {key}: unknown name{hint}")
+            number = None if isinstance(value, bool) else to_float(value)
+            if number is None or not math.isfinite(number) or number <= 0:
+                raise PlantMapError(f"{where}: [allocation] {key}: must be a positive finite "
+                                    f"number [m], got {shown(value)}")
+            merged[key] = number
+        object.__setattr__(self, "allocation", _frozen(merged))
+
+    @property
+    def has_wrench_inputs(self) -> bool:
+        """True when the FMU takes thrust and moments (``thrust_cmd``, ``tau_cmd_x/y/z``)
+        rather than rotor commands."""
+        return all(k in self.inputs for k in names.WRENCH_INPUTS)
+
+    @property
+    def has_wind(self) -> bool:
+        """True when the wind inputs ``wind_x/y/z`` are mapped."""
+        return all(k in self.inputs for k in names.WIND_INPUTS)
+
+    @classmethod
+    def identity(cls) -> VehicleMap:
+        """The map of our own whole-vehicle FMU: every name stands for itself, scale 1."""
+        return cls(
+            outputs={k: Mapped(k) for k in names.VEHICLE_OUTPUTS},
+            inputs={k: Mapped(k) for k in (names.ROTOR_INPUTS + names.WIND_INPUTS
+                                           + names.DISTURBANCE_INPUTS)},
+            initial={k: Mapped(k) for k in names.VEHICLE_INITIAL + names.ROTOR_INITIAL},
+            start={},
+            source="identity map of our whole-vehicle FMU",
+        )
+
+    @classmethod
+    def _parse_tables(cls, data: Mapping[str, Any], source: str) -> dict[str, Any]:
+        parsed = super()._parse_tables(data, source)
+        allocation = data.get("allocation", {})
+        if not isinstance(allocation, Mapping):
+            raise PlantMapError(f"{source}: [allocation] must be a table, got {allocation!r}")
+        parsed["allocation"] = dict(allocation)
+        return parsed

@@ -21,6 +21,25 @@ DISTURBANCE_INPUTS = ("d_x", "d_y", "d_z")
 INITIAL_STATE = ("phi_0", "theta_0", "psi_0", "omega_x_0", "omega_y_0", "omega_z_0")
 """Parameters that set the initial rigid-body state [rad, rad/s]."""
 
+# The whole vehicle (plant_fmu/README.md, QuadrotorFull).
+POSITION_OUTPUTS = ("x", "y", "z", "vx", "vy", "vz")
+"""Position [m] and velocity [m/s] in the world frame (z up)."""
+VEHICLE_STATE_OUTPUTS = POSITION_OUTPUTS + STATE_OUTPUTS
+"""Measured state of the whole vehicle: position, velocity, Euler angles, body rates."""
+VEHICLE_OUTPUTS = VEHICLE_STATE_OUTPUTS + ACTUATOR_OUTPUTS
+"""What the whole-vehicle plant reads, in order: the state, then the actual moments [N m]."""
+ROTOR_INPUTS = ("f_cmd_1", "f_cmd_2", "f_cmd_3", "f_cmd_4")
+"""Commanded rotor thrusts [N] (rotors 1 front, 2 left, 3 back, 4 right)."""
+WRENCH_INPUTS = ("thrust_cmd", "tau_cmd_x", "tau_cmd_y", "tau_cmd_z")
+"""Commanded collective thrust [N] and body moments [N m]: the inputs of a vehicle FMU
+without rotors, which the plant computes from the rotor commands."""
+WIND_INPUTS = ("wind_x", "wind_y", "wind_z")
+"""Wind force in the world frame [N]."""
+VEHICLE_INITIAL = tuple(f"{n}_0" for n in VEHICLE_STATE_OUTPUTS)
+"""Parameters that set the initial state of the whole vehicle [m, m/s, rad, rad/s]."""
+ROTOR_INITIAL = ("f_1_0", "f_2_0", "f_3_0", "f_4_0")
+"""Parameters that set the initial rotor thrusts [N]."""
+
 
 class PlantLoadError(ValueError):
     """A load-time problem: the message names the file, the variable and what is wrong."""
