@@ -5,6 +5,7 @@ in north-east-down with attitude in degrees and takes thrust and moments;
 its map (quadrotor_ned.toml) turns signs and units. Since the rotor lag is
 linear, it flies our ``QuadrotorFull``'s trajectories for the same rotor
 commands, which :class:`FullVehiclePlant` mixes into thrust and moments.
+``cosim inspect`` suggests that map.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import pytest
 from third_party.fmus import MAPS, build_plant
 
 from cosim.plant.fmu import PlantRuntimeError
+from cosim.plant.inspection import SUGGESTION_HEADER, inspect_fmu
 from cosim.plant.maps import PlantMapError, VehicleMap
 from cosim.plant.names import PlantLoadError
 from cosim.plant.vehicle import FullVehiclePlant
@@ -134,3 +136,45 @@ def test_bad_maps_are_refused_naming_the_file_and_the_key(ned: Path) -> None:
                                              r"an output"):  # fmt: skip
         FullVehiclePlant(ned, ned_map(inputs__thrust_cmd="vel.d"))
 
+
+
+# ------------------------------------------------------------- cosim inspect
+
+
+def suggested(report: str) -> VehicleMap:
+    text = report[report.index(SUGGESTION_HEADER):]
+    return VehicleMap.from_dict(tomllib.loads(text), source="suggestion")
+
+
+def test_inspect_suggests_the_vehicle_map_of_a_ned_fmu(ned: Path) -> None:
+    report = inspect_fmu(ned)
+    assert "a vehicle map for cosim.plant.vehicle.FullVehiclePlant" in report
+    assert "needs no" not in report
+    pm = suggested(report)
+    shipped = ned_map()
+    assert dict(pm.outputs) == dict(shipped.outputs)
+    assert dict(pm.inputs) == dict(shipped.inputs)
+    assert dict(pm.initial) == dict(shipped.initial)
+    assert pm.has_wrench_inputs and "# L = 0.3  # arm [m]" in report
+    assert "# thrust0 = 9.81" in report  # a parameter left to [start]
+    FullVehiclePlant(ned, pm).close()  # the suggestion loads
+
+
+def test_inspect_of_our_vehicle_needs_no_map(full_vehicle_fmu: Path, capsys) -> None:
+    from cosim.cli import main
+
+    assert main(["inspect", str(full_vehicle_fmu)]) == 0
+    report = capsys.readouterr().out
+    assert "model name       QuadrotorFull" in report
+    assert "it needs no vehicle map" in report
+    pm = suggested(report)
+    ident = VehicleMap.identity()
+    assert dict(pm.outputs) == dict(ident.outputs)
+    assert dict(pm.inputs) == dict(ident.inputs)
+    assert dict(pm.initial) == dict(ident.initial)
+    assert '# thrust_cmd = "..."' in report and "[allocation]" not in report
+
+
+def test_an_attitude_fmu_still_gets_a_plant_map(quadrotor_fmu: Path) -> None:
+    report = inspect_fmu(quadrotor_fmu)
+    assert "needs no plant map" in report and "vehicle map" not in report

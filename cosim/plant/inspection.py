@@ -4,7 +4,11 @@
 generation tool, GUID, Co-Simulation capabilities, platforms, default
 experiment), its variables (name, causality, variability, type, unit,
 start, description) and, from names, units and descriptions, a suggested
-plant map (:mod:`cosim.plant.maps`) for our quadrotor interface. The
+plant map (:mod:`cosim.plant.maps`) for our quadrotor interface. An FMU
+with position outputs or rotor-thrust inputs (:func:`is_vehicle`) gets a
+suggested vehicle map (:class:`~cosim.plant.maps.VehicleMap`, for
+:class:`~cosim.plant.vehicle.FullVehiclePlant`) instead, with sign -1 where
+a north-east-down FMU's axes point the other way than ours. The
 suggestion is a starting point to check, not a promise: lines it could not
 fill are left as comments.
 """
@@ -213,16 +217,191 @@ def suggested_map_text(md: ModelDescription) -> str:
     lines += ["", "[initial]"]
     lines += [_toml_entry(sug[k]) for k in names.INITIAL_STATE]
     used = {s.name for s in sug.values() if s.name}
+    lines += ["", *_start_lines(md, used)]
+    return "\n".join(lines) + "\n"
+
+
+def _start_lines(md: ModelDescription, used: set[str]) -> list[str]:
+    """The ``[start]`` table: every settable parameter not in ``used``, commented out."""
     params = [
         v
         for v in md.modelVariables
         if v.name not in used and settable_problem(v) is None and v.causality == "parameter"
         and v.type in START_TYPES and v.type != "Enumeration" and v.start is not None
     ]
-    lines += ["", "[start]  # raw FMU start values set before initialisation; uncomment to change"]
+    lines = ["[start]  # raw FMU start values set before initialisation; uncomment to change"]
     for v in params:
         desc = f"  # {v.description}" if v.description else ""
         lines.append(f"# {_toml_key(v.name)} = {v.start}{desc}")
+    return lines
+
+
+# ------------------------------------------------------------- the whole vehicle
+
+_POS_WORDS = {"pos", "position", "location", "loc"}
+_VEL_WORDS = {"v", "vel", "velocity", "speed"}
+_WIND_WORDS = {"wind", "gust"}
+_ROTOR_WORDS = {"rotor", "motor", "prop", "propeller", "f"}
+_THRUST_WORDS = {"thrust", "collective", "lift"}
+_POS_AXES = {
+    "x": "x", "y": "y", "z": "z", "north": "x", "n": "x", "east": "y", "e": "y",
+    "down": "z", "d": "z", "up": "z", "alt": "z", "altitude": "z", "height": "z", "h": "z",
+}
+_NED_AXES = {"n", "e", "d", "north", "east", "down"}
+_FLIPPED = ("y", "z")  # the axes a north-east-down (forward-right-down) FMU turns round
+
+
+@dataclass(frozen=True)
+class _VehicleFeature:
+    quantity: str | None  # position | velocity | wind | rotor | thrust | angle | rate | moment
+    axis: str | None  # x | y | z, or the rotor's number 1..4
+    ned: bool  # the axis is named in north-east-down
+    base: _Feature
+
+
+def _vtokens(text: str) -> list[str]:
+    out: list[str] = []
+    for tok in re.findall(r"[a-z]+|\d+", text.lower()):
+        if len(tok) == 2 and tok[0] == "v" and tok[1] in "xyzned":  # vx, vn ...
+            out.extend([tok[0], tok[1]])
+        else:
+            out.extend(_tokens(tok))
+    return out
+
+
+def _vehicle_feature(var: ModelVariable) -> _VehicleFeature:
+    base = _feature(var)
+    tokens = _vtokens(var.name)
+    words = set(tokens)
+    bare = [t for t in tokens if t not in _INIT_WORDS]
+    axes = [t for t in tokens if t in _POS_AXES]
+    axis = _POS_AXES[axes[-1]] if axes else None
+    ned = bool(axes) and axes[-1] in _NED_AXES
+    digits = [t for t in tokens if t in ("1", "2", "3", "4")]
+    if words & _WIND_WORDS:
+        return _VehicleFeature("wind", axis, ned, base)
+    if words & _ROTOR_WORDS and len(digits) == 1:
+        return _VehicleFeature("rotor", digits[0], False, base)
+    if words & _THRUST_WORDS:
+        return _VehicleFeature("thrust", None, False, base)
+    if words & _VEL_WORDS and axis:
+        return _VehicleFeature("velocity", axis, ned, base)
+    if (words & _POS_WORDS and axis) or (len(bare) == 1 and bare[0] in _POS_AXES):
+        return _VehicleFeature("position", axis, ned, base)
+    return _VehicleFeature(base.quantity, base.axis, False, base)
+
+
+def _vehicle_group(var: ModelVariable, f: _VehicleFeature) -> str | None:
+    if var.type not in ("Real", "Float64"):
+        return None
+    if var.causality == "input" and f.quantity == "wind":
+        return "wind"
+    return _group(var, f.base)
+
+
+def _vehicle_wanted(ours: str) -> tuple[str, str, str | None]:
+    """(group, quantity, axis) of one of our whole-vehicle names."""
+    if ours in names.ROTOR_INPUTS:
+        return "command", "rotor", ours[-1]
+    if ours in names.ROTOR_INITIAL:
+        return "initial", "rotor", ours[2]
+    if ours == "thrust_cmd":
+        return "command", "thrust", None
+    if ours in names.WIND_INPUTS:
+        return "wind", "wind", ours[-1]
+    if ours in names.WRENCH_INPUTS:
+        return "command", "moment", ours[-1]
+    if ours in names.VEHICLE_INITIAL:
+        group, state = "initial", ours[:-2]
+    else:
+        group, state = "output", ours
+    if state in names.POSITION_OUTPUTS:
+        i = names.POSITION_OUTPUTS.index(state)
+        return group, ("position" if i < 3 else "velocity"), "xyz"[i % 3]
+    if state in names.STATE_OUTPUTS or state in names.ACTUATOR_OUTPUTS:
+        return _wanted(state) if group == "output" else ("initial", *_wanted(state)[1:])
+    return _wanted(state)  # d_x, d_y, d_z
+
+
+def is_vehicle(md: ModelDescription) -> bool:
+    """True when ``md`` looks like a whole vehicle: position outputs on two axes or
+    more, or rotor-thrust or collective-thrust inputs."""
+    position_axes = set()
+    for v in md.modelVariables:
+        f = _vehicle_feature(v)
+        if v.causality == "output" and f.quantity == "position":
+            position_axes.add(f.axis)
+        if v.causality == "input" and f.quantity in ("rotor", "thrust"):
+            return True
+    return len(position_axes - {None}) >= 2
+
+
+def suggest_vehicle(md: ModelDescription) -> dict[str, Suggestion]:
+    """For each of our whole-vehicle names, the FMU variable that most likely stands
+    for it, as :func:`suggest` does; in a north-east-down FMU (position axes named
+    n/e/d or north/east/down) the y and z quantities get sign -1."""
+    import difflib
+
+    feats = {v.name: _vehicle_feature(v) for v in md.modelVariables}
+    by_name = {v.name: v for v in md.modelVariables}
+    ned = any(f.ned for f in feats.values())
+    taken: set[str] = set()
+    out: dict[str, Suggestion] = {}
+    everything = (names.VEHICLE_OUTPUTS + names.ROTOR_INPUTS + names.WRENCH_INPUTS
+                  + names.WIND_INPUTS + names.DISTURBANCE_INPUTS + names.VEHICLE_INITIAL
+                  + names.ROTOR_INITIAL)
+    for ours in everything:
+        group, quantity, axis = _vehicle_wanted(ours)
+        exact = by_name.get(ours)
+        if exact is not None and _vehicle_group(exact, feats[ours]) == group:
+            cands = [ours]
+        else:
+            cands = [n for n, f in feats.items()
+                     if n not in taken and _vehicle_group(by_name[n], f) == group
+                     and f.quantity == quantity and f.axis == axis]  # fmt: skip
+        if not cands:
+            out[ours] = Suggestion(ours, None, 1.0, "no likely match")
+            continue
+        cands.sort(key=lambda n: -difflib.SequenceMatcher(None, ours, n).ratio())
+        best = cands[0]
+        taken.add(best)
+        f = feats[best]
+        scale = DEG if f.base.degrees and quantity in ("angle", "rate") else 1.0
+        note = by_name[best].description or ""
+        if ned and axis in _FLIPPED and quantity not in ("rotor", "thrust"):
+            scale = -scale
+            note += " (NED: sign -1)"
+        if len(cands) > 1:
+            note += f" (also possible: {', '.join(cands[1:4])})"
+        out[ours] = Suggestion(ours, best, scale, note.strip())
+    return out
+
+
+def suggested_vehicle_map_text(md: ModelDescription) -> str:
+    """A vehicle map (TOML) suggested for ``md``; unmatched names are comments, and so
+    are the rotor commands or the thrust and moments, whichever the FMU lacks."""
+    sug = suggest_vehicle(md)
+    rotors = all(sug[k].name for k in names.ROTOR_INPUTS)
+    lines = [
+        SUGGESTION_HEADER + " (a vehicle map for cosim.plant.vehicle.FullVehiclePlant; "
+        "check every line; scale turns the FMU's value into SI)",
+        "[outputs]",
+    ]
+    lines += [_toml_entry(sug[k]) for k in names.VEHICLE_OUTPUTS]
+    lines += ["", "[inputs]"]
+    for group, used in ((names.ROTOR_INPUTS, rotors), (names.WRENCH_INPUTS, not rotors)):
+        for k in group:
+            entry = _toml_entry(sug[k])
+            lines.append(entry if used or entry.startswith("#") else f"# {entry}")
+    lines += [_toml_entry(sug[k]) for k in names.WIND_INPUTS + names.DISTURBANCE_INPUTS]
+    lines += ["", "[initial]"]
+    lines += [_toml_entry(sug[k]) for k in names.VEHICLE_INITIAL + names.ROTOR_INITIAL]
+    used = {s.name for s in sug.values() if s.name}
+    lines += ["", *_start_lines(md, used)]
+    if not rotors:
+        lines += ["", "[allocation]  # turns our rotor commands into the FMU's thrust and "
+                  "moments; uncomment to change",
+                  "# L = 0.3  # arm [m]", "# k_yaw = 0.02  # yaw moment per newton of thrust [m]"]
     return "\n".join(lines) + "\n"
 
 
@@ -326,6 +505,13 @@ def inspect_fmu(path: str | Path) -> str:
             "  " + "  ".join(c.ljust(w) for c, w in zip(r[:6], widths, strict=True)) + "  " + r[6]
         )
     lines.append("")
+    if is_vehicle(md):
+        vsug = suggest_vehicle(md)
+        if all(s.name == s.ours for k, s in vsug.items() if k not in names.WRENCH_INPUTS):
+            lines.append("This FMU has our whole-vehicle plant's names and units: it needs no "
+                         "vehicle map.")
+        lines.append(suggested_vehicle_map_text(md).rstrip("\n"))
+        return "\n".join(line.rstrip() for line in lines) + "\n"
     sug = suggest(md)
     if all(s.name == s.ours for s in sug.values()):
         lines.append("This FMU has our plant's names and units: it needs no plant map.")
