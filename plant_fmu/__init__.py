@@ -4,9 +4,10 @@
 ``plant_fmu/build``; ``fmi_version=3``: ``Quadrotor-fmi3.fmu``);
 ``ensure_fmu()`` returns the default build, rebuilding it when it is missing
 or older than its sources; both raise ``BuildError`` with a one-line
-message. See ``plant_fmu/README.md``.
+message. ``model=FULL_VEHICLE`` builds the whole vehicle instead
+(``QuadrotorFull.fmu``). See ``plant_fmu/README.md``.
 """
 
-from plant_fmu.build import BuildError, build_fmu, ensure_fmu
+from plant_fmu.build import FULL_VEHICLE, BuildError, build_fmu, ensure_fmu
 
-__all__ = ["BuildError", "build_fmu", "ensure_fmu"]
+__all__ = ["FULL_VEHICLE", "BuildError", "build_fmu", "ensure_fmu"]

@@ -14,6 +14,7 @@ held.
 from __future__ import annotations
 
 import math
+import shutil
 import zipfile
 from pathlib import Path
 
@@ -207,6 +208,9 @@ def test_model_description(full_vehicle_fmu: Path, full_vehicle_fmu3: Path, fmi:
     assert md.modelName == "QuadrotorFull"
     real = "Real" if fmi == 2 else "Float64"
     var = {v.name: v for v in md.modelVariables if v.name != "time"}
+    if fmi == 3:  # the independent variable, after the table
+        time = next(v for v in md.modelVariables if v.name == "time")
+        assert time.causality == "independent" and time.valueReference == 57
     units = {
         **dict.fromkeys(("f_cmd_1", "f_cmd_2", "f_cmd_3", "f_cmd_4", "wind_x", "wind_y",
                          "wind_z", "f_1", "f_2", "f_3", "f_4", "thrust", "f_max"), "N"),
@@ -449,3 +453,26 @@ def test_euler_singularity_is_an_error(vehicle: Vehicle) -> None:
     vehicle.start({"theta_0": math.radians(85.0), "omega_y_0": 3.0})
     expect_error(vehicle, lambda: vehicle.fmu.doStep(0.0, 0.1),
                  r"fmi2DoStep: .*theta = .* deg reaches the Euler-angle singularity")  # fmt: skip
+
+
+def test_fmpy_compile_rebuilds_the_binary_from_sources(
+    full_vehicle_fmu: Path, unzipped_full, tmp_path: Path
+) -> None:
+    if shutil.which("cmake") is None:
+        pytest.skip("cmake is not installed (fmpy compile needs it)")
+    from fmpy.build import build_platform_binary
+
+    folder = tmp_path / "unzipped"
+    zipfile.ZipFile(full_vehicle_fmu).extractall(folder)
+    shutil.rmtree(folder / "binaries")
+    (tmp_path / "cmake").mkdir()
+    build_platform_binary(folder.resolve(), build_dir=tmp_path / "cmake")
+    assert (folder / "binaries" / "linux64" / "QuadrotorFull.so").is_file()
+    times = np.arange(0, 31) * 0.01
+    results = []
+    for where in (unzipped_full, (str(folder), *unzipped_full[1:])):
+        v = Vehicle(where)
+        v.start({"n_substeps": 2, "theta_0": 0.1})
+        results.append(v.run(times, random_inputs(4, 30)))
+        v.close()
+    np.testing.assert_allclose(results[1], results[0], rtol=0, atol=1e-12)
