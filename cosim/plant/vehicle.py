@@ -208,7 +208,9 @@ class FullVehiclePlant(FmuPlant):
         (world frame) and the disturbance moment ``d`` (3,) [N m] (body frame).
 
         An FMU with thrust-and-moment inputs gets the thrust and moments of
-        ``f_cmd`` (the allocation of the module doc). A non-zero ``wind`` or ``d``
+        ``f_cmd`` (the allocation of the module doc), mixed as given: the rotor
+        range ``0..f_max`` is our FMU's own clipping, and such an FMU applies its own
+        limits, if any. A non-zero ``wind`` or ``d``
         for a plant without those inputs is a :class:`PlantRuntimeError`
         (:meth:`require` reports it at load time); a ValueError for a wrong shape
         or a non-finite value.
