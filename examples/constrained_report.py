@@ -5,7 +5,7 @@ examples/constrained.toml and examples/constrained-campaign.toml (and the same t
 without any bound), prints the page's Markdown tables and writes its two figures::
 
     python examples/constrained_report.py --constrained results/constrained-table \\
-        --unconstrained results/unconstrained-table \\
+        --unconstrained results/unconstrained-table [--unconstrained DIR ...] \\
         --campaign results/constrained-campaign --figures docs/figures
 
 Every bound is the experiment's: |u| <= 0.2 N m per axis and |phi|, |theta| <= 45 deg,
@@ -181,11 +181,13 @@ def main() -> None:
     """Print the page's tables and write its figures."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--constrained", type=Path, required=True)
-    p.add_argument("--unconstrained", type=Path, required=True)
+    p.add_argument("--unconstrained", type=Path, required=True, action="append",
+                   help="a table folder without bounds (repeatable; the runs are merged)")
     p.add_argument("--campaign", type=Path, default=None)
     p.add_argument("--figures", type=Path, default=None, metavar="DIR")
     args = p.parse_args()
-    con, unc = _runs(args.constrained), _runs(args.unconstrained)
+    con = _runs(args.constrained)
+    unc = {k: v for folder in args.unconstrained for k, v in _runs(folder).items()}
     print("## IAE with and without bounds\n")
     print(indices_table(con, unc) + "\n")
     print(headline(con, unc) + "\n")
