@@ -521,7 +521,7 @@ class FmuPlant:
         )
         self._initial = {k: self._bind("initial", k, pm.initial[k]) for k in pm.initial}
 
-        self._take_start_values(start_values, self._commands + self._disturbances)
+        self._take_start_values(start_values, self._commands + self._disturbances, start_origin)
         self._setup_channels(self._outputs + self._actuators, self._commands + self._disturbances,
                              n_read=9)
 
@@ -540,10 +540,12 @@ class FmuPlant:
         self._vars = {v.name: v for v in md.modelVariables}
 
     def _take_start_values(
-        self, start_values: Mapping[str, float | int | bool] | None, inputs: list[_Channel]
+        self, start_values: Mapping[str, float | int | bool] | None, inputs: list[_Channel],
+        start_origin: str = "start value",
     ) -> None:
         """Check the map's ``[start]`` merged with ``start_values`` against the FMU's
-        variables (``inputs``: the bound input channels, which no start value may set)."""
+        variables (``inputs``: the bound input channels, which no start value may set;
+        ``start_origin``: how messages name where ``start_values`` came from)."""
         pm = self.plant_map
         merged: dict[str, float | int | bool] = dict(pm.start)
         merged.update(start_values or {})
