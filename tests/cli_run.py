@@ -17,6 +17,16 @@ def cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
     return code, capsys.readouterr().err
 
 
+def cli_out(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    """Exit status, stdout and stderr of ``cosim ARGS`` (argparse's exits included)."""
+    try:
+        code = main(args)
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
 def one_line(code: int, err: str, *needles: str) -> str:
     """The one stderr line of a refusal (exit 2, no traceback) holding every needle."""
     assert code == 2, err

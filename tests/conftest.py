@@ -6,6 +6,10 @@ import rmcmpc.vector_width  # noqa: F401  (first: it must run before numba is im
 
 # isort: split
 
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -15,6 +19,18 @@ pytest.register_assert_rewrite("raw_fmu", "cli_run")
 from raw_fmu import Unzipped, unzip  # noqa: E402
 
 from plant_fmu.build import build_fmu  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def scheduler() -> Iterator[str]:
+    """Address of a LocalCluster of two worker processes (one kernel thread each) shared by
+    the session's tests that give ``--scheduler`` / ``scheduler=``: its workers start, and
+    load the plant and the kernel, once."""
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=40, env={"NUMBA_NUM_THREADS": "1"}) as cluster:
+        yield cluster.scheduler_address
 
 
 @pytest.fixture(scope="session")
@@ -39,3 +55,47 @@ def unzipped(quadrotor_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> U
 def unzipped3(quadrotor_fmu3: Path, tmp_path_factory: pytest.TempPathFactory) -> Unzipped:
     """The FMI 3.0 FMU extracted once: (folder, model description, name -> value reference)."""
     return unzip(quadrotor_fmu3, tmp_path_factory.mktemp("quadrotor3_unzipped"))
+
+
+# ------------------------------------------------------------ kernel warm-up
+# A large session starts tests/warm_kernels.py at once: it compiles the lagged9 and
+# float32 rollout kernels (the slowest compiles of a cold numba cache) on the other core
+# while the first modules run; the modules that use them wait for it (warm_kernels.NEEDS).
+# RMCMPC_TEST_WARM=0 turns it off; with a warm cache it only loads and ends.
+
+_WARM: dict[str, object] = {}
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    from warm_kernels import NEEDS
+
+    modules = {Path(str(item.fspath)).stem for item in session.items}
+    if (os.environ.get("RMCMPC_TEST_WARM", "1") == "0" or len(session.items) < 100
+            or not modules & NEEDS.keys()):
+        return
+    _WARM["proc"] = subprocess.Popen(
+        [sys.executable, str(Path(__file__).with_name("warm_kernels.py"))],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    _WARM["ready"] = set()
+
+
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    from warm_kernels import NEEDS
+
+    proc = _WARM.get("proc")
+    needs = set(NEEDS.get(Path(str(item.fspath)).stem, ()))
+    ready: set[str] = _WARM.get("ready", set())  # type: ignore[assignment]
+    while proc is not None and not needs <= ready:
+        line = proc.stdout.readline()  # type: ignore[union-attr]
+        if not line:  # it ended (or failed): the tests compile what is missing themselves
+            proc.wait()
+            _WARM.pop("proc")
+            break
+        ready.add(line.strip())
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    proc = _WARM.pop("proc", None)
+    if proc is not None:
+        proc.kill()  # type: ignore[attr-defined]
+        proc.wait()  # type: ignore[attr-defined]

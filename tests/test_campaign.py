@@ -13,7 +13,6 @@ import json
 import os
 import subprocess
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -43,16 +42,6 @@ def _doc(**campaign: object) -> dict[str, object]:
                                "duration": 0.1}
     base.update(campaign)
     return {"campaign": base}
-
-
-@pytest.fixture(scope="module")
-def scheduler() -> Iterator[str]:
-    """Address of a LocalCluster of two worker processes shared by this module's tests."""
-    from dask.distributed import LocalCluster
-
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=40, env={"NUMBA_NUM_THREADS": "1"}) as cluster:
-        yield cluster.scheduler_address
 
 
 def _csv(run_dir: Path) -> tuple[list[str], np.ndarray]:

@@ -1,4 +1,6 @@
-"""The ``cosim`` command line through subprocess, on the real plant FMU."""
+"""The ``cosim`` command line on the real plant FMU: a run and Ctrl-C through subprocess
+(the real entry point), refusals and tables in this process (tests/cli_run.py), the tables
+on the session's shared Dask cluster."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from cli_run import cli, cli_out
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -55,38 +58,44 @@ def test_run_writes_results(quadrotor_fmu: Path, tmp_path: Path) -> None:
         ([], "required"),
     ],
 )
-def test_bad_arguments_one_line_exit_2(args: list[str], needle: str) -> None:
-    p = _cosim(*args)
-    assert p.returncode == 2
-    lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1, p.stderr
+def test_bad_arguments_one_line_exit_2(args: list[str], needle: str,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
+    code, err = cli(args, capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
     assert needle in lines[0]
-    assert "Traceback" not in p.stderr
+    assert "Traceback" not in err
 
 
-def test_not_an_fmu(tmp_path: Path) -> None:
+def test_not_an_fmu(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     text = tmp_path / "plant.fmu"
     text.write_text("not a zip")
     empty_zip = tmp_path / "empty.fmu"
     with zipfile.ZipFile(empty_zip, "w") as z:
         z.writestr("readme.txt", "hi")
     for f, needle in ((text, "not a zip"), (empty_zip, "no modelDescription.xml")):
-        p = _cosim("run", "--controller", "mcmpc", "--condition", "1", "--plant", str(f))
-        assert p.returncode == 2 and needle in p.stderr and len(p.stderr.splitlines()) == 1
+        code, err = cli(["run", "--controller", "mcmpc", "--condition", "1", "--plant", str(f)],
+                        capsys)
+        assert code == 2 and needle in err and len(err.splitlines()) == 1
 
 
-def test_bad_controller_option_exit_2(quadrotor_fmu: Path) -> None:
-    p = _cosim("run", "--controller", "mcmpc", "--condition", "1", "--preset", "nonsense",
-               "--plant", str(quadrotor_fmu))
-    assert p.returncode == 2 and "nonsense" in p.stderr and len(p.stderr.splitlines()) == 1
+def test_bad_controller_option_exit_2(quadrotor_fmu: Path,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
+    code, err = cli(["run", "--controller", "mcmpc", "--condition", "1", "--preset", "nonsense",
+                     "--plant", str(quadrotor_fmu)], capsys)
+    assert code == 2 and "nonsense" in err and len(err.splitlines()) == 1
 
 
-def test_table_with_seeds(quadrotor_fmu: Path, tmp_path: Path) -> None:
+def test_table_with_seeds(quadrotor_fmu: Path, tmp_path: Path, scheduler: str,
+                          capsys: pytest.CaptureFixture[str]) -> None:
     # deterministic baselines keep this fast; the layout is the same for every controller
     out = tmp_path / "table"
-    p = _cosim("table", "--conditions", "2,5", "--controllers", "lqr,ismc", "--duration", "0.1",
-               "--seeds", "2", "--plant", str(quadrotor_fmu), "--out", str(out))
-    assert p.returncode == 0, p.stderr
+    code, stdout, err = cli_out(["table", "--conditions", "2,5", "--controllers", "lqr,ismc",
+                                 "--duration", "0.1", "--seeds", "2", "--plant",
+                                 str(quadrotor_fmu), "--scheduler", scheduler, "--out", str(out)],
+                                capsys)
+    assert code == 0, err
     md = (out / "table.md").read_text()
     assert "| 2 | phi |" in md and "| 5 | phi |" in md and "LQR ISE" in md and "ISMC IAE" in md
     assert "± 0 " in md or "± 0 |" in md  # identical runs of a deterministic controller
@@ -96,7 +105,7 @@ def test_table_with_seeds(quadrotor_fmu: Path, tmp_path: Path) -> None:
     for c in (2, 5):
         assert (out / f"condition{c}.png").is_file()
     assert (out / "runs" / "c5-ismc-s1" / "run.json").is_file()
-    assert "Performance indices" in p.stdout
+    assert "Performance indices" in stdout
 
 
 def test_ctrl_c_writes_partial_result(quadrotor_fmu: Path, tmp_path: Path) -> None:
@@ -121,16 +130,17 @@ def test_ctrl_c_writes_partial_result(quadrotor_fmu: Path, tmp_path: Path) -> No
     assert (out / "result.csv").is_file()
 
 
-def test_table_resume_reuses_matching_runs(quadrotor_fmu: Path, tmp_path: Path) -> None:
+def test_table_resume_reuses_matching_runs(quadrotor_fmu: Path, tmp_path: Path, scheduler: str,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "t"
     base = ["table", "--conditions", "1", "--controllers", "lqr", "--plant", str(quadrotor_fmu),
-            "--out", str(out), "--resume"]
-    first = _cosim(*base, "--duration", "0.1")
-    assert first.returncode == 0 and "(0 reused)" in first.stdout, first.stderr
+            "--scheduler", scheduler, "--out", str(out), "--resume"]
+    code, first, err = cli_out([*base, "--duration", "0.1"], capsys)
+    assert code == 0 and "(0 reused)" in first, err
     saved = (out / "runs" / "c1-lqr-s0" / "run.json").read_text()
-    again = _cosim(*base, "--duration", "0.1")
-    assert again.returncode == 0 and "(1 reused)" in again.stdout
+    code, again, err = cli_out([*base, "--duration", "0.1"], capsys)
+    assert code == 0 and "(1 reused)" in again, err
     assert (out / "runs" / "c1-lqr-s0" / "run.json").read_text() == saved
-    assert again.stdout.split("wrote")[0] == first.stdout.split("wrote")[0]  # same table
-    longer = _cosim(*base, "--duration", "0.2")  # another configuration: run again
-    assert longer.returncode == 0 and "(0 reused)" in longer.stdout
+    assert again.split("wrote")[0] == first.split("wrote")[0]  # same table
+    code, longer, err = cli_out([*base, "--duration", "0.2"], capsys)  # another configuration
+    assert code == 0 and "(0 reused)" in longer, err
