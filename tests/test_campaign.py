@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import cli, cli_out
 
 from cosim.campaign.executor import (
     RUN_TASK,
@@ -394,30 +395,32 @@ def _cosim(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[s
 
 
 def test_cosim_campaign_command_and_cosim_run_with_noise_options(
-    quadrotor_fmu: Path, tmp_path: Path
+    quadrotor_fmu: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     spec = tmp_path / "grid.toml"
     spec.write_text(f'[campaign]\nconditions = [6]\ncontrollers = ["rmcmpc", "lqr"]\n'
                     f'seeds = [1]\nduration = 0.1\nplant = "{quadrotor_fmu}"\n'
                     '[controller]\nsamples = 32\nhorizon = 8\nnoise = "ar1"\nar_coeff = 0.5\n')
     out = tmp_path / "camp"
-    p = _cosim("campaign", str(spec), "--workers", "1", "--out", str(out))
-    assert p.returncode == 0, p.stderr
-    assert "Variant: nominal" in p.stdout and "LocalCluster of 1 worker" in p.stdout
+    code, stdout, err = cli_out(["campaign", str(spec), "--workers", "1", "--out", str(out)],
+                                capsys)
+    assert code == 0, err
+    assert "Variant: nominal" in stdout and "LocalCluster of 1 worker" in stdout
     for name in (SUMMARY_MD, SUMMARY_CSV, "runs.csv", "campaign.json"):
         assert (out / name).is_file()
     alone = tmp_path / "alone"
-    p = _cosim("run", "--controller", "rmcmpc", "--condition", "6", "--duration", "0.1",
-               "--seed", "1", "--samples", "32", "--horizon", "8", "--noise", "ar1",
-               "--ar-coeff", "0.5", "--plant", str(quadrotor_fmu), "--out", str(alone))
-    assert p.returncode == 0, p.stderr
+    code, err = cli(["run", "--controller", "rmcmpc", "--condition", "6", "--duration", "0.1",
+                     "--seed", "1", "--samples", "32", "--horizon", "8", "--noise", "ar1",
+                     "--ar-coeff", "0.5", "--plant", str(quadrotor_fmu), "--out", str(alone)],
+                    capsys)
+    assert code == 0, err
     there = out / "runs" / "c6-rmcmpc-s1"
     np.testing.assert_array_equal(_without_compute_time(there), _without_compute_time(alone))
     cfg = json.loads((there / RUN_JSON).read_text())["controller_config"]["config"]
     assert (cfg["noise"], cfg["ar_coeff"]) == ("ar1", 0.5)
     # started again: nothing to do
-    p = _cosim("campaign", str(spec), "--workers", "1", "--out", str(out))
-    assert p.returncode == 0 and "2 already done (skipped)" in p.stderr
+    code, err = cli(["campaign", str(spec), "--workers", "1", "--out", str(out)], capsys)
+    assert code == 0 and "2 already done (skipped)" in err
 
 
 def test_cosim_campaign_bad_file_is_one_line_exit_2(tmp_path: Path) -> None:

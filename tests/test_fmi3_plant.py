@@ -113,7 +113,7 @@ def test_closed_loop_equals_fmi2_with_start_values(
 
 
 def test_table_and_campaign_take_an_fmi3_plant(
-    fmus: dict[int, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    fmus: dict[int, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str], scheduler: str
 ) -> None:
     from cosim.campaign.grid import expand
     from cosim.campaign.run import run_campaign
@@ -121,7 +121,7 @@ def test_table_and_campaign_take_an_fmi3_plant(
     from cosim.experiment import run_spec
 
     tables = cli_per_build(fmus, tmp_path, ["table", "--conditions", "1", "--controllers", "lqr",
-                                            "--duration", "0.1"],
+                                            "--duration", "0.1", "--scheduler", scheduler],
                            lambda out: (out / "table.csv").read_text())
     capsys.readouterr()
     assert tables[3] == tables[2]
@@ -129,7 +129,7 @@ def test_table_and_campaign_take_an_fmi3_plant(
     doc = {"campaign": {"conditions": [2], "controllers": ["lqr"], "seeds": 1, "duration": 0.1,
                         "plant": str(fmus[3])}, "variations": {"J_scale": [2.0]}}  # fmt: skip
     campaign = parse_campaign(doc, "grid.toml")
-    result = run_campaign(campaign, tmp_path / "camp", workers=1, progress=False)
+    result = run_campaign(campaign, tmp_path / "camp", scheduler=scheduler, progress=False)
     assert len(result.records) == 1 and not result.failures
     (run,) = expand(campaign)
     alone = tmp_path / "alone"
