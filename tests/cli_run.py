@@ -3,6 +3,11 @@ and the check of a one-line refusal."""
 
 from __future__ import annotations
 
+import contextlib
+import io
+import subprocess
+from pathlib import Path
+
 import pytest
 
 from cosim.cli import main
@@ -36,3 +41,21 @@ def one_line(code: int, err: str, *needles: str) -> str:
     for needle in needles:
         assert needle in lines[0], lines[0]
     return lines[0]
+
+
+def run(args: list[str], cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    """``cosim ARGS`` in this process (in ``cwd``, if given) with what ``subprocess.run``
+    would return for it: exit status, stdout and stderr as text."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.ExitStack() as stack:
+        if cwd is not None:
+            stack.enter_context(contextlib.chdir(cwd))
+        stack.enter_context(contextlib.redirect_stdout(out))
+        stack.enter_context(contextlib.redirect_stderr(err))
+        try:
+            code = main(args)
+        except SystemExit as exc:
+            code = int(exc.code or 0) if not isinstance(exc.code, str) else 1
+            if isinstance(exc.code, str):
+                print(exc.code, file=err)
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())

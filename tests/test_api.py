@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cli_run
 import numpy as np
 import pytest
 
@@ -15,8 +16,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _cosim_run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "cosim.cli", "run", *args],
-                          capture_output=True, text=True, cwd=ROOT, timeout=600)
+    """``cosim run ARGS`` in this process (tests/cli_run.py), as subprocess.run reports it."""
+    return cli_run.run(["run", *args], cwd=ROOT)
 
 
 def _as_written(x: np.ndarray) -> np.ndarray:

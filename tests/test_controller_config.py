@@ -12,10 +12,10 @@ import hashlib
 import json
 import math
 import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
+import cli_run
 import numpy as np
 import pytest
 
@@ -397,8 +397,8 @@ def test_sampling_controllers_predict_with_the_configured_vehicle() -> None:
 
 
 def _cosim(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "cosim.cli", *args], capture_output=True,
-                          text=True, timeout=600)
+    """``cosim ARGS`` run in this process (tests/cli_run.py), as subprocess.run reports it."""
+    return cli_run.run(list(args))
 
 
 def test_cosim_run_records_the_file_options_gains_and_step(quadrotor_fmu: Path,
