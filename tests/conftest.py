@@ -9,6 +9,7 @@ import rmcmpc.vector_width  # noqa: F401  (first: it must run before numba is im
 import os
 import subprocess
 import sys
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -88,7 +89,9 @@ def pytest_runtest_setup(item: pytest.Item) -> None:
     while proc is not None and not needs <= ready:
         line = proc.stdout.readline()  # type: ignore[union-attr]
         if not line:  # it ended (or failed): the tests compile what is missing themselves
-            proc.wait()
+            if proc.wait():  # type: ignore[attr-defined]
+                warnings.warn(f"tests/warm_kernels.py failed (exit {proc.returncode}): the "
+                              "tests compile the kernels themselves", stacklevel=1)
             _WARM.pop("proc")
             break
         ready.add(line.strip())

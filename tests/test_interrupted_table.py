@@ -3,24 +3,12 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
 from pathlib import Path
-
-import pytest
 
 from cosim.campaign.executor import execute_runs
 from cosim.campaign.grid import CampaignRun
 from cosim.campaign.store import RunOutcome, run_status
 from cosim.experiment import RunSpec
-
-
-@pytest.fixture(scope="module")
-def scheduler() -> Iterator[str]:
-    from dask.distributed import LocalCluster
-
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=40, env={"NUMBA_NUM_THREADS": "1"}) as cluster:
-        yield cluster.scheduler_address
 
 
 def test_runs_finished_during_shutdown_are_counted(

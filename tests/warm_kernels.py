@@ -37,7 +37,7 @@ def warm(spec: str) -> None:
     from rmcmpc.rmcmpc import RMCMPC
 
     model, dtype = spec.split("-")
-    x = np.array([0.3, -0.2, 0.1, 0.0, 0.0, 0.0])
+    x = np.array([0.3, -0.2, 0.1, 0.0, 0.0, 0.0] + [0.0] * 3 * (model == "lagged9"))
     for cls, cfg_cls in ((MCMPC, MCMPCConfig), (RMCMPC, RMCMPCConfig)):
         c = cls(cfg_cls(samples=16, horizon=4, elite=2, model=model, dtype=dtype))
         c.reset(x)
