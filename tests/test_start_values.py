@@ -64,12 +64,12 @@ def test_run_start_given_twice_is_refused(quadrotor_fmu: Path, tmp_path: Path,
     one_line(code, err, "--start T_a: given twice")
 
 
-def test_table_start_reaches_every_run(quadrotor_fmu: Path, tmp_path: Path,
+def test_table_start_reaches_every_run(quadrotor_fmu: Path, tmp_path: Path, scheduler: str,
                                        capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "table"
     code, err = cli(["table", "--conditions", "1", "--controllers", "lqr,smc", "--duration",
                      "0.02", "--plant", str(quadrotor_fmu), "--start", "T_a=0.03",
-                     "--workers", "1", "--out", str(out)], capsys)
+                     "--scheduler", scheduler, "--out", str(out)], capsys)
     assert code == 0, err
     for ctrl in ("lqr", "smc"):
         run = json.loads((out / "runs" / f"c1-{ctrl}-s0" / "run.json").read_text())
