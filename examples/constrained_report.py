@@ -29,8 +29,11 @@ U_MAX = 0.2  # [N m] per axis
 ANGLE_MAX = math.radians(45.0)  # [rad]
 CONTROLLERS = ("rmcmpc", "mcmpc", "lqr", "smc", "ismc")
 LABELS = {"rmcmpc": "RMCMPC", "mcmpc": "MCMPC", "lqr": "LQR", "smc": "SMC", "ismc": "ISMC"}
-FAMILIES = {"regulation (conditions 1-4: from (40, -30, 20) deg to zero)": (1, 2, 3, 4),
-            "tracking (conditions 5-8: sinusoidal targets from zero)": (5, 6, 7, 8)}
+FAMILIES = {"regulation (conditions 1-4: from (40, -30, 20) deg to zero), first 3 s":
+            ((1, 2, 3, 4), 3.0),
+            "tracking (conditions 5-8: sinusoidal targets from zero), first 10 s":
+            ((5, 6, 7, 8), 10.0)}
+"""Title -> (conditions, the time shown [s]): the bounds act in the transients."""
 DISTURBANCE = {1: "none", 2: "constant", 3: "periodic", 4: "square",
                5: "none", 6: "constant", 7: "periodic", 8: "square"}
 
@@ -142,10 +145,10 @@ def campaign_table(campaign_dir: Path) -> str:
     return "\n".join(lines)
 
 
-def family_figure(con: dict, unc: dict, conditions: tuple[int, ...], title: str,
-                  path: Path) -> None:
-    """phi and u_x over time per condition: RMCMPC, MCMPC and ISMC, bounded (solid) beside
-    unbounded (dashed)."""
+def family_figure(con: dict, unc: dict, conditions: tuple[int, ...], t_max: float,
+                  title: str, path: Path) -> None:
+    """phi and u_x over the first ``t_max`` [s] per condition: RMCMPC, MCMPC and ISMC,
+    bounded (solid) beside unbounded (dashed)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -156,11 +159,11 @@ def family_figure(con: dict, unc: dict, conditions: tuple[int, ...], title: str,
                              sharex=True, squeeze=False)
     for row, c in enumerate(conditions):
         for ctrl, colour in colours.items():
-            for runs, style, tag in ((con, "-", "bounded"), (unc, "--", "free")):
+            for runs, style, tag in ((unc, "--", "free"), (con, "-", "bounded")):
                 run = runs.get((c, ctrl))
                 if run is None:
                     continue
-                k = run.n_steps
+                k = int(np.searchsorted(run.t[:run.n_steps], t_max))
                 axes[row, 0].plot(run.t[:k], np.degrees(run.outputs[:k, 0]), style,
                                   color=colour, lw=0.9, label=f"{LABELS[ctrl]} {tag}")
                 axes[row, 1].plot(run.t[:k], run.command[:k, 0], style, color=colour, lw=0.7)
@@ -200,9 +203,9 @@ def main() -> None:
         print(campaign_table(args.campaign) + "\n")
     if args.figures is not None:
         args.figures.mkdir(parents=True, exist_ok=True)
-        for i, (title, conds) in enumerate(FAMILIES.items()):
+        for i, (title, (conds, t_max)) in enumerate(FAMILIES.items()):
             name = ("constrained-regulation.png", "constrained-tracking.png")[i]
-            family_figure(con, unc, conds, title, args.figures / name)
+            family_figure(con, unc, conds, t_max, title, args.figures / name)
             print(f"wrote {args.figures / name}")
 
 
