@@ -129,7 +129,8 @@ def _option_type(opt: Option) -> Callable[[str], object]:
                 value = int(text)
             elif opt.kind in ("float", "nonneg", "interval", "optional"):
                 value = float(text)
-            elif opt.kind in ("bounds3", "positive3") or (opt.kind == "gain" and text != AUTO):
+            elif (opt.kind in ("bounds3", "positive3", "nonneg3")
+                  or (opt.kind == "gain" and text != AUTO)):
                 parts = [float(x) for x in text.split(",")]
                 value = parts[0] if len(parts) == 1 else parts
         except ValueError:

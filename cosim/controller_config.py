@@ -21,6 +21,9 @@ A controller file::
                                #   disturbance_bound margin
     [constraints]              # u_min u_max (every controller), angle_max rate_max
                                #   penalty (MCMPC/RMCMPC); an absent key: none
+    [position]                 # cosim fly's outer loops: dt lag samples horizon sigma
+                               #   Q_p Q_v R S_p Q_s R_s Q_lqr R_lqr tilt_max ... (flags
+                               #   --position-KEY)
     [identification]           # free-form scalars (provenance), recorded, never used
 
 Precedence: command-line flags (or a campaign's ``[controller]`` keys) over
@@ -57,13 +60,15 @@ from rmcmpc.baselines.common import check_sliding_matrix, lqr_q_default, lqr_r_d
 from rmcmpc.baselines.smc import SWITCHING_MARGIN
 from rmcmpc.config import DTYPES, PRESETS, RMCMPCConfig
 from rmcmpc.models import MODELS, QuadrotorParams
+from rmcmpc.position.config import PositionConfig
+from rmcmpc.position.mixer import Mixer
 from rmcmpc.sampling import NOISE_KINDS
 from rmcmpc.validate import ConfigError, Matrix
 
 __all__ = ["ALL", "AUTO", "FLAGS", "TABLES", "BaselineTable", "ConfigError", "ConstraintTable",
-           "ControllerConfig", "ModelTable", "Option", "SamplingTable", "WeightTable", "accepted",
-           "build_config", "check_period", "constraint_warnings", "load_controller_config", "nest",
-           "options", "read_controller_file"]
+           "ControllerConfig", "ModelTable", "Option", "PositionTable", "SamplingTable",
+           "WeightTable", "accepted", "build_config", "check_period", "constraint_warnings",
+           "load_controller_config", "nest", "options", "read_controller_file"]
 
 #: The preset used when no layer names one (sigma = 0.01 N m, 3 iterations).
 DEFAULT_PRESET = "paper-fit"
@@ -73,6 +78,9 @@ AUTO = "auto"
 SAMPLING = frozenset({"rmcmpc", "mcmpc"})
 SWITCHING = frozenset({"smc", "ismc"})
 ALL = SAMPLING | {"lqr"} | SWITCHING
+#: The outer loops of ``cosim fly``, as ``used_by`` names them (``outer-`` + the name).
+OUTER_SAMPLING = frozenset({"outer-rmcmpc", "outer-mcmpc"})
+OUTER_ALL = OUTER_SAMPLING | {"outer-lqr"}
 
 _PAPER = RMCMPCConfig()
 _P = QuadrotorParams()
@@ -98,7 +106,7 @@ class Option:
     ``nonneg``, ``int``, ``choice``, ``interval`` (in (-1, 1)), ``matrix``,
     ``gain`` (``"auto"``, a number or 3), ``optional`` (absent, or a positive
     number), ``bounds3`` (absent, or a number or 3) or ``positive3`` (absent, or a
-    positive number or 3); ``used_by``: the controllers
+    positive number or 3), ``nonneg3`` (a number >= 0 or 3); ``used_by``: the controllers
     that use it; ``default``: Table 2's value.
     """
 
@@ -136,6 +144,11 @@ class Option:
             return v.finite_vector3(label, value, unit)
         if self.kind == "positive3":
             return v.positive_vector3(label, value, unit)
+        if self.kind == "nonneg3":
+            vec = v.finite_vector3(label, value, unit)
+            if min(vec) < 0:
+                v.fail(label, f"must be >= 0 on every axis [{unit}]", value)
+            return vec
         if self.kind == "nonneg":
             return v.nonnegative_float(label, value, unit)
         if self.kind == "int":
@@ -291,9 +304,91 @@ class ConstraintTable(_Table):
                               "so it needs angle_max or rate_max")
 
 
+_POS = PositionConfig()
+_MIX = Mixer()
+
+
+def _popt(default: Any, help: str, unit: str = "", *, kind: str,
+          used_by: frozenset[str] = OUTER_ALL) -> Any:
+    """A ``[position]`` option: its flat name (and flag) carries the ``position_`` prefix."""
+    return _opt(default, help, unit, kind=kind, used_by=used_by, flag="")
+
+
+@dataclass(frozen=True)
+class PositionTable(_Table):
+    """``[position]``: the outer (position) loops of ``cosim fly`` and the vehicle's
+    allocation as they see it (docs/flying.md). Flat names and flags: ``position_`` +
+    key (``--position-samples``)."""
+
+    table_name = "position"
+    dt: float = _popt(_POS.dt, "outer period (a multiple of dt)", "s", kind="float")
+    lag: float = _popt(_POS.lag, "attitude-loop time constant in the translational model "
+                       "(0: double integrator)", "s", kind="nonneg")
+    mass: float = _popt(_POS.mass, "vehicle mass", "kg", kind="float")
+    tilt_max: float = _popt(_POS.tilt_max, "largest tilt the thrust mapping asks for "
+                            "(below pi/2)", "rad", kind="float")
+    arm: float = _popt(_MIX.arm, "rotor arm L of the + layout", "m", kind="float")
+    k_yaw: float = _popt(_MIX.k_yaw, "yaw moment per newton of rotor thrust", "m",
+                         kind="float")
+    f_max: float = _popt(_MIX.f_max, "largest rotor thrust (commands are clipped to "
+                         "[0, f_max])", "N", kind="float")
+    horizon: int = _popt(_POS.horizon, "H of the outer MCMPC/RMCMPC", "steps", kind="int",
+                         used_by=OUTER_SAMPLING)
+    samples: int = _popt(_POS.samples, "P of the outer MCMPC/RMCMPC", kind="int",
+                         used_by=OUTER_SAMPLING)
+    elite: int = _popt(_POS.elite, "P* of the outer MCMPC/RMCMPC (<= samples)", kind="int",
+                       used_by=OUTER_SAMPLING)
+    iterations: int = _popt(_POS.iterations, "I, sampling passes per outer step", kind="int",
+                            used_by=OUTER_SAMPLING)
+    sigma: float = _popt(_POS.sigma, "sampling standard deviation of the acceleration",
+                         "m/s^2", kind="float", used_by=OUTER_SAMPLING)
+    Q_p: Any = _popt(_POS.Q_p, "position-error weight, a number or 3", "1/m^2",
+                     kind="nonneg3", used_by=OUTER_SAMPLING)
+    Q_v: Any = _popt(_POS.Q_v, "velocity-error weight, a number or 3", "s^2/m^2",
+                     kind="nonneg3", used_by=OUTER_SAMPLING)
+    R: Any = _popt(_POS.R, "input (acceleration) weight, a positive number or 3", "s^4/m^2",
+                   kind="positive3", used_by=OUTER_SAMPLING)
+    a_max: Any = _popt(_POS.a_max, "bound of |a_des| per axis, a number or 3", "m/s^2",
+                       kind="positive3", used_by=OUTER_SAMPLING)
+    S_p: Any = _popt(_POS.S_p, "sliding surface s = S_p e_p + e_v of RMCMPC, a number or 3",
+                     "1/s", kind="positive3", used_by=frozenset({"outer-rmcmpc"}))
+    Q_s: Any = _popt(_POS.Q_s, "sliding-variable weight of RMCMPC, a number or 3",
+                     "s^2/m^2", kind="nonneg3", used_by=frozenset({"outer-rmcmpc"}))
+    R_s: Any = _popt(_POS.R_s, "sliding-input weight of RMCMPC, a positive number or 3",
+                     "s^4/m^2", kind="positive3", used_by=frozenset({"outer-rmcmpc"}))
+    Q_lqr: Any = _popt(_POS.Q_lqr, "LQR weights of (integral, position, velocity) error; "
+                       "integral 0: no integrator", kind="nonneg3",
+                       used_by=frozenset({"outer-lqr"}))
+    R_lqr: float = _popt(_POS.R_lqr, "LQR input weight", "s^4/m^2", kind="float",
+                         used_by=frozenset({"outer-lqr"}))
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.tilt_max >= math.pi / 2:
+            raise ConfigError(f"[position] tilt_max: must be below pi/2 rad, got "
+                              f"{self.tilt_max!r}")
+        if self.elite > self.samples:
+            raise ConfigError(f"[position] elite: P* = {self.elite} must not exceed samples "
+                              f"P = {self.samples}")
+        if self.Q_lqr[1] <= 0:
+            raise ConfigError(f"[position] Q_lqr: the position weight (second entry) must be "
+                              f"positive, got {list(self.Q_lqr)!r}")
+
+    def outer_config(self, seed: int = 0) -> PositionConfig:
+        """The :class:`rmcmpc.position.config.PositionConfig` of this table and ``seed``."""
+        keys = {f.name for f in dataclasses.fields(PositionConfig)}
+        return PositionConfig(seed=seed, **{f.name: getattr(self, f.name)
+                                            for f in dataclasses.fields(self)
+                                            if f.name in keys})
+
+    def mixer(self) -> Mixer:
+        """The :class:`rmcmpc.position.mixer.Mixer` of this table."""
+        return Mixer(arm=self.arm, k_yaw=self.k_yaw, f_max=self.f_max)
+
+
 _TABLE_TYPES: Mapping[str, type[_Table]] = MappingProxyType({
     "model": ModelTable, "sampling": SamplingTable, "weights": WeightTable,
-    "baselines": BaselineTable, "constraints": ConstraintTable})
+    "baselines": BaselineTable, "constraints": ConstraintTable, "position": PositionTable})
 #: Tables of the controller file, in the order they are written.
 TABLES = (*_TABLE_TYPES, "identification")
 
@@ -318,6 +413,7 @@ class ControllerConfig:
     weights: WeightTable = field(default_factory=WeightTable)
     baselines: BaselineTable = field(default_factory=BaselineTable)
     constraints: ConstraintTable = field(default_factory=ConstraintTable)
+    position: PositionTable = field(default_factory=PositionTable)
     identification: tuple[tuple[str, Scalar], ...] = field(default=(), compare=False)
     file: str | None = field(default=None, compare=False)
     file_sha256: str | None = field(default=None, compare=False)
@@ -416,7 +512,8 @@ def _field(name: str, cls: type = ControllerConfig) -> dataclasses.Field:
 
 def _option(table: str, f: dataclasses.Field) -> Option:
     md = f.metadata
-    return Option(table=table, key=f.name, flag=md["flag"] or f.name, kind=md["kind"],
+    flag = f"position_{f.name}" if table == "position" else md["flag"] or f.name
+    return Option(table=table, key=f.name, flag=flag, kind=md["kind"],
                   default=f.default, help=md["help"], unit=md["unit"], used_by=md["used_by"],
                   choices=md["choices"], shape=md["shape"], definite=md["definite"])
 

@@ -206,7 +206,7 @@ def _parse_settings(table: Mapping[str, object], src: str) -> tuple[Setting, ...
     for name, raw in _flat_settings(table, src).items():
         opt = FLAGS[name]
         axis = isinstance(raw, list) and opt.kind not in ("matrix", "gain", "bounds3",
-                                                          "positive3")
+                                                          "positive3", "nonneg3")
         values = list(raw) if axis else [raw]  # type: ignore[call-overload]
         where = f"[controller] {name}"
         if not values:

@@ -16,6 +16,7 @@ step from the held thrust vector and the measured body z axis.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -67,6 +68,7 @@ class Cascade:
         self.F = 0.0
         self.tau = np.zeros(3)
         self.rotors = np.zeros(4)
+        self.outer_time = 0.0  # [s] the outer loop's share of the last step (0: not run)
 
     @property
     def dt(self) -> float:
@@ -91,15 +93,19 @@ class Cascade:
         self._k = 0
 
     def step(self, t: float, x: np.ndarray) -> np.ndarray:
-        """The rotor commands (4,) [N] at time ``t`` [s] from the measured state ``x``."""
+        """The rotor commands (4,) [N] at time ``t`` [s] from the measured state ``x``
+        (``outer_time`` [s]: what the outer loop and thrust mapping took of it)."""
         if self._k < 0:
             raise ControllerError("cascade: call reset() before step()")
         x = self._measure(x)
+        self.outer_time = 0.0
         if self._k % self.every == 0:
+            t0 = time.perf_counter()
             self.a_des = self.outer.step(t, x[:6])
             psi_d = float(self._yaw(t))
             _, phi_d, theta_d, self._f = self.thrust(self.a_des, psi_d, x[6:9])
             self.held.set(phi_d, theta_d, psi_d)
+            self.outer_time = time.perf_counter() - t0
         self.F = min(max(self.outer.config.mass * float(self._f @ body_z(*x[6:9])), 0.0),
                      self.thrust.thrust_max)
         self.tau = np.asarray(self.attitude.step(t, x[6:]), dtype=float)

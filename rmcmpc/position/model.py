@@ -66,6 +66,13 @@ class TranslationModel:
         return self.A @ z + self.B @ np.asarray(u, dtype=float).reshape(1, 3)
 
     def predict(self, z: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Positions and velocities at steps 1..H from z (n, 3) with inputs U (..., H, 3):
-        two arrays (..., H, 3) [m, m/s]."""
-        return self.F_p @ z + self.G_p @ U, self.F_v @ z + self.G_v @ U
+        """Positions and velocities at steps 1..H from z (n, 3) with inputs U (H, 3) or,
+        for P samples at once, (H, P, 3): two arrays of U's shape [m, m/s]. One matrix
+        product per sample (numpy's stacked matmul, a small product each: a BLAS call on the
+        whole (H, P 3) matrix is threaded and, next to other work, many times slower)."""
+        if U.ndim == 2:
+            return self.F_p @ z + self.G_p @ U, self.F_v @ z + self.G_v @ U
+        Ut = U.transpose(1, 0, 2)  # (P, H, 3), a view
+        p = (self.G_p @ Ut).transpose(1, 0, 2) + (self.F_p @ z)[:, None, :]
+        v = (self.G_v @ Ut).transpose(1, 0, 2) + (self.F_v @ z)[:, None, :]
+        return p, v

@@ -143,6 +143,12 @@ class PositionController(ABC):
         return u
 
 
+def _weighed(e: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """sum over steps and axes of w_a e^2 for e (H, P, 3) (overwritten) and w (3,): (P,)."""
+    e *= e
+    return (e @ w).sum(axis=0)
+
+
 class _Phase:
     """One sampling phase: its warm-start mean (H, 3) and the elite update."""
 
@@ -162,10 +168,12 @@ class _Phase:
         mean. Returns U* (H, 3), also the new (unshifted) mean."""
         c = self.c
         mean = self.mean
+        lo3, hi3 = lo[:, None, :] if lo.ndim == 2 else lo, hi[:, None, :] if hi.ndim == 2 else hi
         for it in range(c.iterations):
             rng = np.random.default_rng((c.seed, step, it, self.phase))
-            U = mean + c.sigma * rng.standard_normal((c.samples, c.horizon, 3))
-            U = np.minimum(np.maximum(U, lo), hi)
+            eps = rng.standard_normal((c.horizon, c.samples, 3), dtype=np.float32)
+            U = mean[:, None, :] + c.sigma * eps  # (H, P, 3), float64
+            np.clip(U, lo3, hi3, out=U)
             J = cost(U)
             J = np.where(np.isfinite(J), J, np.inf)
             idx = np.argpartition(J, c.elite - 1)[: c.elite]
@@ -174,7 +182,7 @@ class _Phase:
                 raise ControllerError(f"phase {self.phase}: non-finite costs at step {step}")
             lam = float(Je.sum())
             w = np.exp(-(Je - Je.min()) / lam) if lam > 0 else np.ones(c.elite)
-            mean = np.tensordot(w / w.sum(), U[idx], axes=1)
+            mean = np.tensordot(U[:, idx, :], w / w.sum(), axes=([1], [0]))
             self.lam, self.elite_costs = lam, np.sort(Je)
         self.mean = mean
         return mean
@@ -204,10 +212,13 @@ class PositionMCMPC(PositionController):
                        ) -> Callable[[np.ndarray], np.ndarray]:
         m, Qp, Qv, R = self.model, self._Qp, self._Qv, self._R
 
-        def cost(U: np.ndarray) -> np.ndarray:
+        rp3, rv3 = rp[:, None, :], rv[:, None, :]
+
+        def cost(U: np.ndarray) -> np.ndarray:  # U (H, P, 3) -> J (P,)
             p, vel = m.predict(z, U)
-            return ((Qp * (p - rp) ** 2).sum(axis=(1, 2)) + (Qv * (vel - rv) ** 2).sum(axis=(1, 2))
-                    + (R * U ** 2).sum(axis=(1, 2)))
+            p -= rp3
+            vel -= rv3
+            return _weighed(p, Qp) + _weighed(vel, Qv) + _weighed(U.copy(), R)
 
         return cost
 
@@ -259,11 +270,16 @@ class PositionRMCMPC(PositionMCMPC):
         p_n, v_n = self.model.predict(self._z_n, U_n)
         m, Sp, Qs, Rs = self.model, self._Sp, self._Qs, self._Rs
 
-        def cost(U_s: np.ndarray) -> np.ndarray:
+        p_n3, v_n3, U_n3 = p_n[:, None, :], v_n[:, None, :], U_n[:, None, :]
+
+        def cost(U_s: np.ndarray) -> np.ndarray:  # U_s (H, P, 3) -> J_s (P,)
             # 4.-5. rolled out from the measured state with U_n* + U_s; the sliding variable
-            p, vel = m.predict(z, U_n + U_s)
-            s = Sp * (p - p_n) + (vel - v_n)
-            return (Qs * s ** 2).sum(axis=(1, 2)) + (Rs * U_s ** 2).sum(axis=(1, 2))
+            p, vel = m.predict(z, U_n3 + U_s)
+            p -= p_n3
+            p *= Sp
+            p += vel
+            p -= v_n3  # s = S_p (p - p_n) + (v - v_n)
+            return _weighed(p, Qs) + _weighed(U_s.copy(), Rs)
 
         # 6. the sliding phase within the box left by the nominal plan
         U_s = self._sliding.optimise(k, cost, self._lo - U_n, self._hi - U_n)
