@@ -1,5 +1,6 @@
 """The ``cosim`` command line: ``run``, ``table``, ``campaign``, ``config``, ``build-plant``,
-``inspect``, ``identify``, ``export-controller`` and ``export-system``.
+``inspect``, ``identify``, ``export-controller``, ``export-system``, ``fly`` and
+``fly-table``.
 
 The arguments are parsed by :func:`cosim.cli_parser.build_parser`; this module holds the
 commands and :func:`main`.
@@ -545,10 +546,30 @@ def _check_controller_map_use(names: list[str], controller_map: Path | None) -> 
                          "(--controller fmu:PATH.fmu) only")
 
 
+def cmd_fly(args: argparse.Namespace) -> int:
+    """``cosim fly``: see :func:`cosim.flight.commands.fly_command`."""
+    from cosim.flight.commands import FlightUsageError, fly_command
+
+    try:
+        return fly_command(args)
+    except FlightUsageError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def cmd_fly_table(args: argparse.Namespace) -> int:
+    """``cosim fly-table``: see :func:`cosim.flight.commands.fly_table_command`."""
+    from cosim.flight.commands import FlightUsageError, fly_table_command
+
+    try:
+        return fly_table_command(args)
+    except FlightUsageError as exc:
+        raise UsageError(str(exc)) from None
+
+
 COMMANDS = {"run": cmd_run, "table": cmd_table, "build-plant": cmd_build_plant,
             "inspect": cmd_inspect, "campaign": cmd_campaign, "config": cmd_config,
             "export-controller": cmd_export_controller, "export-system": cmd_export_system,
-            "identify": cmd_identify}
+            "identify": cmd_identify, "fly": cmd_fly, "fly-table": cmd_fly_table}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -262,6 +262,74 @@ def _add_export_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, type=Path, metavar="FILE.ssp")
 
 
+def _name_list(kind: str, known: tuple[str, ...]) -> Callable[[str], list[str]]:
+    """An argparse type: a comma-separated list of names of ``known`` (``kind``: what they
+    are), unique, in the order given."""
+
+    def parse(text: str) -> list[str]:
+        names = [s.strip() for s in text.split(",") if s.strip()]
+        for n in names:
+            if n not in known:
+                raise argparse.ArgumentTypeError(f"unknown {kind} {n!r}; choose from "
+                                                 f"{', '.join(known)}")
+        if not names:
+            raise argparse.ArgumentTypeError(f"no {kind} given")
+        return list(dict.fromkeys(names))
+
+    return parse
+
+
+def _add_flight_parsers(sub: argparse._SubParsersAction) -> None:
+    """``cosim fly`` and ``cosim fly-table`` (docs/flying.md)."""
+    from cosim.flight.scenarios import MOMENT_DISTURBANCES, SCENARIOS
+    from rmcmpc.position.outer import OUTER_LOOPS
+
+    outers, attitude = tuple(OUTER_LOOPS), controller_names()
+
+    def common(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--attitude-controller", choices=attitude, default="rmcmpc",
+                       help="the attitude controller under the outer loop (default rmcmpc)")
+        p.add_argument("--moment-disturbance", choices=tuple(MOMENT_DISTURBANCES),
+                       default="none", help="add the attitude experiment's disturbance moment "
+                       "(0.05 N m per axis, method.md section 5; default none)")
+        p.add_argument("--duration", type=_positive_float, default=30.0, metavar="S",
+                       help="simulated time [s] (default 30)")
+        _add_controller_options(p)
+        p.add_argument("--plant", type=_fmu_file, default=None, metavar="FILE.fmu",
+                       help="whole-vehicle FMU (default: the project's QuadrotorFull, built "
+                            "on first use)")
+        p.add_argument("--plant-map", type=Path, default=None, metavar="MAP.toml",
+                       help="vehicle map of a third-party whole-vehicle FMU (docs/plants.md)")
+
+    fly = sub.add_parser("fly", help="one flight of the whole vehicle: position control over "
+                         "an attitude controller; result.csv, run.json, path.png, position.png")
+    fly.add_argument("--scenario", required=True, choices=tuple(SCENARIOS))
+    fly.add_argument("--controller", required=True, choices=outers,
+                     help="the outer (position) loop")
+    fly.add_argument("--seed", type=_seed, default=0, metavar="K", help="random seed (default 0)")
+    common(fly)
+    fly.add_argument("--out", type=Path, default=None, metavar="DIR",
+                     help="output folder (default results/fly-<scenario>-<controller>)")
+
+    table = sub.add_parser("fly-table", help="flights: scenarios x outer loops (x seeds) as "
+                           "Dask runs; table.md, table.csv")
+    table.add_argument("--scenarios", type=_name_list("scenario", tuple(SCENARIOS)),
+                       default=list(SCENARIOS), metavar="LIST",
+                       help=f"comma-separated (default {','.join(SCENARIOS)})")
+    table.add_argument("--controllers", type=_name_list("outer loop", outers),
+                       default=list(outers), metavar="LIST",
+                       help=f"outer loops, comma-separated (default {','.join(outers)})")
+    table.add_argument("--seeds", type=_positive_int, default=1, metavar="N",
+                       help="number of seeds per cell: seed, seed+1, ... (default 1)")
+    table.add_argument("--seed", type=_seed, default=0, metavar="K", help="base seed (default 0)")
+    common(table)
+    _add_cluster_options(table)
+    table.add_argument("--out", type=Path, default=Path("results/fly-table"), metavar="DIR",
+                       help="output folder (default results/fly-table)")
+    table.add_argument("--resume", action="store_true",
+                       help="reuse flights already saved under DIR/runs with the same settings")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``cosim`` command."""
     parser = _Parser(prog="cosim", description="RMCMPC quadrotor attitude control in FMI "
@@ -331,6 +399,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_export_parsers(sub)
     _add_identify_parser(sub)
+    _add_flight_parsers(sub)
 
     build = sub.add_parser("build-plant", help="build the quadrotor plant FMU")
     build.add_argument("--out", type=Path, default=None, metavar="DIR",

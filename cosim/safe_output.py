@@ -35,7 +35,7 @@ from pathlib import Path
 from types import FrameType
 
 LOCK_SUFFIX = ".cosim-lock"
-RUN_FILES = frozenset({"result.csv", "run.json", "attitude.png"})
+RUN_FILES = frozenset({"result.csv", "run.json", "attitude.png", "path.png", "position.png"})
 """The files a finished ``cosim run`` folder holds (run.json always)."""
 STAGING_PREFIX = ".tmp-"
 STOP_SIGNALS = tuple(s for s in (getattr(signal, n, None) for n in ("SIGINT", "SIGTERM",
@@ -104,8 +104,9 @@ def exclusive(out: Path, option: str = "--out", *, inside: bool = False) -> Iter
 
 
 def is_run_folder(folder: Path) -> bool:
-    """True when ``folder`` holds a ``cosim run`` result and nothing else (run.json of
-    format cosim-run/1, plus result.csv and attitude.png if written)."""
+    """True when ``folder`` holds a ``cosim run`` or ``cosim fly`` result and nothing else
+    (run.json of format cosim-run/1 or cosim-flight/1, plus result.csv and the figures if
+    written)."""
     try:
         names = {p.name for p in folder.iterdir()}
         if "run.json" not in names or not names <= RUN_FILES:
@@ -113,7 +114,7 @@ def is_run_folder(folder: Path) -> bool:
         doc = json.loads((folder / "run.json").read_text())
     except (OSError, ValueError):
         return False
-    return isinstance(doc, dict) and doc.get("format") == "cosim-run/1"
+    return isinstance(doc, dict) and doc.get("format") in ("cosim-run/1", "cosim-flight/1")
 
 
 def check_run_folder(out: Path, option: str = "--out") -> None:

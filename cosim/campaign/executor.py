@@ -32,10 +32,10 @@ from cosim.campaign.store import (
     execute_run,
     finished_on_disk,
     foreign_entry,
-    load_record,
     record_failure,
     remove_half_written,
     run_status,
+    spec_record,
 )
 from cosim.results import RunRecord
 from cosim.safe_output import protected, stop_signal
@@ -219,7 +219,7 @@ def refuse_foreign_entries(runs: Sequence[CampaignRun], root: Path) -> None:
 def _load_done(run_dir: Path, run: CampaignRun) -> RunRecord:
     """The record of a done run folder; a damaged run.json is :class:`CampaignError`."""
     try:
-        return load_record(run_dir, run.spec.condition)
+        return spec_record(run_dir, run.spec)
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
         raise CampaignError(f"{run_dir / 'run.json'}: cannot be read ({type(exc).__name__}: "
                             f"{str(exc)[:100]}); fix it or move the folder away (it is left "

@@ -90,7 +90,8 @@ def _publish(tmp: Path, final: Path) -> None:
     swap_in(tmp, final, aside)
 
 
-RUN_FOLDER_FILES = frozenset({RESULT_CSV, RUN_JSON, SPEC_JSON, FAILED_JSON, "attitude.png"})
+RUN_FOLDER_FILES = frozenset({RESULT_CSV, RUN_JSON, SPEC_JSON, FAILED_JSON, "attitude.png",
+                              "path.png", "position.png"})
 """What a run folder may hold; anything else makes it foreign."""
 
 
@@ -145,7 +146,7 @@ def execute_run(run: CampaignRun, runs_dir: str, numba_threads: int | None = Non
     tmp.mkdir()
     made = False
     try:
-        record = run_one(dataclasses.replace(run.spec, out_dir=str(tmp)))
+        record = _make(dataclasses.replace(run.spec, out_dir=str(tmp)))
         if record.interrupted:
             raise RuntimeError(record.error or "interrupted")
         write_json(tmp / SPEC_JSON, spec_document(run))
@@ -163,6 +164,20 @@ def execute_run(run: CampaignRun, runs_dir: str, numba_threads: int | None = Non
         with contextlib.suppress(OSError, CampaignError):  # a folder in the way: see outcome
             record_failure(run, root, message, traceback.format_exc())
         return RunOutcome(run.run_id, None, message, variant=run.variant)
+
+
+def _make(spec: Any) -> Any:
+    """Make the run of ``spec``: a :class:`cosim.experiment.RunSpec`, or a spec with its own
+    ``run_one()`` (a flight, :class:`cosim.flight.table.FlightSpec`); its record."""
+    own = getattr(spec, "run_one", None)
+    return own() if callable(own) else run_one(spec)
+
+
+def spec_record(run_dir: Path, spec: Any) -> Any:
+    """The record of the finished run folder ``run_dir`` made from ``spec``: a
+    :class:`RunRecord`, or what a spec with its own ``load_record(run_dir)`` reads."""
+    own = getattr(spec, "load_record", None)
+    return own(run_dir) if callable(own) else load_record(run_dir, spec.condition)
 
 
 def record_failure(run: CampaignRun, runs_dir: Path, message: str, trace: str = "") -> None:
@@ -243,6 +258,8 @@ def check_existing(run: CampaignRun, run_dir: Path) -> None:
             doc.pop(loose, None)
         for key in ("file", "file_sha256", "identification"):  # provenance, not options
             doc.get("options", {}).pop(key, None)
+        if "scenario" not in doc:  # an attitude run: the [position] table does not enter it
+            doc.get("options", {}).pop("position", None)
     old, new = _leaves(old), _leaves(new)
     if old != new:
         diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
@@ -270,7 +287,7 @@ def finished_on_disk(run: CampaignRun, run_dir: Path, since: float) -> RunOutcom
         if run_status(run_dir) != "done" or (run_dir / RUN_JSON).stat().st_mtime < since:
             return None
         check_existing(run, run_dir)
-        return RunOutcome(run.run_id, load_record(run_dir, run.spec.condition),
+        return RunOutcome(run.run_id, spec_record(run_dir, run.spec),
                           variant=run.variant)
     except (CampaignError, OSError, ValueError, KeyError, TypeError):
         return None
