@@ -281,7 +281,7 @@ def _name_list(kind: str, known: tuple[str, ...]) -> Callable[[str], list[str]]:
 
 def _add_flight_parsers(sub: argparse._SubParsersAction) -> None:
     """``cosim fly`` and ``cosim fly-table`` (docs/flying.md)."""
-    from cosim.flight.scenarios import MOMENT_DISTURBANCES, SCENARIOS
+    from cosim.flight.scenarios import MOMENT_DISTURBANCES, SCENARIOS, TABLE_SCENARIOS
     from rmcmpc.position.outer import OUTER_LOOPS
 
     outers, attitude = tuple(OUTER_LOOPS), controller_names()
@@ -314,8 +314,8 @@ def _add_flight_parsers(sub: argparse._SubParsersAction) -> None:
     table = sub.add_parser("fly-table", help="flights: scenarios x outer loops (x seeds) as "
                            "Dask runs; table.md, table.csv")
     table.add_argument("--scenarios", type=_name_list("scenario", tuple(SCENARIOS)),
-                       default=list(SCENARIOS), metavar="LIST",
-                       help=f"comma-separated (default {','.join(SCENARIOS)})")
+                       default=list(TABLE_SCENARIOS), metavar="LIST",
+                       help=f"comma-separated (default {','.join(TABLE_SCENARIOS)})")
     table.add_argument("--controllers", type=_name_list("outer loop", outers),
                        default=list(outers), metavar="LIST",
                        help=f"outer loops, comma-separated (default {','.join(outers)})")

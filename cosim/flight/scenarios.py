@@ -12,6 +12,8 @@ position reference (position [m] and velocity [m/s], world frame, z up), a wind 
   (0.63 m/s), counter-clockwise from (1, 0, 1), where the vehicle starts at rest.
 * ``gust``: hold (0, 0, 1) m, the start there, in gusts of (0.8, -0.5, 0.3) N that blow
   for 2 s and stop for 2 s (a square wave of period 4 s, the first gust at t = 0).
+* ``hover``: hold (0, 0, 1) m in still air, the start there (the check that a cascade
+  holds a hover it starts in).
 
 ``moment``: the attitude experiment's disturbance moment (method.md section 5:
 ``none``, ``constant``, ``periodic`` or ``square``, 0.05 N m per axis) added to any
@@ -76,13 +78,14 @@ class Scenario:
     def start(self) -> tuple[float, float, float]:
         """The start position [m]."""
         return {"hover-wind": HOVER_START, "waypoints": HOVER_POINT,
-                "circle": (CIRCLE_RADIUS, 0.0, CIRCLE_HEIGHT), "gust": HOVER_POINT}[self.name]
+                "circle": (CIRCLE_RADIUS, 0.0, CIRCLE_HEIGHT), "gust": HOVER_POINT,
+                "hover": HOVER_POINT}[self.name]
 
     def reference(self, t: np.ndarray) -> np.ndarray:
         """Position [m] and velocity [m/s] references at times ``t`` (n,) [s]: (n, 6)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = np.zeros((t.size, 6))
-        if self.name in ("hover-wind", "gust"):
+        if self.name in ("hover-wind", "gust", "hover"):
             out[:, :3] = HOVER_POINT
         elif self.name == "waypoints":
             idx = np.floor(np.maximum(t, 0.0) / WAYPOINT_HOLD).astype(int) % len(WAYPOINTS)
@@ -127,5 +130,8 @@ SCENARIOS: Mapping[str, str] = MappingProxyType({
     "waypoints": "position steps every 5 s: (1,0,1), (1,1,1.5), (0,1,1), (0,0,1) m, repeated",
     "circle": "a circle of 1 m radius at 1 m height, one turn per 10 s",
     "gust": "hold (0, 0, 1) m in gusts of (0.8, -0.5, 0.3) N, 2 s on and 2 s off",
+    "hover": "hold (0, 0, 1) m in still air, from rest there",
 })
 """Scenario name -> one-line summary."""
+TABLE_SCENARIOS = ("hover-wind", "waypoints", "circle", "gust")
+"""The scenarios ``cosim fly-table`` flies by default."""

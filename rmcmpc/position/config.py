@@ -37,7 +37,7 @@ class PositionConfig:
     """
 
     dt: float = 0.02
-    lag: float = 0.3
+    lag: float = 0.25
     mass: float = 1.0
     g: float = 9.81
     tilt_max: float = math.radians(30.0)
@@ -52,7 +52,7 @@ class PositionConfig:
     a_max: Vector3 = (6.0, 6.0, 6.0)
     S_p: Vector3 = (1.0, 1.0, 1.0)
     Q_s: Vector3 = (1.0, 1.0, 1.0)
-    R_s: Vector3 = (1.0, 1.0, 1.0)
+    R_s: Vector3 = (0.3, 0.3, 0.3)
     Q_lqr: Vector3 = (1.0, 10.0, 4.0)
     R_lqr: float = 1.0
     seed: int = 0

@@ -1,0 +1,107 @@
+"""Flights of the whole vehicle against the real QuadrotorFull FMU: the cascades hold a
+hover, ``cosim fly`` ends at the hover point in wind and writes its files, under a
+deadline it reports its misses, and ``cosim fly-table`` makes its table through the
+campaign machinery."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cli_run import cli
+
+from cosim.controller_config import build_config, nest
+from cosim.flight.table import FlightSpec
+from rmcmpc.position.outer import OUTER_LOOPS
+
+SMALL_OUTER = {"position_samples": 64, "position_horizon": 25, "position_iterations": 2}
+
+
+@pytest.mark.parametrize("outer", list(OUTER_LOOPS))
+def test_each_outer_loop_holds_hover_in_still_air(full_vehicle_fmu: Path, outer: str) -> None:
+    flat = {k: v for k, v in SMALL_OUTER.items() if outer != "lqr"}
+    spec = FlightSpec(controller=outer, attitude="lqr", scenario="hover",
+                      plant=str(full_vehicle_fmu), duration=3.0, options=build_config(nest(flat)))
+    r = spec.run()
+    assert r.complete, r.error
+    err = np.linalg.norm(r.position_error, axis=1)
+    assert err.max() < 0.03, (outer, err.max())
+    assert np.degrees(np.abs(r.outputs[:, 6:8])).max() < 3.0
+    assert r.divergence() is None
+
+
+def _read_csv(path: Path) -> dict[str, np.ndarray]:
+    with path.open() as f:
+        head = next(csv.reader(f))
+    data = np.genfromtxt(path, delimiter=",", skip_header=1)
+    return {name: data[:, i] for i, name in enumerate(head)}
+
+
+def test_fly_hover_wind_ends_at_the_hover_point_and_writes_its_files(
+        full_vehicle_fmu: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The issue's criterion, with the default attitude controller (rmcmpc) on fewer samples
+    and a shorter horizon (ATTITUDE_SMALL) so that the test stays short; the default
+    command takes about 20 times longer on a loaded 2-core machine (docs/flying.md)."""
+    out = tmp_path / "fly"
+    code, err = cli(["fly", "--scenario", "hover-wind", "--controller", "rmcmpc",
+                     "--duration", "5", *ATTITUDE_SMALL, "--plant", str(full_vehicle_fmu),
+                     "--out", str(out)], capsys)
+    assert code == 0, err
+    data = _read_csv(out / "result.csv")
+    final = np.array([data[k][-1] for k in ("x", "y", "z")])
+    assert np.linalg.norm(final - (0.0, 0.0, 1.0)) < 0.05, final
+    for col in ("F", "tau_cmd_x", "f_cmd_4", "phi_c", "x_r", "wind_x", "outer_time"):
+        assert col in data
+    assert data["wind_x"][0] == 0.5 and np.nanmax(data["f_cmd_1"]) <= 5.0
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["format"] == "cosim-flight/1" and meta["complete"]
+    assert meta["attitude_controller"] == "rmcmpc" and meta["divergence"] is None
+    ise = meta["indices"]["position"]["integral"]["ISE"]
+    assert len(ise) == 3 and min(ise) > 0
+    assert set(meta["indices"]["attitude"]) >= {"per-step", "integral"}
+    assert meta["configuration"]["options"]["position"]["samples"] == 200
+    assert (out / "path.png").stat().st_size > 0 and (out / "position.png").stat().st_size > 0
+    # the folder holds a finished flight: a second flight replaces it, a foreign one is kept
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    code, err = cli(["fly", "--scenario", "hover", "--controller", "lqr",
+                     "--attitude-controller", "lqr", "--duration", "0.1",
+                     "--plant", str(full_vehicle_fmu), "--out", str(tmp_path / "other")], capsys)
+    assert code == 2 and "notes.txt" in err
+
+
+ATTITUDE_SMALL = ["--samples", "100", "--horizon", "50"]
+
+
+def test_a_flight_under_a_deadline_reports_its_misses(
+        full_vehicle_fmu: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "dl"
+    code, err = cli(["fly", "--scenario", "gust", "--controller", "mcmpc",
+                     "--attitude-controller", "mcmpc", "--samples", "32", "--horizon", "8",
+                     "--position-samples", "32", "--position-horizon", "10",
+                     "--deadline", "0.002", "--duration", "0.4",
+                     "--plant", str(full_vehicle_fmu), "--out", str(out)], capsys)
+    assert code == 0, err
+    rt = json.loads((out / "run.json").read_text())["realtime"]
+    assert rt["steps"] == 200 and rt["deadline_s"] == 0.002
+    assert 0 <= rt["deadline_misses"] <= 200 and rt["depends_on_machine"]
+    assert "deadline_met" in _read_csv(out / "result.csv")
+
+
+def test_fly_table_runs_flights_as_campaign_runs(
+        full_vehicle_fmu: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "table"
+    args = ["fly-table", "--scenarios", "hover,gust", "--controllers", "lqr",
+            "--attitude-controller", "lqr", "--duration", "0.5", "--workers", "1",
+            "--plant", str(full_vehicle_fmu), "--out", str(out)]
+    code, err = cli(args, capsys)
+    assert code == 0, err
+    table = (out / "table.md").read_text()
+    assert "| hover | lqr |" in table and "| gust | lqr |" in table
+    assert {p.name for p in (out / "runs").iterdir()} == {"hover-lqr-s0", "gust-lqr-s0"}
+    assert (out / "runs" / "gust-lqr-s0" / "spec.json").is_file()
+    code, err = cli([*args, "--resume"], capsys)  # found done: reused, not flown again
+    assert code == 0 and "reused" in err, err
