@@ -300,6 +300,10 @@ def _add_flight_parsers(sub: argparse._SubParsersAction) -> None:
                             "on first use)")
         p.add_argument("--plant-map", type=Path, default=None, metavar="MAP.toml",
                        help="vehicle map of a third-party whole-vehicle FMU (docs/plants.md)")
+        p.add_argument("--threads", type=_positive_int, default=None, metavar="N",
+                       help="compiled-kernel threads of the attitude controller (default: "
+                            "1 with a deadline, else one per core; fly-table: per worker, "
+                            "cores // workers); the result does not depend on it")
 
     fly = sub.add_parser("fly", help="one flight of the whole vehicle: position control over "
                          "an attitude controller; result.csv, run.json, path.png, position.png")

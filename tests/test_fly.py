@@ -42,12 +42,11 @@ def _read_csv(path: Path) -> dict[str, np.ndarray]:
 
 def test_fly_hover_wind_ends_at_the_hover_point_and_writes_its_files(
         full_vehicle_fmu: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """The issue's criterion, with the default attitude controller (rmcmpc) on fewer samples
-    and a shorter horizon (ATTITUDE_SMALL) so that the test stays short; the default
-    command takes about 20 times longer on a loaded 2-core machine (docs/flying.md)."""
+    """The default command, on one kernel thread (the result does not depend on the
+    thread count; two threads on a busy 2-core machine take several times longer)."""
     out = tmp_path / "fly"
     code, err = cli(["fly", "--scenario", "hover-wind", "--controller", "rmcmpc",
-                     "--duration", "5", *ATTITUDE_SMALL, "--plant", str(full_vehicle_fmu),
+                     "--duration", "5", "--threads", "1", "--plant", str(full_vehicle_fmu),
                      "--out", str(out)], capsys)
     assert code == 0, err
     data = _read_csv(out / "result.csv")
@@ -71,9 +70,6 @@ def test_fly_hover_wind_ends_at_the_hover_point_and_writes_its_files(
                      "--attitude-controller", "lqr", "--duration", "0.1",
                      "--plant", str(full_vehicle_fmu), "--out", str(tmp_path / "other")], capsys)
     assert code == 2 and "notes.txt" in err
-
-
-ATTITUDE_SMALL = ["--samples", "100", "--horizon", "50"]
 
 
 def test_a_flight_under_a_deadline_reports_its_misses(

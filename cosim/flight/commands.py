@@ -74,6 +74,20 @@ def _plant(args: argparse.Namespace) -> Path:
     return plant
 
 
+def _threads(threads: int | None, timed: bool) -> None:
+    """The compiled kernel's threads in this process: ``threads``, or with a deadline
+    :data:`cosim.realtime.REALTIME_THREADS` (numba's own otherwise)."""
+    from cosim.realtime import REALTIME_THREADS
+    from rmcmpc.runtime import set_threads
+
+    if threads is None and not timed:
+        return
+    try:
+        set_threads(REALTIME_THREADS if threads is None else threads)
+    except ValueError as exc:
+        raise FlightUsageError(f"--threads: {exc}") from None
+
+
 def _spec_kwargs(args: argparse.Namespace, plant: Path,
                  config: ControllerConfig) -> Mapping[str, object]:
     return {"plant": str(plant), "moment": args.moment_disturbance, "duration": args.duration,
@@ -100,6 +114,7 @@ def fly_command(args: argparse.Namespace) -> int:
     config = flight_config(args, [args.controller], args.attitude_controller)
     _check([args.controller], args.attitude_controller, config, args.duration, args.seed)
     plant = _plant(args)
+    _threads(args.threads, config.sampling.deadline is not None)
     from cosim.flight.scenarios import Scenario
 
     label = Scenario(args.scenario, args.moment_disturbance).label
