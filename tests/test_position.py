@@ -101,7 +101,7 @@ def test_the_rmcmpc_outer_loop_removes_a_constant_wind_offset() -> None:
     the reference; MCMPC keeps an offset."""
     final = {}
     for name in ("rmcmpc", "mcmpc"):
-        cfg = PositionConfig(**SMALL)
+        cfg = PositionConfig(samples=64, horizon=50, iterations=2)
         ctl = OUTER_LOOPS[name](cfg)
         m = ctl.model
         z = np.zeros((m.n, 3))
@@ -113,7 +113,7 @@ def test_the_rmcmpc_outer_loop_removes_a_constant_wind_offset() -> None:
             z[1] += w * cfg.dt
             z[0] += 0.5 * w * cfg.dt ** 2
         final[name] = float(np.linalg.norm(z[0]))
-    assert final["rmcmpc"] < 0.03 < final["mcmpc"], final
+    assert final["rmcmpc"] < 0.03 and final["mcmpc"] > 0.1, final
 
 
 def test_a_new_attitude_target_reaches_the_attitude_controller_at_once() -> None:
