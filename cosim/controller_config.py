@@ -60,7 +60,7 @@ from rmcmpc.baselines.common import check_sliding_matrix, lqr_q_default, lqr_r_d
 from rmcmpc.baselines.smc import SWITCHING_MARGIN
 from rmcmpc.config import DTYPES, PRESETS, RMCMPCConfig
 from rmcmpc.models import MODELS, QuadrotorParams
-from rmcmpc.position.config import PositionConfig
+from rmcmpc.position.config import MAX_HORIZON, PositionConfig
 from rmcmpc.position.mixer import Mixer
 from rmcmpc.sampling import NOISE_KINDS
 from rmcmpc.validate import ConfigError, Matrix
@@ -370,6 +370,9 @@ class PositionTable(_Table):
         if self.elite > self.samples:
             raise ConfigError(f"[position] elite: P* = {self.elite} must not exceed samples "
                               f"P = {self.samples}")
+        if self.horizon > MAX_HORIZON:
+            raise ConfigError(f"[position] horizon: must be at most {MAX_HORIZON} steps, got "
+                              f"{self.horizon}")
         if self.Q_lqr[1] <= 0:
             raise ConfigError(f"[position] Q_lqr: the position weight (second entry) must be "
                               f"positive, got {list(self.Q_lqr)!r}")

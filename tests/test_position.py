@@ -133,7 +133,8 @@ def test_a_new_attitude_target_reaches_the_attitude_controller_at_once() -> None
     ("samples", 0, "[position] samples"), ("tilt_max", 2.0, "[position] tilt_max"),
     ("Q_p", [1, -1, 1], "[position] Q_p"), ("lag", -0.1, "[position] lag"),
     ("R", 0, "[position] R"), ("elite", 500, "[position] elite"),
-    ("Q_lqr", [1, 0, 1], "[position] Q_lqr"), ("bogus", 1, "[position] bogus")])
+    ("Q_lqr", [1, 0, 1], "[position] Q_lqr"), ("bogus", 1, "[position] bogus"),
+    ("horizon", 10**6, "[position] horizon")])
 def test_bad_position_values_are_one_line_naming_file_table_and_key(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], key: str, value: object,
         needle: str) -> None:

@@ -13,7 +13,10 @@ from dataclasses import dataclass
 from rmcmpc import validate as v
 from rmcmpc.validate import ConfigError, Vector3
 
-__all__ = ["ConfigError", "PositionConfig"]
+__all__ = ["MAX_HORIZON", "ConfigError", "PositionConfig"]
+
+MAX_HORIZON = 2000
+"""The longest outer horizon [steps]: 40 s at the default outer period."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +74,9 @@ class PositionConfig:
             v.fail(f"{cls}.tilt_max", "must be below pi/2 rad", self.tilt_max)
         for name in ("horizon", "samples", "elite", "iterations"):
             put(name, v.integer(f"{cls}.{name}", getattr(self, name)))
+        if self.horizon > MAX_HORIZON:
+            v.fail(f"{cls}.horizon", f"must be at most {MAX_HORIZON} (the prediction "
+                   "matrices are H x H)", self.horizon)
         if self.elite > self.samples:
             raise ConfigError(f"{cls}.elite (P* = {self.elite}) must not exceed samples "
                               f"(P = {self.samples})")

@@ -47,17 +47,14 @@ class TranslationModel:
         self.n = self.A.shape[0]
         H, n = self.horizon, self.n
         # rows i = 0..H-1: the state at step i + 1
-        F = np.zeros((H, n, n))
-        G = np.zeros((H, H, n))
-        Ak = np.eye(n)
-        powers = []
+        powers = np.empty((H + 1, n, n))  # A^0 .. A^H
+        powers[0] = np.eye(n)
         for i in range(H):
-            powers.append(Ak)  # A^i
-            Ak = self.A @ Ak
-            F[i] = Ak  # A^(i+1)
-        for i in range(H):
-            for j in range(i + 1):
-                G[i, j] = (powers[i - j] @ self.B)[:, 0]  # A^(i-j) B
+            powers[i + 1] = self.A @ powers[i]
+        F = powers[1:]
+        AB = (powers[:H] @ self.B)[:, :, 0]  # A^k B, k = 0..H-1: (H, n)
+        lag = np.arange(H)[:, None] - np.arange(H)[None, :]  # i - j
+        G = np.where((lag >= 0)[:, :, None], AB[np.maximum(lag, 0)], 0.0)  # (H, H, n)
         self.F_p, self.F_v = F[:, 0, :], F[:, 1, :]  # (H, n)
         self.G_p, self.G_v = np.ascontiguousarray(G[:, :, 0]), np.ascontiguousarray(G[:, :, 1])
 
