@@ -171,7 +171,7 @@ def finite_vector3(label: str, v: object, unit: str) -> Vector3:
         fail(label, what, v)
     try:
         arr = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         fail(label, what, v)
     if arr.ndim == 0:
         arr = np.full(3, float(arr))
