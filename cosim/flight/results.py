@@ -127,9 +127,10 @@ class FlightResult:
                 "attitude": att.to_dict()}
 
     def errors(self) -> dict[str, float]:
-        """Final (last row with outputs), largest and RMS position error [m]."""
-        e = self.reference[:, :3] - self.outputs[:, :3]
-        norm = np.linalg.norm(e, axis=1)
+        """Final (the last control step), largest and RMS position error [m] over the
+        control steps (the final state row is left out: a reference that switches at the
+        end, as the waypoints do at multiples of 5 s, would count there)."""
+        norm = np.linalg.norm(self.position_error, axis=1)
         ok = norm[np.isfinite(norm)]
         return {"final_m": float(ok[-1]) if ok.size else math.nan,
                 "max_m": float(ok.max()) if ok.size else math.nan,
