@@ -20,7 +20,6 @@ included) is checked against it: the misses are the ``realtime`` summary of run.
 
 from __future__ import annotations
 
-import dataclasses
 import datetime as _dt
 import gc
 import math
@@ -182,8 +181,3 @@ def fly_loop(plant: FullVehiclePlant, cascade: Cascade, scenario: Scenario, *,
         realtime_rows=None if record is None else record.rows[:n_rows].copy(),
         realtime=realtime)
 
-
-def replace_options(result: FlightResult, options: ControllerConfig) -> FlightResult:
-    """``result`` with the effective controller configuration recorded."""
-    result.configuration["options"] = options.to_dict()
-    return dataclasses.replace(result)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -129,11 +128,6 @@ class FlightRecord:
             cost={k: num(cost, k) for k in cost}, out_dir=out_dir,
             **realtime_counts(meta.get("realtime")))
 
-    @property
-    def interrupted_or_failed(self) -> bool:
-        """True when the flight did not complete."""
-        return not self.complete
-
 
 def _plain(doc: Any) -> Any:
     from cosim.results import to_json_value
@@ -239,11 +233,6 @@ def flight_line(rec: FlightRecord, reused: bool) -> str:
     if rec.own_divergence:
         head += f"; DIVERGED ({rec.own_divergence[:120]})"
     return head
-
-
-def say(text: str) -> None:
-    """A note on stderr."""
-    print(text, file=sys.stderr)
 
 
 def replace_out(spec: FlightSpec, out_dir: str | None) -> FlightSpec:
