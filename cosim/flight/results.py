@@ -217,6 +217,14 @@ def plot_flight(result: FlightResult, out: Path) -> tuple[Path, Path]:
     ax.plot(r[:, 0], r[:, 1], r[:, 2], "k--", lw=0.8, label="reference")
     ax.plot(p[:, 0], p[:, 1], p[:, 2], color="tab:blue", lw=1.0, label="vehicle")
     ax.scatter(*p[0], color="tab:green", s=12, label="start")
+    both = np.vstack([p, r])
+    both = both[np.isfinite(both).all(axis=1)]
+    if both.size:  # the same scale on every axis (a 1 cm height error looks like one)
+        lo, hi = both.min(axis=0), both.max(axis=0)
+        half = max(float((hi - lo).max()) / 2, 0.25)
+        for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), (lo + hi) / 2,
+                             strict=True):
+            setter(c - half, c + half)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
