@@ -101,3 +101,25 @@ def test_fly_table_runs_flights_as_campaign_runs(
     assert (out / "runs" / "gust-lqr-s0" / "spec.json").is_file()
     code, err = cli([*args, "--resume"], capsys)  # found done: reused, not flown again
     assert code == 0 and "reused" in err, err
+
+
+def test_fly_a_third_party_vehicle_through_its_map(
+        full_vehicle_fmu: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A north-east-down FMU with thrust-and-moment inputs, flown through its vehicle map,
+    makes our vehicle's flight (the rotor lag is linear, so mixing before or after it is the
+    same motion)."""
+    from third_party.fmus import MAPS, build_plant
+
+    ned = build_plant("ned", tmp_path / "fmus")
+    finals = []
+    for name, extra in (("ours", ["--plant", str(full_vehicle_fmu)]),
+                        ("ned", ["--plant", str(ned), "--plant-map", str(MAPS["ned"])])):
+        out = tmp_path / name
+        code, err = cli(["fly", "--scenario", "hover-wind", "--controller", "lqr",
+                         "--attitude-controller", "lqr", "--duration", "1", *extra,
+                         "--out", str(out)], capsys)
+        assert code == 0, err
+        data = _read_csv(out / "result.csv")
+        finals.append(np.array([data[k][-1] for k in ("x", "y", "z", "phi", "theta")]))
+    assert np.linalg.norm(finals[1][:3] - (0.5, -0.5, 0.7)) > 0.05  # it moved
+    np.testing.assert_allclose(finals[1], finals[0], atol=1e-6)
