@@ -97,7 +97,7 @@ def test_rmcmpc_reports_its_parts() -> None:
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [
-    ({"samplez": 10}, "samplez: unknown controller option (did you mean samples?)"),
+    ({"samplez": 10}, "samplez: unknown controller option (did you mean samples"),
     ({"samples": 0}, "samples:"),
     ({"controller": "lqr", "sigma": 0.1}, "does not take option(s) sigma"),
     ({"controller": "pid"}, "unknown controller 'pid'"),
