@@ -18,9 +18,10 @@ from __future__ import annotations
 import math
 import re
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from cosim.plant import names
 from cosim.plant.fmu import START_TYPES, read_description, settable_problem, unsafe_zip_entries
@@ -152,37 +153,48 @@ def suggest(md: ModelDescription) -> dict[str, Suggestion]:
     (roll/phi/x/1, rate/omega/p, moment/torque/L, cmd/ref, dist, _0/start,
     deg). ``Suggestion.name`` is ``None`` where nothing fits.
     """
+    everything = (names.STATE_OUTPUTS + names.ACTUATOR_OUTPUTS + names.COMMAND_INPUTS
+                  + names.DISTURBANCE_INPUTS)
+    return _match(md, everything + names.INITIAL_STATE, _feature, _wanted, _group,
+                  degrees=lambda f: f.degrees)
+
+
+def _match(md: ModelDescription, ours_names: tuple[str, ...], feature: Callable[..., Any],
+           wanted: Callable[[str], tuple[str, str, str | None]],
+           group: Callable[[Any, Any], str | None], *, degrees: Callable[[Any], bool],
+           flipped: Callable[[str, str | None], bool] = lambda quantity, axis: False,
+           ) -> dict[str, Suggestion]:
+    """For each of ``ours_names``, the most likely FMU variable: the one of that name when
+    its ``group`` fits, else the best match by name among the untaken variables of the
+    wanted group, quantity and axis (``feature``: a variable's features; ``wanted``: ours
+    as group, quantity, axis). Angles and rates in degrees get scale pi/180; where
+    ``flipped(quantity, axis)`` holds, sign -1."""
     import difflib
 
-    feats = {v.name: _feature(v) for v in md.modelVariables}
+    feats = {v.name: feature(v) for v in md.modelVariables}
     by_name = {v.name: v for v in md.modelVariables}
     taken: set[str] = set()
     out: dict[str, Suggestion] = {}
-    everything = (names.STATE_OUTPUTS + names.ACTUATOR_OUTPUTS + names.COMMAND_INPUTS
-                  + names.DISTURBANCE_INPUTS)
-    for ours in everything + names.INITIAL_STATE:
-        group, quantity, axis = _wanted(ours)
+    for ours in ours_names:
+        grp, quantity, axis = wanted(ours)
         exact = by_name.get(ours)
-        if exact is not None and _group(exact, feats[ours]) == group:
+        if exact is not None and group(exact, feats[ours]) == grp:
             cands = [ours]
         else:
-            cands = [
-                n
-                for n, f in feats.items()
-                if n not in taken
-                and _group(by_name[n], f) == group
-                and f.quantity == quantity
-                and f.axis == axis
-            ]
+            cands = [n for n, f in feats.items()
+                     if n not in taken and group(by_name[n], f) == grp
+                     and f.quantity == quantity and f.axis == axis]  # fmt: skip
         if not cands:
             out[ours] = Suggestion(ours, None, 1.0, "no likely match")
             continue
         cands.sort(key=lambda n: -difflib.SequenceMatcher(None, ours, n).ratio())
         best = cands[0]
         taken.add(best)
-        f = feats[best]
-        scale = DEG if f.degrees and quantity in ("angle", "rate") else 1.0
+        scale = DEG if degrees(feats[best]) and quantity in ("angle", "rate") else 1.0
         note = by_name[best].description or ""
+        if flipped(quantity, axis):
+            scale = -scale
+            note += " (NED: sign -1)"
         if len(cands) > 1:
             note += f" (also possible: {', '.join(cands[1:4])})"
         out[ours] = Suggestion(ours, best, scale, note.strip())
@@ -340,41 +352,14 @@ def suggest_vehicle(md: ModelDescription) -> dict[str, Suggestion]:
     """For each of our whole-vehicle names, the FMU variable that most likely stands
     for it, as :func:`suggest` does; in a north-east-down FMU (position axes named
     n/e/d or north/east/down) the y and z quantities get sign -1."""
-    import difflib
-
-    feats = {v.name: _vehicle_feature(v) for v in md.modelVariables}
-    by_name = {v.name: v for v in md.modelVariables}
-    ned = any(f.ned for f in feats.values())
-    taken: set[str] = set()
-    out: dict[str, Suggestion] = {}
+    ned = any(_vehicle_feature(v).ned for v in md.modelVariables)
     everything = (names.VEHICLE_OUTPUTS + names.ROTOR_INPUTS + names.WRENCH_INPUTS
                   + names.WIND_INPUTS + names.DISTURBANCE_INPUTS + names.VEHICLE_INITIAL
                   + names.ROTOR_INITIAL)
-    for ours in everything:
-        group, quantity, axis = _vehicle_wanted(ours)
-        exact = by_name.get(ours)
-        if exact is not None and _vehicle_group(exact, feats[ours]) == group:
-            cands = [ours]
-        else:
-            cands = [n for n, f in feats.items()
-                     if n not in taken and _vehicle_group(by_name[n], f) == group
-                     and f.quantity == quantity and f.axis == axis]  # fmt: skip
-        if not cands:
-            out[ours] = Suggestion(ours, None, 1.0, "no likely match")
-            continue
-        cands.sort(key=lambda n: -difflib.SequenceMatcher(None, ours, n).ratio())
-        best = cands[0]
-        taken.add(best)
-        f = feats[best]
-        scale = DEG if f.base.degrees and quantity in ("angle", "rate") else 1.0
-        note = by_name[best].description or ""
-        if ned and axis in _FLIPPED and quantity not in ("rotor", "thrust"):
-            scale = -scale
-            note += " (NED: sign -1)"
-        if len(cands) > 1:
-            note += f" (also possible: {', '.join(cands[1:4])})"
-        out[ours] = Suggestion(ours, best, scale, note.strip())
-    return out
+    return _match(md, everything, _vehicle_feature, _vehicle_wanted, _vehicle_group,
+                  degrees=lambda f: f.base.degrees,
+                  flipped=lambda quantity, axis: (ned and axis in _FLIPPED
+                                                  and quantity not in ("rotor", "thrust")))
 
 
 def suggested_vehicle_map_text(md: ModelDescription) -> str:
