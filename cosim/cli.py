@@ -300,16 +300,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _set_threads(threads: int | None, timed: bool) -> None:
-    """The compiled kernel's thread count of this process: ``threads``, or by default
-    :data:`cosim.realtime.REALTIME_THREADS` for a timed run (numba's own otherwise)."""
-    from cosim.realtime import REALTIME_THREADS
-
-    if threads is None and not timed:
-        return
-    from rmcmpc.runtime import set_threads
+    """:func:`cosim.realtime.set_kernel_threads`, a bad count as a usage error."""
+    from cosim.realtime import set_kernel_threads
 
     try:
-        set_threads(REALTIME_THREADS if threads is None else threads)
+        set_kernel_threads(threads, timed)
     except ValueError as exc:
         raise UsageError(f"--threads: {exc}") from None
 

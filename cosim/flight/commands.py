@@ -75,15 +75,11 @@ def _plant(args: argparse.Namespace) -> Path:
 
 
 def _threads(threads: int | None, timed: bool) -> None:
-    """The compiled kernel's threads in this process: ``threads``, or with a deadline
-    :data:`cosim.realtime.REALTIME_THREADS` (numba's own otherwise)."""
-    from cosim.realtime import REALTIME_THREADS
-    from rmcmpc.runtime import set_threads
+    """:func:`cosim.realtime.set_kernel_threads`, a bad count as a usage error."""
+    from cosim.realtime import set_kernel_threads
 
-    if threads is None and not timed:
-        return
     try:
-        set_threads(REALTIME_THREADS if threads is None else threads)
+        set_kernel_threads(threads, timed)
     except ValueError as exc:
         raise FlightUsageError(f"--threads: {exc}") from None
 

@@ -13,3 +13,14 @@
 #: thread keeps its pace next to another CPU-bound process, where a two-thread launch
 #: waits for a partner thread the scheduler has put aside (docs/realtime.md).
 REALTIME_THREADS = 1
+
+
+def set_kernel_threads(threads: int | None, timed: bool) -> None:
+    """Set this process's compiled-kernel threads: ``threads``, or by default
+    :data:`REALTIME_THREADS` for a timed run (a deadline or pacing); numba's own count
+    stays when neither is given. ValueError for a count the kernel cannot take."""
+    if threads is None and not timed:
+        return
+    from rmcmpc.runtime import set_threads
+
+    set_threads(REALTIME_THREADS if threads is None else threads)
