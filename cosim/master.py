@@ -261,23 +261,9 @@ def run_closed_loop(
         outputs[n] = y
         n_out = n + 1
         complete = True
-    except PlantRuntimeError as exc:
+    except (PlantRuntimeError, ControllerError, KeyboardInterrupt) as exc:
         loop1 = perf()
-        error_time = float(exc.time) if getattr(exc, "time", None) is not None else t_now
-        if ctrl_c.seen:  # Ctrl-C inside the plant's step: an interrupt, not a plant failure
-            interrupted = True
-            error = f"interrupted (KeyboardInterrupt) at t = {error_time:.6g} s"
-        else:
-            error = f"plant error at t = {error_time:.6g} s: {exc}"
-    except ControllerError as exc:
-        loop1 = perf()
-        error_time = t_now
-        error = f"controller error at t = {t_now:.6g} s: {exc}"
-    except KeyboardInterrupt:
-        loop1 = perf()
-        error_time = t_now
-        interrupted = True
-        error = f"interrupted (KeyboardInterrupt) at t = {t_now:.6g} s"
+        error, error_time, interrupted = loop_end(exc, t_now, ctrl_c.seen)
     finally:
         if gc_was_on:
             gc.enable()
@@ -340,6 +326,21 @@ def run_closed_loop(
         realtime_rows=None if record is None else record.rows[:n_rows].copy(),
         realtime=realtime_summary,
     )
+
+
+def loop_end(exc: BaseException, t_now: float,
+             ctrl_c_seen: bool = False) -> tuple[str, float, bool]:
+    """How a closed loop that raised ``exc`` at ``t_now`` [s] ended: its error text, the
+    time [s] and whether it was interrupted. A plant failure is dated by the plant; with
+    ``ctrl_c_seen`` (Ctrl-C inside the plant's step) it is an interrupt, not a failure."""
+    if isinstance(exc, PlantRuntimeError):
+        t = float(exc.time) if getattr(exc, "time", None) is not None else t_now
+        if ctrl_c_seen:
+            return f"interrupted (KeyboardInterrupt) at t = {t:.6g} s", t, True
+        return f"plant error at t = {t:.6g} s: {exc}", t, False
+    if isinstance(exc, ControllerError):
+        return f"controller error at t = {t_now:.6g} s: {exc}", t_now, False
+    return f"interrupted (KeyboardInterrupt) at t = {t_now:.6g} s", t_now, True
 
 
 def _paced_deadline(period: float, share: RecentTimes) -> float:

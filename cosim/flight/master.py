@@ -32,6 +32,7 @@ from cosim.controller_config import ControllerConfig
 from cosim.controllers import make_controller
 from cosim.flight.results import FlightResult
 from cosim.flight.scenarios import Scenario
+from cosim.master import loop_end
 from cosim.plant.fmu import PlantRuntimeError
 from cosim.plant.vehicle import FullVehiclePlant
 from cosim.preflight import check_run_memory
@@ -137,16 +138,8 @@ def fly_loop(plant: FullVehiclePlant, cascade: Cascade, scenario: Scenario, *,
         t_now = float(t_grid[n])
         outputs[n] = y
         complete = True
-    except PlantRuntimeError as exc:
-        error_time = float(exc.time) if getattr(exc, "time", None) is not None else t_now
-        error = f"plant error at t = {error_time:.6g} s: {exc}"
-    except ControllerError as exc:
-        error_time = t_now
-        error = f"controller error at t = {t_now:.6g} s: {exc}"
-    except KeyboardInterrupt:
-        error_time = t_now
-        interrupted = True
-        error = f"interrupted (KeyboardInterrupt) at t = {t_now:.6g} s"
+    except (PlantRuntimeError, ControllerError, KeyboardInterrupt) as exc:
+        error, error_time, interrupted = loop_end(exc, t_now)
     finally:
         if gc_was_on:
             gc.enable()
