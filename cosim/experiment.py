@@ -26,7 +26,7 @@ from cosim.controllers import make_controller
 from cosim.fmi.controller import is_fmu_controller, load_fmu_controller
 from cosim.master import run_closed_loop
 from cosim.plant.isolation import DEFAULT_STEP_TIMEOUT, open_plant
-from cosim.results import RunRecord, RunResult, save_result
+from cosim.results import RunRecord, RunResult, plant_saturation, save_result
 from cosim.safe_output import protected, stop_name
 from cosim.scenario import Condition, condition
 from rmcmpc.interface import Controller
@@ -136,13 +136,10 @@ def run_spec(spec: RunSpec, progress: Callable[[int], None] | None = None) -> Ru
 def saturation_warnings(spec: RunSpec, amplitude: tuple[float, ...]) -> list[str]:
     """One line per axis where our plant FMU's saturation ``tau_max_<axis>`` [N m] (a start
     value) is below the disturbance ``amplitude`` [N m]: no command can then hold attitude."""
-    if spec.plant_map is not None:  # a third-party FMU's variables mean what its map says
-        return []
-    start = dict(spec.start_values)
+    saturation = plant_saturation(dict(spec.start_values), spec.plant_map)
     out = []
-    for axis, d in zip("xyz", amplitude, strict=True):
-        bound = start.get(f"tau_max_{axis}", 0.0)
-        if isinstance(bound, (int, float)) and 0 < bound < abs(d):
+    for axis, d, bound in zip("xyz", amplitude, saturation, strict=True):
+        if 0 < bound < abs(d):
             out.append(f"the plant's tau_max_{axis} = {bound:g} N m is below the disturbance "
                        f"amplitude {abs(d):g} N m: no controller can hold attitude on that "
                        "axis, and the run will drift")

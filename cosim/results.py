@@ -32,7 +32,7 @@ import json
 import math
 import platform
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -73,6 +73,17 @@ def environment_versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[pkg] = "not installed"
     return out
+
+
+def plant_saturation(start_values: Mapping[str, object],
+                     plant_map: object = None) -> tuple[float, float, float]:
+    """Our plant FMU's actuator saturation ``tau_max_x/y/z`` [N m] from a run's start values
+    (0: no bound); all 0 with a ``plant_map``, whose FMU's variables mean what its map says."""
+    if plant_map is not None:
+        return (0.0, 0.0, 0.0)
+    values = [start_values.get(f"tau_max_{a}", 0.0) for a in AXES]
+    return tuple(float(v) if isinstance(v, (int, float)) else 0.0  # type: ignore[return-value]
+                 for v in values)
 
 
 @dataclass
@@ -186,10 +197,9 @@ class RunResult:
         ``u_min``, ``u_max`` (3,) or None, ``angle_max`` [rad] and ``rate_max`` (3,)
         [rad/s] or None; None when the run has none."""
         c = dict(self.controller_config.get("options", {}).get("constraints") or {})
-        start = self.plant.get("start_values") or {}
-        tau_max = [float(start.get(f"tau_max_{a}", 0.0)) for a in AXES]
-        if (c.get("u_min") is None and c.get("u_max") is None and any(tau_max)
-                and self.plant.get("plant_map") is None):
+        tau_max = plant_saturation(self.plant.get("start_values") or {},
+                                   self.plant.get("plant_map"))
+        if c.get("u_min") is None and c.get("u_max") is None and any(tau_max):
             c["u_max"] = [m if m > 0 else math.inf for m in tau_max]
             c["u_min"] = [-m for m in c["u_max"]]
         found = {k: c.get(k) for k in ("u_min", "u_max", "angle_max", "rate_max")}
