@@ -119,3 +119,13 @@ def test_campaign_start_checked_against_the_fmu_before_any_run(
     code, err = cli(["campaign", str(spec), "--out", str(out)], capsys)
     one_line(code, err, *needles)
     assert not out.exists()
+
+
+def test_a_saturation_below_the_disturbance_is_a_warning(
+        quadrotor_fmu: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, err = cli(["run", "--controller", "lqr", "--condition", "2", "--duration", "0.02",
+                     "--plant", str(quadrotor_fmu), "--start", "tau_max_y=0.02",
+                     "--start", "tau_max_x=0.2", "--out", str(tmp_path / "r")], capsys)
+    assert code == 0, err
+    warnings = [ln for ln in err.splitlines() if ln.startswith("cosim: warning:")]
+    assert len(warnings) == 1 and "tau_max_y = 0.02 N m is below the disturbance" in warnings[0]
