@@ -24,13 +24,14 @@ State bounds enter the cost as the kernel's penalty (docs/constraints.md).
 
 from __future__ import annotations
 
+import math
 import time
 
 import numba
 import numpy as np
 
 from rmcmpc import kernel
-from rmcmpc.anytime import LaunchPlanner
+from rmcmpc.anytime import MIN_PASS_BLOCKS, LaunchPlanner
 from rmcmpc.config import MCMPCConfig
 from rmcmpc.interface import ControllerError
 from rmcmpc.sampling import derive_keys, noise_code, pair_count
@@ -86,14 +87,13 @@ class SamplingPhase:
     def _clear_counts(self) -> None:
         #: Of the last step: samples evaluated over all passes, passes completed with
         #: all P samples, whether a pass was cut short or skipped, whether the
-        #: previous plan was kept (fewer than P* samples in the first pass), and the
-        #: time spent in the kernel's launches [s].
+        #: previous plan was kept (fewer than P* samples in the first pass).
         self.samples_done = 0
         self.passes_done = 0
         self.passes_weighed = 0  # passes that moved the mean (at least P* samples)
         self.truncated = False
         self.fallback = False
-        self.launch_time = 0.0
+        self.sampled_at = time.perf_counter()  # when the phase's sampling ended
 
     def optimise(self, x0: np.ndarray, base: np.ndarray, ref: np.ndarray, step: int,
                  until: float | None = None) -> np.ndarray:
@@ -105,15 +105,15 @@ class SamplingPhase:
         prediction x_n, Eq. 28).
 
         until: a :func:`time.perf_counter` time [s] by which sampling stops, or
-        None (every pass takes all P samples). Under it each pass gets an equal
-        share of the time left (so all I iterations move the mean, as without a
-        deadline, each on fewer samples: with one iteration the mean follows a
-        disturbance too slowly, method.md section 9); a pass stops after the
-        launches that fit its share (:class:`rmcmpc.anytime.LaunchPlanner`), its
-        elite and weights come from the samples evaluated, and a pass with fewer
-        than P* samples ends the sampling (the passes not yet begun are skipped)
-        and changes nothing, so a first pass that short keeps the previous plan
-        shifted one step (the mean).
+        None (every pass takes all P samples). Under it each pass is one launch of
+        the blocks that :meth:`_pass_blocks` gives it (an equal share of what fits
+        before ``until`` among the passes left, so all I iterations move the mean,
+        as without a deadline, each on fewer samples: with one iteration the mean
+        follows a disturbance too slowly, method.md section 9); its elite and
+        weights come from the samples evaluated, and a pass with fewer than P*
+        samples ends the sampling (the passes not yet begun are skipped) and changes
+        nothing, so a first pass that short keeps the previous plan shifted one step
+        (the mean).
 
         The loop is in Python, not in a cached compiled caller of the parallel
         kernel: numba's cache of such a caller, written by several processes
@@ -126,8 +126,8 @@ class SamplingPhase:
             self.U[:, :] = mean
             keys = derive_keys(self.cfg.seed, step, self.cfg.iterations, self.phase)
             for it, key in enumerate(keys):  # I sampling passes (method.md section 3)
-                share = None if until is None else self._share(until, len(keys) - it)
-                n = self._sample_roll_out_and_cost(x0, mean, base, ref, key, share)
+                n = self._sample_roll_out_and_cost(x0, mean, base, ref, key, until,
+                                                   len(keys) - it)
                 if n < self.cfg.elite:  # too few to weigh: U* stays the mean
                     self.fallback = self.fallback or it == 0
                     break
@@ -137,44 +137,61 @@ class SamplingPhase:
                 self.passes_weighed += 1
                 mean[:, :] = self.U  # the next pass samples around this pass's U*
             self.truncated = self.passes_done < self.cfg.iterations  # cut short or skipped
+            self.sampled_at = time.perf_counter()
         return self.U.copy()
 
-    def _share(self, until: float, passes_left: int) -> float:
-        """When this pass's sampling ends: an equal share of the time to ``until`` among
-        the passes left, or all of it where a share would not fit one round of blocks."""
-        now = time.perf_counter()
-        share = now + (until - now) / passes_left
+    def _pass_blocks(self, until: float, passes_left: int, done: int) -> int:
+        """The blocks this pass should reach, ``done`` of them computed: what fits before
+        ``until`` (whole rounds, :class:`rmcmpc.anytime.LaunchPlanner`) with ``done``,
+        shared equally among the passes left, or among fewer where a share would be under
+        :data:`~rmcmpc.anytime.MIN_PASS_BLOCKS`; at most all P; 0 when not even that
+        minimum fits."""
         threads = numba.get_num_threads()
-        if self.planner.blocks(share, self._blocks, threads) == 0:
-            return until
-        return share
+        least = min(MIN_PASS_BLOCKS, self._blocks)
+        fit = done + self.planner.blocks(until, passes_left * self._blocks - done, threads,
+                                         unknown=-(-least // threads))
+        if fit < least:
+            return 0
+        share = fit // min(passes_left, fit // least)
+        if share >= self._blocks:
+            return self._blocks
+        return max(share // threads * threads, least)  # whole rounds
 
     def _sample_roll_out_and_cost(self, x0: np.ndarray, mean: np.ndarray, base: np.ndarray,
-                                  ref: np.ndarray, key: np.uint64, until: float | None) -> int:
+                                  ref: np.ndarray, key: np.uint64, until: float | None,
+                                  passes_left: int) -> int:
         """U^p = M + sigma e^p (Eqs. 18-19), rollouts (Eq. 23/29), costs J^p (Eq. 24/27);
-        returns the number of samples evaluated (all P when ``until`` is None)."""
+        returns the number of samples evaluated: all P when ``until`` is None, else the
+        blocks :meth:`_pass_blocks` gives this pass, in one launch (two while this
+        machine's launch time is not known yet: a first of the fewest blocks, whose time
+        sizes the second)."""
         cfg = self.cfg
-        args = (self.model, x0, mean, base, ref, self.wrap, self.W, self.R, cfg.sigma,
-                self.kind, cfg.ar_coeff, key, self.npair, self.params, cfg.dt, self.buf,
-                self.nbuf, self.costs)
         if until is None:
-            t0 = time.perf_counter()
-            kernel.rollout_costs(*args, bounds=self.bounds)
-            self.launch_time += time.perf_counter() - t0
+            self._launch(x0, mean, base, ref, key, None)
             return cfg.samples
+        known = not math.isnan(self.planner.round.estimate())
         done = 0
-        threads = numba.get_num_threads()
-        while done < self._blocks:
-            n = self.planner.blocks(until, self._blocks - done, threads)
-            if n == 0:
+        for _ in range(1 if known else 2):
+            end = self._pass_blocks(until, passes_left, done)
+            if end <= done:
                 break
-            t0 = time.perf_counter()
-            kernel.rollout_costs(*args, blocks=(done, done + n), bounds=self.bounds)
-            took = time.perf_counter() - t0
-            self.planner.record(took, n, threads)
-            self.launch_time += took
-            done += n
+            self._launch(x0, mean, base, ref, key, (done, end))
+            done = end
         return min(done * kernel.LANES, cfg.samples)
+
+    def _launch(self, x0: np.ndarray, mean: np.ndarray, base: np.ndarray, ref: np.ndarray,
+                key: np.uint64, blocks: tuple[int, int] | None) -> None:
+        """One launch of the kernel over the sample blocks [first, end) (all when None);
+        its time goes to the planner."""
+        cfg = self.cfg
+        t0 = time.perf_counter()
+        kernel.rollout_costs(self.model, x0, mean, base, ref, self.wrap, self.W, self.R,
+                             cfg.sigma, self.kind, cfg.ar_coeff, key, self.npair, self.params,
+                             cfg.dt, self.buf, self.nbuf, self.costs, blocks=blocks,
+                             bounds=self.bounds)
+        if blocks is not None:
+            self.planner.record(time.perf_counter() - t0, blocks[1] - blocks[0],
+                                numba.get_num_threads())
 
     def _select_weight_and_average(self, mean: np.ndarray, base: np.ndarray, step: int,
                                    it: int, n: int) -> None:

@@ -3,8 +3,9 @@
 :class:`SamplingController` holds the configuration, the step counter, the
 measurement and the target over the horizon, the controller interface and the
 deadline: with ``deadline`` set (config or :meth:`SamplingController.set_deadline`)
-each step's sampling ends by the step's start plus the deadline, less the time the
-rest of a step recently took (:class:`rmcmpc.anytime.RecentTimes`). The first steps
+each step's sampling ends by the step's start plus the deadline, less a reserve against
+the machine's stalls (:data:`STALL_RESERVE`) and the time the end of a step (after its
+last sampling pass) recently took (:class:`rmcmpc.anytime.RecentTimes`). The first steps
 of a process compile and load code; run a few without a deadline first (the
 master's warm-up does), so that their times do not stand for the machine's.
 """
@@ -26,8 +27,11 @@ from rmcmpc.sampling import derive_key, noise
 
 __all__ = ["SamplingController"]
 
-#: The share of the deadline kept for the rest of a step until its time is measured.
+#: The share of the deadline kept for the end of a step until its time is measured.
 FIRST_RESERVE = 0.1
+#: The share of the deadline that sampling leaves unused: the slack for a launch that a
+#: preemption or the hypervisor stretches (docs/realtime.md, "The machine's own stalls").
+STALL_RESERVE = 0.0
 
 
 class SamplingController(Controller):
@@ -53,7 +57,7 @@ class SamplingController(Controller):
         self._diag: dict[str, float | np.ndarray] = {}
         self._deadline = cfg.deadline
         self._t_entry = 0.0
-        self._rest = RecentTimes()  # a step's time outside the kernel's launches [s]
+        self._tail = RecentTimes()  # a step's time after its sampling ended [s]
         self._lo, self._hi = cfg.input_bounds()
 
     @property
@@ -122,20 +126,20 @@ class SamplingController(Controller):
 
     def _sampling_end(self) -> float | None:
         """The :func:`time.perf_counter` time by which this step's sampling ends: its
-        start plus the deadline less the rest of a step (None without a deadline)."""
+        start plus the deadline, less the stall reserve and the recent time of a step's
+        end (None without a deadline)."""
         if self._deadline is None:
             return None
-        rest = self._rest.estimate()
-        if math.isnan(rest):
-            rest = FIRST_RESERVE * self._deadline
-        return self._t_entry + self._deadline - rest
+        tail = self._tail.estimate()
+        if math.isnan(tail):
+            tail = FIRST_RESERVE * self._deadline
+        return self._t_entry + (1.0 - STALL_RESERVE) * self._deadline - tail
 
     def _account(self, phases: tuple[SamplingPhase, ...]) -> dict[str, float]:
         """This step's sampling counts for the diagnostics; under a deadline, notes the
-        time of the rest of the step."""
+        time of the step's end, from its last phase's sampling until now."""
         if self._deadline is not None:
-            self._rest.add(time.perf_counter() - self._t_entry
-                           - sum(p.launch_time for p in phases))
+            self._tail.add(time.perf_counter() - max(p.sampled_at for p in phases))
         return {
             "samples": float(sum(p.samples_done for p in phases)),
             "iterations": float(min(p.passes_done for p in phases)),

@@ -19,7 +19,7 @@ from cosim.controller_config import ConfigError, build_config
 from cosim.experiment import RunSpec, run_spec
 from cosim.realtime.pacer import Pacer
 from cosim.realtime.record import REALTIME_COLUMNS
-from rmcmpc.anytime import MARGIN, LaunchPlanner, RecentTimes
+from rmcmpc.anytime import MARGIN, MIN_PASS_BLOCKS, LaunchPlanner, RecentTimes
 from rmcmpc.config import MCMPCConfig, RMCMPCConfig
 from rmcmpc.mcmpc import MCMPC
 from rmcmpc.phase import shift
@@ -70,6 +70,7 @@ def test_planner_offers_what_fits() -> None:
     p = LaunchPlanner()
     now = time.perf_counter()
     assert p.blocks(now + 1.0, left=16, threads=2) == 2  # no estimate: one round
+    assert p.blocks(now + 1.0, left=16, threads=2, unknown=3) == 6
     p.record(0.010, blocks=4, threads=2)  # 5 ms a round
     p.record(0.010, blocks=4, threads=2)
     # three rounds fit with the planner's slack: 3 x MARGIN x 5 ms
@@ -77,6 +78,30 @@ def test_planner_offers_what_fits() -> None:
     assert p.blocks(time.perf_counter() + 1.0, left=16, threads=2) == 16
     assert p.blocks(time.perf_counter() + 0.0055, left=16, threads=2) == 0  # 5 ms < MARGIN x 5
     assert p.blocks(time.perf_counter() - 1.0, left=16, threads=2) == 0
+
+
+def test_a_pass_takes_its_share_of_whole_rounds_and_never_fewer_than_the_minimum() -> None:
+    """Blocks per pass from what fits: an equal share among the passes left, fewer passes
+    where a share would be under MIN_PASS_BLOCKS, none where not even that fits."""
+    phase = MCMPC(MCMPCConfig(samples=500, horizon=10, iterations=3))._nominal
+    previous = set_threads(1)
+    try:
+        for _ in range(2):
+            phase.planner.record(0.010, blocks=1, threads=1)  # 10 ms a block
+
+        def blocks(rounds: float, passes_left: int, done: int = 0) -> int:
+            until = time.perf_counter() + (rounds + 0.5) * MARGIN * 0.010
+            return phase._pass_blocks(until, passes_left, done)
+
+        assert MIN_PASS_BLOCKS == 2
+        assert blocks(9, 3) == 3  # 9 fit: 3 for each of 3 passes
+        assert blocks(5, 3) == 2  # 5 fit: two passes of at least 2, not three
+        assert blocks(3, 3) == 3  # 3 fit: one pass takes them all
+        assert blocks(1, 3) == 0  # not even the minimum: no pass
+        assert blocks(100, 3) == 16  # all P = 500 samples (16 blocks) at most
+        assert blocks(7, 3, done=2) == 3  # 2 done, 7 more fit: this pass reaches 3 of 9
+    finally:
+        set_threads(previous)
 
 
 def test_a_tight_deadline_takes_fewer_samples_and_weighs_only_those() -> None:
