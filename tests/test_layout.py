@@ -68,3 +68,19 @@ def test_cosim_top_level_is_small_and_the_rest_in_packages_by_job() -> None:
     assert len(top) <= 16, top
     for package in ("plant", "campaign", "fmi", "realtime"):
         assert (COSIM / package / "__init__.py").is_file(), package
+
+
+def test_an_install_takes_every_package() -> None:
+    """A non-editable install (``pip install .``) ships every package folder: the
+    project's package list is found by setuptools, not written out by hand."""
+    import tomllib
+
+    import setuptools
+
+    root = Path(__file__).resolve().parents[1]
+    find = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    found = set(setuptools.find_packages(where=str(root), **find["packages"]["find"]))
+    folders = {".".join(p.parent.relative_to(root).parts)
+               for top in ("rmcmpc", "cosim", "plant_fmu")
+               for p in (root / top).rglob("__init__.py")}
+    assert folders and folders <= found, sorted(folders - found)
