@@ -120,6 +120,7 @@ class SamplingPhase:
         compiling at once (a campaign's workers), can be inconsistent and crash
         (https://github.com/numba/numba/issues/4807).
         """
+        probe = self.fallback  # the last step kept its plan: this one measures again
         self._clear_counts()
         with kernel.LAUNCH_LOCK:  # the workqueue layer is not re-entrant
             mean = self.mean.copy()
@@ -127,7 +128,7 @@ class SamplingPhase:
             keys = derive_keys(self.cfg.seed, step, self.cfg.iterations, self.phase)
             for it, key in enumerate(keys):  # I sampling passes (method.md section 3)
                 n = self._sample_roll_out_and_cost(x0, mean, base, ref, key, until,
-                                                   len(keys) - it)
+                                                   len(keys) - it, probe and it == 0)
                 if n < self.cfg.elite:  # too few to weigh: U* stays the mean
                     self.fallback = self.fallback or it == 0
                     break
@@ -159,12 +160,14 @@ class SamplingPhase:
 
     def _sample_roll_out_and_cost(self, x0: np.ndarray, mean: np.ndarray, base: np.ndarray,
                                   ref: np.ndarray, key: np.uint64, until: float | None,
-                                  passes_left: int) -> int:
+                                  passes_left: int, probe: bool = False) -> int:
         """U^p = M + sigma e^p (Eqs. 18-19), rollouts (Eq. 23/29), costs J^p (Eq. 24/27);
         returns the number of samples evaluated: all P when ``until`` is None, else the
         blocks :meth:`_pass_blocks` gives this pass, in one launch (two while this
         machine's launch time is not known yet: a first of the fewest blocks, whose time
-        sizes the second)."""
+        sizes the second). ``probe``: take the fewest blocks even where the estimate says
+        they do not fit, so that a fallback, which measures nothing, is never followed by
+        another one for an estimate that one stall raised."""
         cfg = self.cfg
         if until is None:
             self._launch(x0, mean, base, ref, key, None)
@@ -173,6 +176,8 @@ class SamplingPhase:
         done = 0
         for _ in range(1 if known else 2):
             end = self._pass_blocks(until, passes_left, done)
+            if probe and done == 0 and time.perf_counter() < until:
+                end = max(end, min(MIN_PASS_BLOCKS, self._blocks))
             if end <= done:
                 break
             self._launch(x0, mean, base, ref, key, (done, end))

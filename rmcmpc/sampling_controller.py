@@ -31,7 +31,7 @@ __all__ = ["SamplingController"]
 FIRST_RESERVE = 0.1
 #: The share of the deadline that sampling leaves unused: the slack for a launch that a
 #: preemption or the hypervisor stretches (docs/realtime.md, "The machine's own stalls").
-STALL_RESERVE = 0.0
+STALL_RESERVE = 0.15
 
 
 class SamplingController(Controller):

@@ -104,6 +104,29 @@ def test_a_pass_takes_its_share_of_whole_rounds_and_never_fewer_than_the_minimum
         set_threads(previous)
 
 
+def test_a_fallback_is_followed_by_a_step_that_measures_again() -> None:
+    """A launch time that one stall raised makes the next steps fall back, and a fallback
+    measures nothing: the step after it takes the fewest blocks anyway, so no two steps in
+    a row keep their plan."""
+    cfg = MCMPCConfig(samples=512, horizon=10, sigma=0.01, iterations=3, seed=2,
+                      deadline=0.02)
+    ctrl = MCMPC(cfg)
+    previous = set_threads(1)
+    try:
+        ctrl.reset(X0)
+        for _ in range(2):
+            ctrl._nominal.planner.record(10.0, blocks=1, threads=1)  # a 10 s "launch"
+        flags = []
+        for k in range(6):
+            u = ctrl.step(k * cfg.dt, X0)
+            d = ctrl.diagnostics()
+            assert np.isfinite(u).all()
+            flags.append((d["fallback"], d["samples"]))
+    finally:
+        set_threads(previous)
+    assert flags == [(1.0, 0.0), (0.0, 64.0)] * 3, flags
+
+
 def test_a_tight_deadline_takes_fewer_samples_and_weighs_only_those() -> None:
     """A truncated pass gives exactly the command of a pass with that many samples: the
     elite and weights come from the samples evaluated, and the split launches give the
