@@ -176,7 +176,7 @@ def simulate(controller: str, condition: int, duration: float = 30.0, seed: int 
         raise ValueError(f"condition must be 1-8, got {condition!r}")
     if not (isinstance(seed, int) and 0 <= seed < 2**63):
         raise ValueError(f"seed must be an integer in [0, 2**63), got {seed!r}")
-    config = _config(controller, controller_config, options)
+    config = _config(controller, controller_config, options).for_timing(bool(realtime))
     check_run_memory(duration, config.dt, "duration")
     check_sampling_memory(config.sampling.samples, config.sampling.horizon)
     if step is not None:

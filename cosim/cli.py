@@ -133,7 +133,8 @@ def _flag_values(args: argparse.Namespace) -> dict[str, object]:
 
 
 def _controller_config(args: argparse.Namespace, names: Sequence[str]) -> ControllerConfig:
-    """The effective configuration of the flags over the controller file over Table 2.
+    """The effective configuration of the flags over the controller file over Table 2,
+    its ``dtype`` resolved for the run's timing (:meth:`ControllerConfig.for_timing`).
 
     A flag that none of ``names`` uses is refused.
     """
@@ -152,10 +153,12 @@ def _controller_config(args: argparse.Namespace, names: Sequence[str]) -> Contro
         raise UsageError(f"no controller of {', '.join(names)} takes option(s) {shown}")
     try:
         if args.controller_config is not None:
-            return load_controller_config(args.controller_config, flat)
-        return build_config(nest(flat))
+            config = load_controller_config(args.controller_config, flat)
+        else:
+            config = build_config(nest(flat))
     except ConfigError as exc:
         raise UsageError(str(exc)) from None
+    return config.for_timing(getattr(args, "realtime", False))
 
 
 def _check_controller(name: str, config: ControllerConfig, seed: int,

@@ -215,8 +215,10 @@ class SamplingTable(_Table):
                       kind="choice", choices=NOISE_KINDS, used_by=SAMPLING)
     ar_coeff: float = _opt(_PAPER.ar_coeff, "AR(1) coefficient in (-1, 1) of noise = ar1",
                            kind="interval", used_by=SAMPLING)
-    dtype: str = _opt(_PAPER.dtype, "floating-point type of the compiled kernel",
-                      kind="choice", choices=DTYPES, used_by=SAMPLING)
+    dtype: str = _opt(AUTO, "floating-point type of the compiled kernel; auto: float32 in a "
+                      "timed run (a deadline or --realtime: twice the samples in a deadline), "
+                      "float64 otherwise", kind="choice", choices=(AUTO, *DTYPES),
+                      used_by=SAMPLING)
     deadline: float | None = _opt(None, "longest a control step may take (MCMPC/RMCMPC "
                                   "sample what fits; every step is checked against it); "
                                   "absent: no deadline", "s", kind="optional")
@@ -462,6 +464,18 @@ class ControllerConfig:
         out = self.to_raw()
         out["file"] = {"path": self.file, "sha256": self.file_sha256}
         return out
+
+    def for_timing(self, realtime: bool = False) -> ControllerConfig:
+        """This configuration with ``[sampling] dtype = "auto"`` resolved: float32 for a
+        timed run (a ``deadline``, or ``realtime``: paced on the wall clock), where
+        single-precision rollouts take twice the samples in the same time (and control
+        as well, docs/realtime.md), float64 otherwise (bit-identical to the paper's
+        experiment)."""
+        s = self.sampling
+        if s.dtype != AUTO:
+            return self
+        dtype = "float32" if realtime or s.deadline is not None else "float64"
+        return dataclasses.replace(self, sampling=dataclasses.replace(s, dtype=dtype))
 
     def with_overrides(self, **flat: object) -> ControllerConfig:
         """A copy with the options named by flat name (``samples=64``, ``J_xx=0.013``) replaced.

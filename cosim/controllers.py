@@ -49,6 +49,7 @@ def sampling_config(config: ControllerConfig, cls: type, seed: int = 0) -> Any:
     """
     from rmcmpc.config import PRESETS
 
+    config = config.for_timing()
     s, w, c = config.sampling, config.weights, config.constraints
     same = all(getattr(s, k) == val for k, val in PRESETS[s.preset].items())
     kwargs: dict[str, Any] = {

@@ -198,7 +198,7 @@ def test_expansion_ids_settings_and_variations(quadrotor_fmu: Path) -> None:
                                                        "J_zz": 0.0195})
     assert r.spec.disturbance_scale == 2.0 and r.spec.seed == 4
     lqr = by_id["c5-lqr-J_scale_1.0-disturbance_scale_2.0-s3"]
-    assert lqr.spec.options == ControllerConfig()  # the sampling settings are not lqr's
+    assert lqr.spec.options == ControllerConfig().for_timing()  # no sampling settings of lqr's
     assert expand(c, quadrotor_fmu) == runs  # stable
 
 

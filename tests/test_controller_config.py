@@ -30,7 +30,7 @@ from cosim.controller_config import (
     nest,
     options,
 )
-from cosim.controllers import make_controller, switching_design
+from cosim.controllers import make_controller, sampling_config, switching_design
 from rmcmpc.baselines.lqr import LQRConfig
 from rmcmpc.config import RMCMPCConfig
 from rmcmpc.models import QuadrotorParams
@@ -47,12 +47,27 @@ def test_defaults_are_table_2_and_the_paper_fit_preset() -> None:
     t2 = RMCMPCConfig()
     assert c.dt == t2.dt and c.params() == QuadrotorParams()
     s = c.sampling
-    assert (s.samples, s.horizon, s.elite, s.noise, s.dtype) == (500, 100, 10, "iid", "float64")
+    assert (s.samples, s.horizon, s.elite, s.noise, s.dtype) == (500, 100, 10, "iid", "auto")
     assert (s.preset, s.sigma, s.iterations) == ("paper-fit", 0.01, 3)
+    assert c.for_timing().sampling.dtype == "float64"  # the paper's experiment's
     for name in ("Q_n", "R_n", "S_n", "Q_s", "R_s"):
         assert getattr(c.weights, name) == getattr(t2, name)
     assert c.baselines.Q_lqr == LQRConfig().Q and c.baselines.R_lqr == LQRConfig().R
     assert c.model.name == "rigid6"
+
+
+def test_auto_dtype_is_float32_only_in_a_timed_run() -> None:
+    """``dtype = "auto"`` rolls out in float32 under a deadline or when paced, in float64
+    otherwise; a dtype the user chose stays."""
+    c = ControllerConfig()
+    timed = c.with_overrides(deadline=0.0018)
+    assert c.for_timing().sampling.dtype == "float64"
+    assert c.for_timing(realtime=True).sampling.dtype == "float32"
+    assert timed.for_timing().sampling.dtype == "float32"
+    chosen = timed.with_overrides(dtype="float64")
+    assert chosen.for_timing(realtime=True) == chosen
+    assert sampling_config(timed, RMCMPCConfig).dtype == "float32"
+    assert sampling_config(c, RMCMPCConfig).dtype == "float64"
 
 
 def test_example_file_loads_and_equals_the_defaults() -> None:
@@ -248,7 +263,7 @@ BAD = [
     ({"sampling": {"iterations": True}}, "[sampling] iterations: must be an integer >= 1"),
     ({"sampling": {"sigma": -0.1}}, "[sampling] sigma: must be a positive finite number [N m]"),
     ({"sampling": {"preset": "fast"}}, "[sampling] preset: must be one of paper-literal, "),
-    ({"sampling": {"dtype": "float16"}}, "[sampling] dtype: must be one of float64"),
+    ({"sampling": {"dtype": "float16"}}, "[sampling] dtype: must be one of auto, float64"),
     ({"sampling": {"ar_coeff": 1.0}}, "[sampling] ar_coeff: must be a finite number in (-1, 1)"),
     ({"sampling": {"elite": 600}}, "[sampling] elite: P* = 600 must not exceed samples P = 500"),
     ({"baselines": {"disturbance_bound": -0.01}},

@@ -265,6 +265,7 @@ def test_a_timed_run_records_every_step(quadrotor_fmu: Path, tmp_path: Path) -> 
     assert rt["deadline_s"] == 0.0004 and rt["steps"] == 50 and rt["paced"] is False
     assert rt["machine"]["cpu"] and rt["machine"]["threads"] == 1  # the timed default
     assert rt["depends_on_machine"] is True
+    assert meta["controller_config"]["config"]["dtype"] == "float32"  # auto, timed
     with open(out / "result.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert set(REALTIME_COLUMNS) <= set(rows[0])

@@ -426,7 +426,7 @@ def run_config(campaign: Campaign, combo: Mapping[str, object]) -> ControllerCon
     from cosim.controller_config import build_config, nest
 
     return build_config(campaign.controller_doc, nest(combo), file=campaign.controller_file,
-                        file_sha256=campaign.controller_sha256)
+                        file_sha256=campaign.controller_sha256).for_timing()
 
 
 def _check_controllers(campaign: Campaign) -> None:

@@ -38,8 +38,8 @@ def flight_config(args: argparse.Namespace, outers: Sequence[str],
                                f"loop(s) {', '.join(outers)} take option(s) {shown}")
     try:
         if args.controller_config is not None:
-            return load_controller_config(args.controller_config, flat)
-        return build_config(nest(flat))
+            return load_controller_config(args.controller_config, flat).for_timing()
+        return build_config(nest(flat)).for_timing()
     except ConfigError as exc:
         raise FlightUsageError(str(exc)) from None
 
