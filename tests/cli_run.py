@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import signal
 import subprocess
 from pathlib import Path
 
@@ -41,6 +42,15 @@ def one_line(code: int, err: str, *needles: str) -> str:
     for needle in needles:
         assert needle in lines[0], lines[0]
     return lines[0]
+
+
+def default_signals() -> None:
+    """``preexec_fn`` of a child that is sent stop signals: SIGINT, SIGHUP and SIGTERM back
+    to their defaults, as in a command started from a terminal, however the tests were
+    started (``nohup`` or a background job leave SIGINT or SIGHUP ignored, and a child
+    inherits that)."""
+    for sig in (signal.SIGINT, signal.SIGHUP, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_DFL)
 
 
 def run(args: list[str], cwd: Path | None = None) -> subprocess.CompletedProcess[str]:

@@ -14,7 +14,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from cli_run import cli, cli_out
+from cli_run import cli, cli_out, default_signals
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -114,7 +114,7 @@ def test_ctrl_c_writes_partial_result(quadrotor_fmu: Path, tmp_path: Path) -> No
         [sys.executable, "-m", "cosim.cli", "run", "--controller", "lqr", "--condition", "1",
          "--duration", "600", "--plant", str(quadrotor_fmu), "--out", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        preexec_fn=default_signals,
     )
     seen = b""
     while not re.search(rb"[1-9][0-9]*/300000", seen):  # steps are being recorded

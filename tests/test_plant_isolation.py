@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import default_signals
 from third_party.fmus import MAPS, build_plant
 
 from cosim.controllers import make_controller
@@ -143,8 +144,7 @@ def _cosim(args: list[str], env: dict[str, str]) -> subprocess.Popen[bytes]:
     return subprocess.Popen(
         [sys.executable, "-m", "cosim.cli", *args], stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, env=env,
-        # a test started in the background inherits an ignored SIGINT; Ctrl-C needs the default
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        preexec_fn=default_signals,
     )
 
 

@@ -13,13 +13,15 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_run import default_signals
 
 ENTRY = "import sys, cosim; sys.exit(cosim.main())"
 
 
 def _start(args: list[str], err: Path, *, group: bool = False) -> subprocess.Popen[bytes]:
     return subprocess.Popen([sys.executable, "-c", ENTRY, *args], stdout=subprocess.DEVNULL,
-                            stderr=open(err, "wb"), start_new_session=group)  # noqa: SIM115
+                            stderr=open(err, "wb"), start_new_session=group,  # noqa: SIM115
+                            preexec_fn=default_signals)
 
 
 def _wait_for(err: Path, text: str, proc: subprocess.Popen[bytes], timeout: float = 120) -> None:
