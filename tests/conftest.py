@@ -7,8 +7,11 @@ import rmcmpc.vector_width  # noqa: F401  (first: it must run before numba is im
 # isort: split
 
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
+import time
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
@@ -75,47 +78,148 @@ def full_vehicle_fmu3(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 # ------------------------------------------------------------ kernel warm-up
-# A large session starts tests/warm_kernels.py at once: it compiles the lagged9 and
-# float32 rollout kernels (the slowest compiles of a cold numba cache) on the other core
-# while the first modules run; the modules that use them wait for it (warm_kernels.NEEDS).
-# RMCMPC_TEST_WARM=0 turns it off; with a warm cache it only loads and ends.
+# A large session starts tests/warm_kernels.py once, in the process that runs the session
+# (the xdist controller, or pytest itself without workers): it compiles the kernel
+# specialisations (the slowest part of a cold numba cache) in a process of its own, one
+# after the other, into numba's disk cache, and writes the name of each one it has made to
+# a file that every worker reads. The modules that use no kernel run first
+# (pytest_collection_modifyitems); a test of a module that uses one waits until the
+# specialisations it needs are in the cache (warm_kernels.needs), then loads them. So each
+# specialisation is compiled once per run, not once per worker, and no two processes
+# compile the same one at the same time. RMCMPC_TEST_WARM=0 turns it off; with a warm
+# cache the process only loads and ends.
 
-_WARM = pytest.StashKey[dict]()  # the warm-up process and the kernels it has made
+_WARM = pytest.StashKey[dict]()  # the owner's warm-up state: folder and process
+_WARM_KEY = "rmcmpc_warm"  # workerinput key: the folder of the warm-up's files
+
+
+def _is_worker(config: pytest.Config) -> bool:
+    return hasattr(config, "workerinput")
+
+
+def _warm_dir(config: pytest.Config) -> Path | None:
+    if _is_worker(config):
+        folder = config.workerinput.get(_WARM_KEY)  # type: ignore[attr-defined]
+        return Path(folder) if folder else None
+    return config.stash.get(_WARM, {}).get("dir")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if not _is_worker(config):
+        config.stash[_WARM] = {"dir": Path(tempfile.mkdtemp(prefix="rmcmpc-warm-"))}
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node) -> None:  # noqa: ANN001  (xdist: before a worker starts)
+    node.workerinput[_WARM_KEY] = str(node.config.stash[_WARM]["dir"])
+
+
+def _start_warm(config: pytest.Config, nodeids: list[str]) -> None:
+    """Start the warm-up for a session of these tests, once (a large session that has
+    modules needing a kernel)."""
+    from warm_kernels import needs
+
+    state = config.stash[_WARM]
+    if state.get("decided"):
+        return
+    state["decided"] = True
+    modules = {Path(nodeid.split("::")[0]).stem for nodeid in nodeids}
+    if (os.environ.get("RMCMPC_TEST_WARM", "1") == "0" or len(nodeids) < 100
+            or not any(needs(module) for module in modules)):
+        return
+    folder = state["dir"]
+    with open(folder / "ready", "w") as ready:
+        state["proc"] = subprocess.Popen(
+            [sys.executable, str(Path(__file__).with_name("warm_kernels.py"))],
+            stdout=ready, stderr=subprocess.DEVNULL)
+    (folder / "pid").write_text(str(state["proc"].pid))
 
 
 def pytest_collection_finish(session: pytest.Session) -> None:
-    from warm_kernels import NEEDS
+    if not _is_worker(session.config):  # pytest without workers
+        _start_warm(session.config, [item.nodeid for item in session.items])
 
-    modules = {Path(str(item.fspath)).stem for item in session.items}
-    if (os.environ.get("RMCMPC_TEST_WARM", "1") == "0" or len(session.items) < 100
-            or not modules & NEEDS.keys()):
-        return
-    proc = subprocess.Popen(
-        [sys.executable, str(Path(__file__).with_name("warm_kernels.py"))],
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    session.config.stash[_WARM] = {"proc": proc, "ready": set()}
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_node_collection_finished(node, ids: list[str]) -> None:  # noqa: ANN001
+    _start_warm(node.config, list(ids))  # the controller, before it hands out any test
+
+
+def _module(item: pytest.Item) -> str:
+    return Path(str(item.fspath)).stem
+
+
+def _group(item: pytest.Item) -> str | None:
+    """The xdist group of a test: the session's Dask cluster (the :func:`scheduler` fixture,
+    started once), its module for a module with a module-scoped fixture (built once), or
+    none (either worker)."""
+    info = getattr(item, "_fixtureinfo", None)
+    defs = info.name2fixturedefs if info is not None else {}
+    if any(d[-1].scope == "session" for name, d in defs.items() if name == "scheduler"):
+        return "dask-cluster"
+    if any(d[-1].scope in ("module", "class") for d in defs.values()):
+        return _module(item)
+    return None
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Each test in its xdist group (:func:`_group`), and the groups and tests sorted by
+    the last specialisation of the warm-up that they wait for (those that need none
+    first); a stable sort, so the order otherwise stays. xdist hands out the groups in that
+    order (``--no-loadscope-reorder``)."""
+    from warm_kernels import SPECS, needs
+
+    groups = {item.nodeid: _group(item) for item in items}
+    rank: dict[str, int] = {}
+    for item in items:
+        unit = groups[item.nodeid] or item.nodeid
+        r = max((SPECS.index(spec) + 1 for spec in needs(_module(item))), default=0)
+        rank[unit] = max(rank.get(unit, 0), r)
+    items.sort(key=lambda item: rank[groups[item.nodeid] or item.nodeid])
+    for item in items:
+        if groups[item.nodeid] is not None:
+            item.add_marker(pytest.mark.xdist_group(groups[item.nodeid]))
+
+
+def _alive(pid: int) -> bool:
+    """Whether the warm-up runs still (a zombie, which its parent has not reaped, does not)."""
+    if not os.path.isdir("/proc/self"):  # no procfs: a zombie counts as running
+        try:
+            os.kill(pid, 0)
+        except OSError:
+            return False
+        return True
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except OSError:
+        return False
 
 
 def pytest_runtest_setup(item: pytest.Item) -> None:
-    from warm_kernels import NEEDS
+    from warm_kernels import needs
 
-    warm = item.config.stash.get(_WARM, {})
-    proc = warm.get("proc")
-    needs = set(NEEDS.get(Path(str(item.fspath)).stem, ()))
-    ready: set[str] = warm.get("ready", set())
-    while proc is not None and not needs <= ready:
-        line = proc.stdout.readline()
-        if not line:  # it ended (or failed): the tests compile what is missing themselves
-            if proc.wait():
-                warnings.warn(f"tests/warm_kernels.py failed (exit {proc.returncode}): the "
-                              "tests compile the kernels themselves", stacklevel=1)
-            warm.pop("proc")
-            break
-        ready.add(line.strip())
+    folder = _warm_dir(item.config)
+    need = needs(_module(item))
+    if not need or folder is None or not (folder / "pid").exists():
+        return
+    pid = int((folder / "pid").read_text())
+    while True:
+        made = set((folder / "ready").read_text().split())
+        if need <= made:
+            return
+        if "end" in made or not _alive(pid):  # it failed: the tests compile what is missing
+            warnings.warn(f"tests/warm_kernels.py ended without {sorted(need - made)}: the "
+                          "tests compile them themselves", stacklevel=1)
+            return
+        time.sleep(0.05)
 
 
 def pytest_sessionfinish(session: pytest.Session) -> None:
-    proc = session.config.stash.get(_WARM, {}).pop("proc", None)
+    state = session.config.stash.get(_WARM, {})
+    proc = state.pop("proc", None)
     if proc is not None:
         proc.kill()
         proc.wait()
+    if "dir" in state:
+        shutil.rmtree(state.pop("dir"), ignore_errors=True)

@@ -1,10 +1,11 @@
-"""Compile (or load from numba's disk cache) the kernel specialisations that only a few
-test modules use, in a process of its own, while the first test modules run: started by
-``conftest.py`` for a large session, which waits for it before those modules
-(:data:`NEEDS`). It does no checking; it only fills the on-disk cache, so the tests'
-own calls load what it compiled instead of compiling it (20-50 s each on a cold cache).
+"""Compile (or load from numba's disk cache) the kernel specialisations the tests use, in a
+process of its own, while the test modules that need none run: started once per session by
+``conftest.py`` for a large session, whose tests wait for it before the modules that use
+them (:func:`needs`). It does no checking; it only fills the on-disk cache, so the tests'
+own calls, in every xdist worker and child process, load what it compiled instead of
+compiling it (20-50 s each on a cold cache).
 
-Each line printed is the name of one specialisation now in the cache."""
+Each line printed is the name of one specialisation now in the cache; the last, "end"."""
 
 from __future__ import annotations
 
@@ -16,16 +17,23 @@ import sys
 
 import numpy as np
 
-SPECS = ("lagged9-float64", "lagged9-float32", "rigid6-float64", "rigid6-float32")
-"""In this order: each model's float64 before its float32, so that this process never
-adds a second entry to a cache index that another process may be writing at the same
-time. rigid6-float64, which the first test modules compile themselves, comes after
-lagged9's, when those modules have it in the cache (a load, here)."""
+SPECS = ("rigid6-float64", "lagged9-float64", "rigid6-float32", "lagged9-float32")
+"""In this order: rigid6-float64 first, which most modules use, then by the modules that
+need each; each model's float64 before its float32."""
 
-NEEDS = {"test_float32": SPECS[2:], "test_identify": SPECS, "test_kernel": SPECS,
-         "test_mcmpc": SPECS}
-"""Test module -> the specialisations it waits for (no other module uses lagged9 or
-float32 rollouts)."""
+USERS = frozenset({"test_api", "test_campaign", "test_cli", "test_fly", "test_fmi_both_ways",
+                   "test_master", "test_plant_map_master", "test_realtime", "test_rmcmpc"})
+"""The test modules that run a sampling controller on rigid6-float64 only (in the test
+process or in a child): they wait for it. A module that runs one and is in neither
+:data:`USERS` nor :data:`NEEDS` still passes: it compiles what it uses itself, later."""
+
+NEEDS = {"test_mcmpc": SPECS[:2], "test_float32": (SPECS[0], SPECS[2]), "test_kernel": SPECS}
+"""The other modules that use the kernel -> the specialisations they wait for."""
+
+
+def needs(module: str) -> set[str]:
+    """The specialisations that a test of this module waits for."""
+    return set(NEEDS.get(module, SPECS[:1] if module in USERS else ()))
 
 
 def warm(spec: str) -> None:
@@ -45,6 +53,9 @@ def warm(spec: str) -> None:
 
 
 if __name__ == "__main__":
-    for name in sys.argv[1:] or SPECS:
-        warm(name)
-        print(name, flush=True)
+    try:
+        for name in sys.argv[1:] or SPECS:
+            warm(name)
+            print(name, flush=True)
+    finally:
+        print("end", flush=True)
