@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import csv
 import os
+import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -44,14 +46,25 @@ def _wait_for_lock(out: Path, proc: subprocess.Popen[str], timeout: float = 60.0
 
 def test_second_writer_is_refused_at_once(quadrotor_fmu: Path, tmp_path: Path,
                                           capsys: pytest.CaptureFixture[str]) -> None:
+    """The first run is stopped (SIGSTOP) while it holds the folder, so that it is still
+    under way when the second asks, however short it is; then it goes on and finishes.
+    A second that waited for the folder instead of refusing would see the first go on
+    after 30 s (``go_on``) and finish, which fails the test."""
     out = tmp_path / "o" / "c"
-    first = _cosim(*_run_args(quadrotor_fmu, out, "200"))
+    first = _cosim(*_run_args(quadrotor_fmu, out, "0.2"))
+    go_on = threading.Timer(30, first.send_signal, (signal.SIGCONT,))
     try:
         _wait_for_lock(out, first)
-        t0 = time.monotonic()
-        code, err = cli(_run_args(quadrotor_fmu, out), capsys)
-        assert time.monotonic() - t0 < 30
-        assert first.poll() is None, "the first run ended before the second was refused"
+        first.send_signal(signal.SIGSTOP)
+        go_on.start()
+        try:
+            t0 = time.monotonic()
+            code, err = cli(_run_args(quadrotor_fmu, out), capsys)
+            assert time.monotonic() - t0 < 30
+            assert first.poll() is None, "the first run ended before the second was refused"
+        finally:
+            go_on.cancel()
+            first.send_signal(signal.SIGCONT)
         assert code == 2 and "Traceback" not in err
         assert len(err.strip().splitlines()) == 1, err
         assert str(out) in err and f"pid {first.pid}" in err
