@@ -58,11 +58,10 @@ from cosim.scenario import PAPER_DISTURBANCE
 from rmcmpc import validate as v
 from rmcmpc.baselines.common import check_sliding_matrix, lqr_q_default, lqr_r_default
 from rmcmpc.baselines.smc import SWITCHING_MARGIN
-from rmcmpc.config import DTYPES, PRESETS, RMCMPCConfig
+from rmcmpc.config import DTYPES, NOISE_KINDS, PRESETS, RMCMPCConfig
 from rmcmpc.models import MODELS, QuadrotorParams
 from rmcmpc.position.config import MAX_HORIZON, PositionConfig
 from rmcmpc.position.mixer import Mixer
-from rmcmpc.sampling import NOISE_KINDS
 from rmcmpc.validate import ConfigError, Matrix
 
 __all__ = ["ALL", "AUTO", "FLAGS", "TABLES", "BaselineTable", "ConfigError", "ConstraintTable",

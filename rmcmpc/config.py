@@ -15,11 +15,15 @@ import numpy as np
 
 from rmcmpc import validate as v
 from rmcmpc.models import MODELS, QuadrotorParams
-from rmcmpc.sampling import NOISE_KINDS
 from rmcmpc.validate import ConfigError, Matrix
 
-__all__ = ["DEFAULT_PENALTY", "DTYPES", "PRESETS", "ConfigError", "MCMPCConfig", "Matrix",
-           "RMCMPCConfig", "apply_preset", "sliding_matrix_default"]
+__all__ = ["DEFAULT_PENALTY", "DTYPES", "NOISE_KINDS", "PRESETS", "ConfigError", "MCMPCConfig",
+           "Matrix", "RMCMPCConfig", "apply_preset", "sliding_matrix_default"]
+
+NOISE_KINDS = ("iid", "held", "ar1")
+"""Names of the noise structures, in the order of their integer codes
+(:func:`rmcmpc.sampling.noise_code`); here, not in :mod:`rmcmpc.sampling`, so that a
+configuration is checked without importing numba."""
 
 
 def _diag(*values: float) -> Matrix:

@@ -45,8 +45,7 @@ from llvmlite import ir as llvm_ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-NOISE_KINDS = ("iid", "held", "ar1")
-"""Names of the noise structures, in the order of their integer codes."""
+from rmcmpc.config import NOISE_KINDS
 
 _MASK64 = (1 << 64) - 1
 _S32 = np.uint64(32)
