@@ -123,9 +123,8 @@ def _start_warm(config: pytest.Config, nodeids: list[str]) -> None:
     if state.get("decided"):
         return
     state["decided"] = True
-    modules = {Path(nodeid.split("::")[0]).stem for nodeid in nodeids}
     if (os.environ.get("RMCMPC_TEST_WARM", "1") == "0" or len(nodeids) < 100
-            or not any(needs(module) for module in modules)):
+            or not any(needs(nodeid) for nodeid in nodeids)):
         return
     folder = state["dir"]
     with open(folder / "ready", "w") as ready:
@@ -149,33 +148,40 @@ def _module(item: pytest.Item) -> str:
     return Path(str(item.fspath)).stem
 
 
+TOGETHER = {"test_kernel", "test_noise_structures"}
+"""Modules whose tests compile numba functions that other tests of theirs use (one worker
+compiles them, once)."""
+
+
 def _group(item: pytest.Item) -> str | None:
     """The xdist group of a test: the session's Dask cluster (the :func:`scheduler` fixture,
-    started once), its module for a module with a module-scoped fixture (built once), or
-    none (either worker)."""
+    started once), its module for a module with a module-scoped fixture (built once) or in
+    :data:`TOGETHER`, or none (either worker)."""
     info = getattr(item, "_fixtureinfo", None)
     defs = info.name2fixturedefs if info is not None else {}
     if any(d[-1].scope == "session" for name, d in defs.items() if name == "scheduler"):
         return "dask-cluster"
-    if any(d[-1].scope in ("module", "class") for d in defs.values()):
+    if _module(item) in TOGETHER or any(d[-1].scope in ("module", "class")
+                                         for d in defs.values()):
         return _module(item)
     return None
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Each test in its xdist group (:func:`_group`), and the groups and tests sorted by
-    the last specialisation of the warm-up that they wait for (those that need none
-    first); a stable sort, so the order otherwise stays. xdist hands out the groups in that
-    order (``--no-loadscope-reorder``)."""
+    """Each test in its xdist group (:func:`_group`), and the groups sorted by the last
+    specialisation of the warm-up that any of their tests waits for (those that need none
+    first), the tests of a group by their own; a stable sort, so the order otherwise stays.
+    xdist hands out the groups in that order (``--no-loadscope-reorder``)."""
     from warm_kernels import SPECS, needs
 
     groups = {item.nodeid: _group(item) for item in items}
+    own = {item.nodeid: max((SPECS.index(spec) + 1 for spec in needs(item.nodeid)), default=0)
+           for item in items}
     rank: dict[str, int] = {}
     for item in items:
         unit = groups[item.nodeid] or item.nodeid
-        r = max((SPECS.index(spec) + 1 for spec in needs(_module(item))), default=0)
-        rank[unit] = max(rank.get(unit, 0), r)
-    items.sort(key=lambda item: rank[groups[item.nodeid] or item.nodeid])
+        rank[unit] = max(rank.get(unit, 0), own[item.nodeid])
+    items.sort(key=lambda item: (rank[groups[item.nodeid] or item.nodeid], own[item.nodeid]))
     for item in items:
         if groups[item.nodeid] is not None:
             item.add_marker(pytest.mark.xdist_group(groups[item.nodeid]))
@@ -200,7 +206,7 @@ def pytest_runtest_setup(item: pytest.Item) -> None:
     from warm_kernels import needs
 
     folder = _warm_dir(item.config)
-    need = needs(_module(item))
+    need = needs(item.nodeid)
     if not need or folder is None or not (folder / "pid").exists():
         return
     pid = int((folder / "pid").read_text())

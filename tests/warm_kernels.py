@@ -24,16 +24,29 @@ need each; each model's float64 before its float32."""
 USERS = frozenset({"test_api", "test_campaign", "test_cli", "test_fly", "test_fmi_both_ways",
                    "test_master", "test_plant_map_master", "test_realtime", "test_rmcmpc"})
 """The test modules that run a sampling controller on rigid6-float64 only (in the test
-process or in a child): they wait for it. A module that runs one and is in neither
-:data:`USERS` nor :data:`NEEDS` still passes: it compiles what it uses itself, later."""
+process or in a child): they wait for it. A test that runs one and is in neither
+:data:`USERS` nor :data:`NEEDS` still passes: it compiles what it uses itself."""
 
-NEEDS = {"test_mcmpc": SPECS[:2], "test_float32": (SPECS[0], SPECS[2]), "test_kernel": SPECS}
-"""The other modules that use the kernel -> the specialisations they wait for."""
+NEEDS = {
+    "test_mcmpc": SPECS[:2],
+    "test_float32": (SPECS[0], SPECS[2]),
+    "test_kernel": SPECS[:1],
+    "test_kernel::test_float32_pass_leaves_ieee_denormals_to_every_thread": (SPECS[0], SPECS[2]),
+    "test_kernel::test_kernel_costs_equal_numpy_rollouts_fast_and_fallback": SPECS,
+    "test_kernel::test_kernel_costs_with_bounds_equal_numpy_rollouts_of_clipped_inputs": SPECS,
+}
+"""The other modules and tests (``module::function``) that use the kernel -> the
+specialisations they wait for (a test's own entry before its module's)."""
 
 
-def needs(module: str) -> set[str]:
-    """The specialisations that a test of this module waits for."""
-    return set(NEEDS.get(module, SPECS[:1] if module in USERS else ()))
+def needs(nodeid: str) -> set[str]:
+    """The specialisations that this test (a pytest node id) waits for."""
+    module = nodeid.split("::")[0].rsplit("/", 1)[-1].removesuffix(".py")
+    function = nodeid.split("::")[-1].split("[")[0]
+    found = NEEDS.get(f"{module}::{function}", NEEDS.get(module))
+    if found is None:
+        found = SPECS[:1] if module in USERS else ()
+    return set(found)
 
 
 def warm(spec: str) -> None:
