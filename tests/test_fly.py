@@ -46,7 +46,7 @@ def test_fly_hover_wind_ends_at_the_hover_point_and_writes_its_files(
     thread count; two threads on a busy 2-core machine take several times longer)."""
     out = tmp_path / "fly"
     code, err = cli(["fly", "--scenario", "hover-wind", "--controller", "rmcmpc",
-                     "--duration", "5", "--threads", "1", "--plant", str(full_vehicle_fmu),
+                     "--duration", "4", "--threads", "1", "--plant", str(full_vehicle_fmu),
                      "--out", str(out)], capsys)
     assert code == 0, err
     data = _read_csv(out / "result.csv")

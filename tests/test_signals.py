@@ -102,7 +102,7 @@ def test_two_ctrl_c_keep_the_table(quadrotor_fmu: Path, tmp_path: Path) -> None:
     """Two SIGINTs 0.3 s apart to the whole process group (as a terminal sends them) while
     the second of two runs is under way: the first run's table is written."""
     out, err = tmp_path / "tb", tmp_path / "err"
-    proc = _start(["table", "--controllers", "lqr", "--conditions", "1,2", "--duration", "60",
+    proc = _start(["table", "--controllers", "lqr", "--conditions", "1,2", "--duration", "20",
                    "--seeds", "2", "--workers", "1", "--plant", str(quadrotor_fmu),
                    "--plant-process", "inprocess", "--out", str(out)], err, group=True)
     _wait_for(err, "condition 1 lqr seed 0", proc, timeout=240)  # a run finished
