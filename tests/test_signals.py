@@ -86,9 +86,11 @@ def test_no_signal_at_any_moment_prints_a_traceback(quadrotor_fmu: Path, tmp_pat
     for i, delay in enumerate((0.15, 0.4, 0.8, 1.3, 2.0, 2.6, 3.2, 3.8, 4.5)):
         out, err = tmp_path / f"r{i}", tmp_path / f"err{i}"
         proc = _start(_run(quadrotor_fmu, out, "20"), err)
-        time.sleep(delay)
-        proc.send_signal(signal.SIGINT)
-        code = proc.wait(timeout=120)
+        try:
+            code = proc.wait(timeout=delay)  # done before that moment: nothing to interrupt
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGINT)
+            code = proc.wait(timeout=120)
         text = err.read_text()
         assert "Traceback" not in text, (delay, text)
         assert code in (0, 130), (delay, code, text)
