@@ -78,14 +78,14 @@ def full_vehicle_fmu3(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 # ------------------------------------------------------------ kernel warm-up
-# A large session starts tests/warm_kernels.py once, in the process that runs the session
-# (the xdist controller, or pytest itself without workers): it compiles the kernel
-# specialisations (the slowest part of a cold numba cache) in a process of its own, one
-# after the other, into numba's disk cache, and writes the name of each one it has made to
-# a file that every worker reads. The modules that use no kernel run first
-# (pytest_collection_modifyitems); a test of a module that uses one waits until the
-# specialisations it needs are in the cache (warm_kernels.needs), then loads them. So each
-# specialisation is compiled once per run, not once per worker, and no two processes
+# A session whose tests use the kernel starts tests/warm_kernels.py once, in the process
+# that runs the session (the xdist controller, or pytest itself without workers): it
+# compiles the kernel specialisations those tests use (the slowest part of a cold numba
+# cache) in a process of its own, one after the other, into numba's disk cache, and writes
+# the name of each one it has made to a file that every worker reads. The tests that need
+# no kernel run first (pytest_collection_modifyitems); a test that needs one waits until
+# the specialisations it uses are in the cache (warm_kernels.needs), then loads them. So
+# each specialisation is compiled once per run, not once per worker, and no two processes
 # compile the same one at the same time. RMCMPC_TEST_WARM=0 turns it off; with a warm
 # cache the process only loads and ends.
 
@@ -115,21 +115,21 @@ def pytest_configure_node(node) -> None:  # noqa: ANN001  (xdist: before a worke
 
 
 def _start_warm(config: pytest.Config, nodeids: list[str]) -> None:
-    """Start the warm-up for a session of these tests, once (a large session that has
-    modules needing a kernel)."""
-    from warm_kernels import needs
+    """Start the warm-up of the specialisations that these tests wait for, once."""
+    from warm_kernels import SPECS, needs
 
     state = config.stash[_WARM]
     if state.get("decided"):
         return
     state["decided"] = True
-    if (os.environ.get("RMCMPC_TEST_WARM", "1") == "0" or len(nodeids) < 100
-            or not any(needs(nodeid) for nodeid in nodeids)):
+    need = set().union(*(needs(nodeid) for nodeid in nodeids))
+    if os.environ.get("RMCMPC_TEST_WARM", "1") == "0" or not need:
         return
     folder = state["dir"]
     with open(folder / "ready", "w") as ready:
         state["proc"] = subprocess.Popen(
-            [sys.executable, str(Path(__file__).with_name("warm_kernels.py"))],
+            [sys.executable, str(Path(__file__).with_name("warm_kernels.py")),
+             *(spec for spec in SPECS if spec in need)],
             stdout=ready, stderr=subprocess.DEVNULL)
     (folder / "pid").write_text(str(state["proc"].pid))
 
@@ -202,6 +202,10 @@ def _alive(pid: int) -> bool:
         return False
 
 
+WARM_PATIENCE = 900.0
+"""[s] the longest a test waits for the warm-up before it compiles what it needs itself."""
+
+
 def pytest_runtest_setup(item: pytest.Item) -> None:
     from warm_kernels import needs
 
@@ -210,12 +214,13 @@ def pytest_runtest_setup(item: pytest.Item) -> None:
     if not need or folder is None or not (folder / "pid").exists():
         return
     pid = int((folder / "pid").read_text())
+    give_up = time.monotonic() + WARM_PATIENCE
     while True:
         made = set((folder / "ready").read_text().split())
         if need <= made:
             return
-        if "end" in made or not _alive(pid):  # it failed: the tests compile what is missing
-            warnings.warn(f"tests/warm_kernels.py ended without {sorted(need - made)}: the "
+        if "end" in made or not _alive(pid) or time.monotonic() > give_up:
+            warnings.warn(f"tests/warm_kernels.py has not made {sorted(need - made)}: the "
                           "tests compile them themselves", stacklevel=1)
             return
         time.sleep(0.05)

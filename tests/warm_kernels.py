@@ -1,7 +1,7 @@
 """Compile (or load from numba's disk cache) the kernel specialisations the tests use, in a
-process of its own, while the test modules that need none run: started once per session by
-``conftest.py`` for a large session, whose tests wait for it before the modules that use
-them (:func:`needs`). It does no checking; it only fills the on-disk cache, so the tests'
+process of its own, while the tests that need none run: started once per session by
+``conftest.py`` with the specialisations that session's tests use (:func:`needs`), which
+wait for them. It does no checking; it only fills the on-disk cache, so the tests'
 own calls, in every xdist worker and child process, load what it compiled instead of
 compiling it (20-50 s each on a cold cache).
 
