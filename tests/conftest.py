@@ -104,28 +104,31 @@ def _warm_dir(config: pytest.Config) -> Path | None:
     return config.stash.get(_WARM, {}).get("dir")
 
 
-def pytest_configure(config: pytest.Config) -> None:
-    if not _is_worker(config):
-        config.stash[_WARM] = {"dir": Path(tempfile.mkdtemp(prefix="rmcmpc-warm-"))}
+def _owned_dir(config: pytest.Config) -> Path:
+    """The folder of the warm-up's files, made on first use by the process that owns it."""
+    state = config.stash.setdefault(_WARM, {})
+    if "dir" not in state:
+        state["dir"] = Path(tempfile.mkdtemp(prefix="rmcmpc-warm-"))
+    return state["dir"]
 
 
 @pytest.hookimpl(optionalhook=True)
 def pytest_configure_node(node) -> None:  # noqa: ANN001  (xdist: before a worker starts)
-    node.workerinput[_WARM_KEY] = str(node.config.stash[_WARM]["dir"])
+    node.workerinput[_WARM_KEY] = str(_owned_dir(node.config))
 
 
 def _start_warm(config: pytest.Config, nodeids: list[str]) -> None:
     """Start the warm-up of the specialisations that these tests wait for, once."""
     from warm_kernels import SPECS, needs
 
-    state = config.stash[_WARM]
+    state = config.stash.setdefault(_WARM, {})
     if state.get("decided"):
         return
     state["decided"] = True
     need = set().union(*(needs(nodeid) for nodeid in nodeids))
     if os.environ.get("RMCMPC_TEST_WARM", "1") == "0" or not need:
         return
-    folder = state["dir"]
+    folder = _owned_dir(config)
     with open(folder / "ready", "w") as ready:
         state["proc"] = subprocess.Popen(
             [sys.executable, str(Path(__file__).with_name("warm_kernels.py")),
