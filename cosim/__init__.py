@@ -29,9 +29,10 @@ From Python, one call runs an experiment: :func:`cosim.simulate` returns a
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
-
+TYPE_CHECKING = False  # typing.TYPE_CHECKING without importing typing: the command starts sooner
 if TYPE_CHECKING:
+    from typing import Any
+
     from cosim.api import Result, simulate
 
 __all__ = ["Result", "simulate"]
@@ -50,12 +51,20 @@ def main(argv: list[str] | None = None) -> int:
     """The ``cosim`` console script: the stop-signal handlers first (so that a signal while
     the command loads ends it in one line too), then :func:`cosim.cli.main`; once it
     returns, stop signals are ignored while the process exits."""
-    import signal
     import sys
 
-    from cosim.safe_output import STOP_SIGNALS, install_stop_handlers, stop_signal, stop_status
+    try:
+        import signal
 
-    install_stop_handlers()
+        from cosim.safe_output import STOP_SIGNALS, install_stop_handlers, stop_signal, stop_status
+
+        install_stop_handlers()
+    except KeyboardInterrupt:  # while the stop handling itself loaded
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        print("cosim: interrupted while starting", file=sys.stderr)
+        return 130
     try:
         from cosim.cli import main as cli_main
 
