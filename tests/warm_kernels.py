@@ -17,8 +17,8 @@ import sys
 
 import numpy as np
 
-SPECS = ("rigid6-float64", "lagged9-float64", "rigid6-float32", "lagged9-float32")
-"""In this order: rigid6-float64 first, which most modules use, then by the modules that
+SPECS = ("rigid6-float64", "rigid6-float32", "lagged9-float64", "lagged9-float32")
+"""In this order: rigid6-float64 first, which most modules use, then by the tests that
 need each; each model's float64 before its float32."""
 
 USERS = frozenset({"test_api", "test_campaign", "test_cli", "test_fly", "test_fmi_both_ways",
@@ -27,11 +27,16 @@ USERS = frozenset({"test_api", "test_campaign", "test_cli", "test_fly", "test_fm
 process or in a child): they wait for it. A test that runs one and is in neither
 :data:`USERS` nor :data:`NEEDS` still passes: it compiles what it uses itself."""
 
+FLOAT32 = (SPECS[0], SPECS[1])
+"""rigid6 in both precisions: float32 tests, and timed runs ([sampling] dtype auto)."""
+
 NEEDS = {
-    "test_mcmpc": SPECS[:2],
-    "test_float32": (SPECS[0], SPECS[2]),
+    "test_mcmpc": (SPECS[0], SPECS[2]),
+    "test_float32": FLOAT32,
+    "test_fly::test_a_flight_under_a_deadline_reports_its_misses": FLOAT32,
+    "test_realtime::test_a_timed_run_records_every_step": FLOAT32,
     "test_kernel": SPECS[:1],
-    "test_kernel::test_float32_pass_leaves_ieee_denormals_to_every_thread": (SPECS[0], SPECS[2]),
+    "test_kernel::test_float32_pass_leaves_ieee_denormals_to_every_thread": FLOAT32,
     "test_kernel::test_kernel_costs_equal_numpy_rollouts_fast_and_fallback": SPECS,
     "test_kernel::test_kernel_costs_with_bounds_equal_numpy_rollouts_of_clipped_inputs": SPECS,
 }
