@@ -13,13 +13,15 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_run import default_signals
 
 ENTRY = "import sys, cosim; sys.exit(cosim.main())"
 
 
 def _start(args: list[str], err: Path, *, group: bool = False) -> subprocess.Popen[bytes]:
     return subprocess.Popen([sys.executable, "-c", ENTRY, *args], stdout=subprocess.DEVNULL,
-                            stderr=open(err, "wb"), start_new_session=group)  # noqa: SIM115
+                            stderr=open(err, "wb"), start_new_session=group,  # noqa: SIM115
+                            preexec_fn=default_signals)
 
 
 def _wait_for(err: Path, text: str, proc: subprocess.Popen[bytes], timeout: float = 120) -> None:
@@ -84,9 +86,11 @@ def test_no_signal_at_any_moment_prints_a_traceback(quadrotor_fmu: Path, tmp_pat
     for i, delay in enumerate((0.15, 0.4, 0.8, 1.3, 2.0, 2.6, 3.2, 3.8, 4.5)):
         out, err = tmp_path / f"r{i}", tmp_path / f"err{i}"
         proc = _start(_run(quadrotor_fmu, out, "20"), err)
-        time.sleep(delay)
-        proc.send_signal(signal.SIGINT)
-        code = proc.wait(timeout=120)
+        try:
+            code = proc.wait(timeout=delay)  # done before that moment: nothing to interrupt
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGINT)
+            code = proc.wait(timeout=120)
         text = err.read_text()
         assert "Traceback" not in text, (delay, text)
         assert code in (0, 130), (delay, code, text)
@@ -100,7 +104,7 @@ def test_two_ctrl_c_keep_the_table(quadrotor_fmu: Path, tmp_path: Path) -> None:
     """Two SIGINTs 0.3 s apart to the whole process group (as a terminal sends them) while
     the second of two runs is under way: the first run's table is written."""
     out, err = tmp_path / "tb", tmp_path / "err"
-    proc = _start(["table", "--controllers", "lqr", "--conditions", "1,2", "--duration", "60",
+    proc = _start(["table", "--controllers", "lqr", "--conditions", "1,2", "--duration", "20",
                    "--seeds", "2", "--workers", "1", "--plant", str(quadrotor_fmu),
                    "--plant-process", "inprocess", "--out", str(out)], err, group=True)
     _wait_for(err, "condition 1 lqr seed 0", proc, timeout=240)  # a run finished
