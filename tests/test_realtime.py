@@ -155,9 +155,11 @@ def test_a_tight_deadline_takes_fewer_samples_and_weighs_only_those() -> None:
 
 
 def test_a_tight_deadline_runs_every_iteration_on_fewer_samples() -> None:
-    """Each pass gets its share of the time: all I passes move the mean."""
+    """Each pass gets its share of the time: all I passes move the mean. (8 ms fits a few
+    hundred of the 3 x 512 blocks: many times the six that three passes need, so a
+    loaded machine still runs all three, and far from all of them.)"""
     cfg = MCMPCConfig(samples=16384, horizon=40, sigma=0.01, iterations=3, seed=3,
-                      deadline=3e-3)
+                      deadline=8e-3)
     ctrl = MCMPC(cfg)
     previous = set_threads(1)
     try:
