@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
-import rmcmpc.vector_width  # noqa: F401  (first: it must run before numba is imported)
+import os
+
+# The suite runs on two xdist workers, one per core: an OpenMP thread that spins while
+# it waits for work takes the core from the other worker. Passive waiting changes no
+# result, only who gets the CPU (set before numba loads OpenMP; child processes inherit it).
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+
+import rmcmpc.vector_width  # noqa: E402, F401  (first: it must run before numba is imported)
 
 # isort: split
 
-import os
 import shutil
 import subprocess
 import sys
