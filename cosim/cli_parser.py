@@ -311,9 +311,9 @@ def _name_list(kind: str, known: tuple[str, ...]) -> Callable[[str], list[str]]:
 def _add_flight_parsers(sub: argparse._SubParsersAction) -> None:
     """``cosim fly`` and ``cosim fly-table`` (docs/flying.md)."""
     from cosim.flight.scenarios import MOMENT_DISTURBANCES, SCENARIOS, TABLE_SCENARIOS
-    from rmcmpc.position.outer import OUTER_LOOPS
+    from rmcmpc.position.config import OUTER_LOOP_NAMES
 
-    outers, attitude = tuple(OUTER_LOOPS), controller_names()
+    outers, attitude = OUTER_LOOP_NAMES, controller_names()
 
     def common(p: argparse.ArgumentParser) -> None:
         p.add_argument("--attitude-controller", choices=attitude, default="rmcmpc",

@@ -1,6 +1,7 @@
 """Figures like the paper's: attitude against target and commanded moments over time.
 
-Uses matplotlib's non-interactive Agg backend. :func:`run_figure` returns one
+Figures are :class:`matplotlib.figure.Figure` objects, not registered with pyplot (which
+is never imported): PNGs are written with the Agg renderer. :func:`run_figure` returns one
 run's figure; :func:`plot_run` and :func:`plot_comparison` write one PNG and
 return its path. Angles are plotted in degrees, moments in N m.
 """
@@ -11,13 +12,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from cosim.results import RunResult  # noqa: E402
+from cosim.results import RunResult
 
 _ANGLE_LABELS = (r"$\phi$", r"$\theta$", r"$\psi$")
 _AXIS_LABELS = (r"$\tau_x$", r"$\tau_y$", r"$\tau_z$")
@@ -90,9 +88,10 @@ def plot_comparison(results: Sequence[RunResult], path: Path | str) -> Path:
         raise ValueError("plot_comparison needs at least one result")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig, axes = plt.subplots(3, 2, figsize=(12, 8), sharex=True)
+    fig = Figure(figsize=(12, 8))
+    axes = fig.subplots(3, 2, sharex=True)
     ref = results[0]
-    cmap = plt.get_cmap("tab10")
+    cmap = matplotlib.colormaps["tab10"]
     for i in range(3):
         ax_a, ax_u = axes[i, 0], axes[i, 1]
         ax_a.plot(ref.t, np.degrees(ref.target[:, i]), color="k", ls="--", lw=0.9, label="target")
@@ -114,7 +113,6 @@ def plot_comparison(results: Sequence[RunResult], path: Path | str) -> Path:
                  + f" (seed {ref.seed})", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -133,8 +131,8 @@ def plot_compute(result: RunResult, path: Path | str) -> Path:
     col = {c: i for i, c in enumerate(REALTIME_COLUMNS)}
     samples = rows[:k, col["samples"]]
     has_samples = bool(np.isfinite(samples).any())
-    fig, axes = plt.subplots(2 if has_samples else 1, 1, figsize=(9, 5.2 if has_samples else 3),
-                             sharex=True, squeeze=False)
+    fig = Figure(figsize=(9, 5.2 if has_samples else 3))
+    axes = fig.subplots(2 if has_samples else 1, 1, sharex=True, squeeze=False)
     ax = axes[0, 0]
     t = result.t[:k]
     ms = 1e3
@@ -156,5 +154,4 @@ def plot_compute(result: RunResult, path: Path | str) -> Path:
     fig.suptitle(_title(result) + " - compute time against the deadline", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

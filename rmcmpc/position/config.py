@@ -13,10 +13,14 @@ from dataclasses import dataclass
 from rmcmpc import validate as v
 from rmcmpc.validate import ConfigError, Vector3
 
-__all__ = ["MAX_HORIZON", "ConfigError", "PositionConfig"]
+__all__ = ["MAX_HORIZON", "OUTER_LOOP_NAMES", "ConfigError", "PositionConfig"]
 
 MAX_HORIZON = 2000
 """The longest outer horizon [steps]: 40 s at the default outer period."""
+
+OUTER_LOOP_NAMES = ("rmcmpc", "mcmpc", "lqr")
+"""The outer loops (:data:`rmcmpc.position.outer.OUTER_LOOPS` builds them), for a
+caller that needs their names without the compiled kernels."""
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,7 @@ from types import MappingProxyType
 import numpy as np
 
 from rmcmpc.interface import ControllerError
-from rmcmpc.position.config import PositionConfig
+from rmcmpc.position.config import OUTER_LOOP_NAMES, PositionConfig
 from rmcmpc.position.model import TranslationModel
 
 #: A position reference: times [s], shape (n,), to (n, 6): position [m], velocity [m/s].
@@ -348,6 +348,6 @@ class PositionLQR(PositionController):
                 "poles_abs": np.abs(self.poles).tolist(), "integral": self._integral}
 
 
-OUTER_LOOPS: Mapping[str, type[PositionController]] = MappingProxyType({
-    "rmcmpc": PositionRMCMPC, "mcmpc": PositionMCMPC, "lqr": PositionLQR})
-"""Outer-loop name -> class."""
+OUTER_LOOPS: Mapping[str, type[PositionController]] = MappingProxyType(dict(zip(
+    OUTER_LOOP_NAMES, (PositionRMCMPC, PositionMCMPC, PositionLQR), strict=True)))
+"""Outer-loop name (:data:`rmcmpc.position.config.OUTER_LOOP_NAMES`) -> class."""
