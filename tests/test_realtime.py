@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import cli, one_line
 
 from cosim.controller_config import ConfigError, build_config
 from cosim.experiment import RunSpec, run_spec
@@ -293,11 +294,11 @@ def test_a_timed_run_records_every_step(quadrotor_fmu: Path, tmp_path: Path) -> 
         (["--realtime", "--threads", "4096"], "--threads"),
     ],
 )
-def test_bad_real_time_values_one_line_exit_2(args: list[str], needle: str) -> None:
-    p = _cosim("run", "--controller", "lqr", "--condition", "1", "--duration", "0.01", *args)
-    assert p.returncode == 2, p.stderr
-    lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in p.stderr, p.stderr
+def test_bad_real_time_values_one_line_exit_2(args: list[str], needle: str,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    code, err = cli(["run", "--controller", "lqr", "--condition", "1", "--duration", "0.01",
+                     *args], capsys)
+    one_line(code, err, needle)
 
 
 def test_the_exported_controller_takes_its_deadline() -> None:
