@@ -22,6 +22,20 @@ _AXIS_LABELS = (r"$\tau_x$", r"$\tau_y$", r"$\tau_z$")
 _COLORS = ("tab:blue", "tab:orange", "tab:green")
 
 
+def fixed_layout(fig: Figure, *, left: float = 0.85, right: float = 0.15, top: float = 0.5,
+                 bottom: float = 0.5, hspace: float = 0.12, wspace: float = 0.85) -> None:
+    """Margins of ``fig`` in inches, set once: the tick labels and titles these figures
+    carry fit them, and no text has to be measured (matplotlib's tight layout draws the
+    figure once more to measure it, which costs as much as writing the PNG of a short run).
+    ``hspace`` and ``wspace`` are the gaps between axes [inch]."""
+    w, h = fig.get_size_inches()
+    rows, cols = fig.axes[0].get_subplotspec().get_gridspec().get_geometry()
+    ax_h = (h - top - bottom - (rows - 1) * hspace) / rows
+    ax_w = (w - left - right - (cols - 1) * wspace) / cols
+    fig.subplots_adjust(left=left / w, right=1 - right / w, top=1 - top / h, bottom=bottom / h,
+                        hspace=hspace / ax_h, wspace=wspace / ax_w)
+
+
 def _title(result: RunResult) -> str:
     cond = result.condition.get("name") or f"condition {result.condition.get('number')}"
     status = "" if result.complete else "  [INCOMPLETE]"
@@ -68,7 +82,7 @@ def run_figure(result: RunResult) -> Figure:
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(_title(result), fontsize=10)
-    fig.tight_layout()
+    fixed_layout(fig)
     return fig
 
 
@@ -111,7 +125,7 @@ def plot_comparison(results: Sequence[RunResult], path: Path | str) -> Path:
     cond = ref.condition.get("name") or f"condition {ref.condition.get('number')}"
     fig.suptitle(f"{cond}: " + " vs ".join(r.controller.upper() for r in results)
                  + f" (seed {ref.seed})", fontsize=10)
-    fig.tight_layout()
+    fixed_layout(fig)
     fig.savefig(path, dpi=110)
     return path
 
@@ -152,6 +166,6 @@ def plot_compute(result: RunResult, path: Path | str) -> Path:
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")
     fig.suptitle(_title(result) + " - compute time against the deadline", fontsize=10)
-    fig.tight_layout()
+    fixed_layout(fig)
     fig.savefig(path, dpi=110)
     return path

@@ -203,16 +203,15 @@ def save_flight(result: FlightResult, out_dir: Path | str, figures: bool = True)
 def plot_flight(result: FlightResult, out: Path) -> tuple[Path, Path]:
     """``path.png`` (the 3-D path and the reference) and ``position.png`` (position,
     attitude and rotor commands over time) into ``out``."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from cosim.figures import fixed_layout
 
     n = max(result.t.size, 1)
     p, r = result.outputs[:n, :3], result.reference[:n, :3]
     title = (f"{result.controller} over {result.attitude_controller}, "
              f"{result.scenario.get('label', result.scenario.get('name'))}, seed {result.seed}")
-    fig = plt.figure(figsize=(6.5, 5.5))
+    fig = Figure(figsize=(6.5, 5.5))
     ax = fig.add_subplot(projection="3d")
     ax.plot(r[:, 0], r[:, 1], r[:, 2], "k--", lw=0.8, label="reference")
     ax.plot(p[:, 0], p[:, 1], p[:, 2], color="tab:blue", lw=1.0, label="vehicle")
@@ -232,9 +231,9 @@ def plot_flight(result: FlightResult, out: Path) -> tuple[Path, Path]:
     ax.set_title(title, fontsize=9)
     path = out / FIGURES[0]
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
+    fig = Figure(figsize=(8, 7.5))
+    axes = fig.subplots(3, 1, sharex=True)
     colors = ("tab:blue", "tab:orange", "tab:green")
     for i, name in enumerate(POSITION):
         axes[0].plot(result.t, p[:, i], color=colors[i], lw=1.0, label=name)
@@ -254,8 +253,7 @@ def plot_flight(result: FlightResult, out: Path) -> tuple[Path, Path]:
         ax.grid(True, alpha=0.3)
         ax.legend(ncol=4, fontsize=8, loc="upper right")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fixed_layout(fig)
     path2 = out / FIGURES[1]
     fig.savefig(path2, dpi=110)
-    plt.close(fig)
     return path, path2
