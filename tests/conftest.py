@@ -3,16 +3,6 @@
 from __future__ import annotations
 
 import os
-
-# The suite runs on two xdist workers, one per core: an OpenMP thread that spins while
-# it waits for work takes the core from the other worker. Passive waiting changes no
-# result, only who gets the CPU (set before numba loads OpenMP; child processes inherit it).
-os.environ.setdefault("OMP_WAIT_POLICY", "passive")
-
-import rmcmpc.vector_width  # noqa: E402, F401  (first: it must run before numba is imported)
-
-# isort: split
-
 import shutil
 import subprocess
 import sys
@@ -23,6 +13,22 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
+# The suite runs on two xdist workers, one per core: an OpenMP thread that spins while
+# it waits for work takes the core from the other worker. Passive waiting changes no
+# result, only who gets the CPU (set before numba loads OpenMP; child processes inherit it).
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+
+# The suite starts a few hundred Python processes (command lines, plant workers, Dask
+# workers): each would compile the project's modules from source again where the host
+# sets PYTHONDONTWRITEBYTECODE. The first process writes their bytecode (__pycache__, not
+# tracked); the rest load it.
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+sys.dont_write_bytecode = False
+
+import rmcmpc.vector_width  # noqa: E402, F401  (first: it must run before numba is imported)
+
+# isort: split
 
 pytest.register_assert_rewrite("raw_fmu", "cli_run")
 
