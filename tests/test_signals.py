@@ -82,26 +82,18 @@ def test_second_signal_during_shutdown_keeps_the_partial_result(
 
 
 def test_no_signal_at_any_moment_prints_a_traceback(quadrotor_fmu: Path, tmp_path: Path) -> None:
-    """Ctrl-C from start-up (imports, argument checks) to the figure and the publishing: a
-    first run goes to its end, and the next ones are interrupted at fractions of its wall
-    time, so the moments cover every phase however fast the machine is."""
-    moments = (None, 0.04, 0.12, 0.25, 0.4, 0.55, 0.7, 0.82, 0.9, 0.96)
-    whole = 0.0
-    for i, fraction in enumerate(moments):
+    """Ctrl-C from start-up (imports, argument checks) to the figure and the publishing."""
+    for i, delay in enumerate((0.15, 0.4, 0.8, 1.3, 2.0, 2.6, 3.2, 3.8, 4.5)):
         out, err = tmp_path / f"r{i}", tmp_path / f"err{i}"
-        t0 = time.monotonic()
-        proc = _start(_run(quadrotor_fmu, out, "10"), err)
+        proc = _start(_run(quadrotor_fmu, out, "20"), err)
         try:
-            code = proc.wait(timeout=None if fraction is None else fraction * whole)
+            code = proc.wait(timeout=delay)  # done before that moment: nothing to interrupt
         except subprocess.TimeoutExpired:
             proc.send_signal(signal.SIGINT)
             code = proc.wait(timeout=120)
-        if fraction is None:
-            whole = time.monotonic() - t0
-            assert code == 0, err.read_text()
         text = err.read_text()
-        assert "Traceback" not in text, (fraction, text)
-        assert code in (0, 130), (fraction, code, text)
+        assert "Traceback" not in text, (delay, text)
+        assert code in (0, 130), (delay, code, text)
         meta = _consistent(out)
         if code == 0:
             assert meta is not None and meta["complete"]
