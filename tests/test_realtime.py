@@ -157,21 +157,28 @@ def test_a_tight_deadline_takes_fewer_samples_and_weighs_only_those() -> None:
 
 def test_a_tight_deadline_runs_every_iteration_on_fewer_samples() -> None:
     """Each pass gets its share of the time: all I passes move the mean. (8 ms fits a few
-    hundred of the 3 x 512 blocks: many times the six that three passes need, so a
-    loaded machine still runs all three, and far from all of them.)"""
+    hundred of the 3 x 512 blocks: many times the six that three passes need, and far from
+    all of them.) A step that the machine stalls for longer than a pass's share runs fewer
+    passes, as it should; so of five steps every one is truncated and at least one runs all
+    three passes (a planner that gave the first pass all the time would run one)."""
     cfg = MCMPCConfig(samples=16384, horizon=40, sigma=0.01, iterations=3, seed=3,
                       deadline=8e-3)
     ctrl = MCMPC(cfg)
     previous = set_threads(1)
+    steps = []
     try:
         _warm_up(ctrl, cfg.deadline)
         ctrl.reset(X0)
-        ctrl.step(0.0, X0)
-        d = ctrl.diagnostics()
+        for k in range(5):
+            ctrl.step(k * cfg.dt, X0)
+            steps.append(ctrl.diagnostics())
     finally:
         set_threads(previous)
-    assert d["truncated"] == 1.0 and d["iterations"] == 0.0, d
-    assert d["passes"] == 3.0 and 3 * cfg.elite <= d["samples"] < cfg.samples, d
+    for d in steps:
+        assert d["truncated"] == 1.0 and d["iterations"] == 0.0, d
+        assert 1.0 <= d["passes"] <= 3.0 and d["samples"] < cfg.samples, d
+    assert any(d["passes"] == 3.0 and 3 * cfg.elite <= d["samples"] for d in steps), \
+        [(d["passes"], d["samples"]) for d in steps]
 
 
 @pytest.mark.parametrize("cls", [MCMPC, RMCMPC])
