@@ -70,6 +70,7 @@ class SamplingPhase:
         self.elite_cost = np.zeros(cfg.elite)
         self._elite = np.int64(cfg.elite)  # converted once, not per pass
         self._blocks = kernel.n_blocks(P)
+        self._least = min(MIN_PASS_BLOCKS, self._blocks)  # the fewest blocks a pass takes
         self.planner = LaunchPlanner()  # the machine's launch times: kept across runs
         lo, hi = cfg.input_bounds()
         smax, pen = cfg.state_bounds()
@@ -148,7 +149,7 @@ class SamplingPhase:
         :data:`~rmcmpc.anytime.MIN_PASS_BLOCKS`; at most all P; 0 when not even that
         minimum fits."""
         threads = numba.get_num_threads()
-        least = min(MIN_PASS_BLOCKS, self._blocks)
+        least = self._least
         fit = done + self.planner.blocks(until, passes_left * self._blocks - done, threads,
                                          unknown=-(-least // threads))
         if fit < least:
@@ -177,7 +178,7 @@ class SamplingPhase:
         for _ in range(1 if known else 2):
             end = self._pass_blocks(until, passes_left, done)
             if probe and done == 0 and time.perf_counter() < until:
-                end = max(end, min(MIN_PASS_BLOCKS, self._blocks))
+                end = max(end, self._least)
             if end <= done:
                 break
             self._launch(x0, mean, base, ref, key, (done, end))

@@ -38,10 +38,12 @@ def flight_config(args: argparse.Namespace, outers: Sequence[str],
                                f"loop(s) {', '.join(outers)} take option(s) {shown}")
     try:
         if args.controller_config is not None:
-            return load_controller_config(args.controller_config, flat).for_timing()
-        return build_config(nest(flat)).for_timing()
+            config = load_controller_config(args.controller_config, flat)
+        else:
+            config = build_config(nest(flat))
     except ConfigError as exc:
         raise FlightUsageError(str(exc)) from None
+    return config.for_timing()
 
 
 def _check(outers: Sequence[str], attitude: str, config: ControllerConfig, duration: float,
