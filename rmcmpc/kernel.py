@@ -59,6 +59,16 @@ _TWO_PI = 2.0 * np.pi
 _INV_TWO_PI = 1.0 / (2.0 * np.pi)
 _PI = np.pi
 
+
+def _inline(f):
+    """A kernel helper: compiled once per signature with the kernel's fastmath flags and
+    inlined by LLVM at every call (``forceinline``). numba's own inlining
+    (``inline="always"``) copies the callee's IR into each call site before typing and
+    doubles the kernel's compile time; it is kept for the few helpers that rk4_point and
+    predict share, since there each takes its caller's flags (none in those two)."""
+    return njit(forceinline=True, fastmath=_FM, cache=True)(f)
+
+
 # scratch rows of a block (LANES values each, ROW_STRIDES apart): the 9 states, a copy of
 # the previous step's states (for the exact fallback), the five propagated trig values
 # (sin phi, cos phi, sin theta, cos theta, 1 / cos theta), the structured noise e of the
@@ -273,7 +283,7 @@ def _rates(phi, th, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz):
     )
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _rot(s, c, d):
     """(sin(a + d), cos(a + d)) from s = sin a, c = cos a, by the addition theorem.
 
@@ -293,7 +303,7 @@ def _rot(s, c, d):
     return s + (s * cm1 + c * sd), c + (c * cm1 - s * sd)
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _recip(c, r):
     """(1 / c, e) from r close to 1 / c, without a division: with e = 1 - c r,
     1 / c = r / (1 - e) = r (1 + e)(1 + e^2)(1 + e^4)(1 + e^8) + O(e^16), relative
@@ -310,7 +320,7 @@ def _recip(c, r):
     return q + q * (e4 * e4), e
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _rates_sc(sp, cp, st, ic, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz):
     """:func:`_rates` with sin/cos phi, sin theta and ic = 1 / cos theta given."""
     a = wy * sp + wz * cp
@@ -324,7 +334,7 @@ def _rates_sc(sp, cp, st, ic, wx, wy, wz, tx, ty, tz, ax, ay, az, ijx, ijy, ijz)
     )
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _rates_sj(sp, cp, st, ic, wx, wy, wz, ex, ey, ez, bx, by, bz):
     """:func:`_rates_sc` with the inertia folded in: b = a / J, e = tau / J."""
     a = wy * sp + wz * cp
@@ -338,7 +348,7 @@ def _rates_sj(sp, cp, st, ic, wx, wy, wz, ex, ey, ez, bx, by, bz):
     )
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _rk4_lagged_rot(x0, x1, x2, x3, x4, x5, t0, t1, t2, sp, cp, st, ct, ic, u0, u1, u2, dt,
                     ax, ay, az, ijx, ijy, ijz, ita):
     """RK4 step of the lagged model with the stage angles' sin/cos rotated from the
@@ -483,7 +493,22 @@ def _rk4_lagged(x0, x1, x2, x3, x4, x5, t0, t1, t2, u0, u1, u2, dt,
     )
 
 
-@njit(inline="always", cache=True)
+@_inline
+def _rk4_rigid_fm(x0, x1, x2, x3, x4, x5, u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz):
+    """:func:`_rk4_rigid` with the kernel's flags, for the fallback step (float64 in both
+    precisions, so compiled once)."""
+    return _rk4_rigid(x0, x1, x2, x3, x4, x5, u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz)
+
+
+@_inline
+def _rk4_lagged_fm(x0, x1, x2, x3, x4, x5, t0, t1, t2, u0, u1, u2, dt,
+                   ax, ay, az, ijx, ijy, ijz, ita):
+    """:func:`_rk4_lagged` with the kernel's flags (see :func:`_rk4_rigid_fm`)."""
+    return _rk4_lagged(x0, x1, x2, x3, x4, x5, t0, t1, t2, u0, u1, u2, dt,
+                       ax, ay, az, ijx, ijy, ijz, ita)
+
+
+@_inline
 def _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt, axis_w):
     """z^T W z + v^T R v with z = x - fr (angles wrapped when wrap == 1.0); the short form
     when axis_w (W couples each angle with its own rate only, R diagonal)."""
@@ -493,7 +518,7 @@ def _stage_cost(x0, x1, x2, x3, x4, x5, v0, v1, v2, fr, wrap, wt, rt, axis_w):
     return _cost_full(d0, d1, d2, d3, d4, d5, v0, v1, v2, wt, rt)
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _state_error(x0, x1, x2, x3, x4, x5, fr, wrap):
     """z = x - fr, the angles wrapped to (-pi, pi] when wrap == 1.0:
     d + 2 pi floor((pi - d) / (2 pi)), as models.wrap_angle."""
@@ -506,7 +531,7 @@ def _state_error(x0, x1, x2, x3, x4, x5, fr, wrap):
     return d0, d1, d2, x3 - fr[3], x4 - fr[4], x5 - fr[5]
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _cost_full(d0, d1, d2, d3, d4, d5, v0, v1, v2, wt, rt):
     """z^T W z + v^T R v for W and R full (wt, rt: their upper triangles, off-diagonals
     doubled)."""
@@ -523,7 +548,7 @@ def _cost_full(d0, d1, d2, d3, d4, d5, v0, v1, v2, wt, rt):
     )
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _cost_axis(d0, d1, d2, d3, d4, d5, v0, v1, v2, wt, rt):
     """:func:`_cost_full` for W coupling each angle with its own rate only and R diagonal
     (Table 2's Q_n and S_n^T Q_s S_n): 9 + 3 weights instead of 21 + 6."""
@@ -535,7 +560,7 @@ def _cost_axis(d0, d1, d2, d3, d4, d5, v0, v1, v2, wt, rt):
     )
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _store6(b, row, ln, a0, a1, a2, a3, a4, a5):
     """Lane ln of rows row .. row + 5 of a block's scratch b = a0 .. a5 (states 0-5)."""
     RS = _row_stride(b)
@@ -547,7 +572,7 @@ def _store6(b, row, ln, a0, a1, a2, a3, a4, a5):
     b[(row + 5) * RS + ln] = a5
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _clip_input(q, v, lo, hi):
     """(u, v') of one axis: the applied input u = q + v clipped onto [lo, hi], and the
     sample's own part v' = v + (u - (q + v)) that the input cost penalises. Inside the
@@ -557,14 +582,14 @@ def _clip_input(q, v, lo, hi):
     return u, v + (u - w)
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _clip(w, lo, hi):
     """w clipped onto [lo, hi], written as selects (not the min/max builtins, which numba
     compiles as functions of their own, shared by the specialisations of a process)."""
     return hi if w > hi else (lo if w < lo else w)
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _excess(x, bound):
     """max(0, |x| - bound), as selects (see :func:`_clip`)."""
     a = x if x >= _k(x, 0.0) else -x
@@ -572,7 +597,7 @@ def _excess(x, bound):
     return e if e > _k(x, 0.0) else _k(x, 0.0)
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _state_excess(x0, x1, x3, x4, x5, sb):
     """sum_j max(0, |x_j| - sb_j)^2 over phi, theta, omega_x, omega_y, omega_z: 0 inside
     the bounds sb (5,) (exactly 0 for a bound of +inf)."""
@@ -584,7 +609,7 @@ def _state_excess(x0, x1, x3, x4, x5, sb):
     return (e0 * e0 + e1 * e1) + (e3 * e3 + e4 * e4) + e5 * e5
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _begin_step(b, ln, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, lim, sb, pen):
     """Lane ln at the start of a fast-path horizon step: the sample v = m + sg e (noise
     rows _E), the applied input u = q + v clipped onto the box lim = (lo_x, lo_y, lo_z,
@@ -603,7 +628,7 @@ def _begin_step(b, ln, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, lim, 
     return x0, x1, x2, x3, x4, x5, u0, u1, u2
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _end_step(b, ln, y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk):
     """Lane ln at the end of a fast-path step: states 0-5, the new angles' sin/cos and
     1 / cos theta (rows _T) and the step-size check (row _CHK) stored."""
@@ -617,7 +642,7 @@ def _end_step(b, ln, y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk):
     b[_CHK * RS + ln] = chk
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _stage_to(b, ln, c, k0, k1, k3, k4, k5, chk):
     """Lane ln hands the next RK4 stage its inputs, the step's state advanced by c k:
     sin/cos of the angles rotated by :func:`_rot` and 1 / cos theta refined by
@@ -640,7 +665,7 @@ def _stage_to(b, ln, c, k0, k1, k3, k4, k5, chk):
     return chk
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _stage_rates(b, ln, bx, by, bz):
     """The rigid model's rates of lane ln at the stage inputs left by :func:`_stage_to`."""
     RS = _row_stride(b)
@@ -650,7 +675,7 @@ def _stage_rates(b, ln, bx, by, bz):
                      b[(_EX + 2) * RS + ln], bx, by, bz)
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _middle_stage(b, c, two, bx, by, bz):
     """RK4 stage 2 (c = dt / 2) or 3 (c = dt) of all lanes: k at the stage inputs, the
     sum s += 2 k, the next stage's inputs at c k."""
@@ -663,7 +688,7 @@ def _middle_stage(b, c, two, bx, by, bz):
         b[_CHK * RS + ln] = _stage_to(b, ln, c, k0, k1, k3, k4, k5, b[_CHK * RS + ln])
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, lim, sb, pen, dt,
                 ax, ay, az, ijx, ijy, ijz):
     """One horizon step of the rigid model for all lanes of a block, fast path: the stage
@@ -716,7 +741,7 @@ def _rigid_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, lim, sb, 
                   b[5 * RS + ln] + g * (b[(_S + 5) * RS + ln] + k5), sp, cp, st, ct, ic, chk)
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _lagged_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, lim, sb, pen, dt,
                  ax, ay, az, ijx, ijy, ijz, ita):
     """:func:`_rigid_step` for the lagged model (torque states in rows 6-8)."""
@@ -739,7 +764,7 @@ def _lagged_step(b, m0, m1, m2, q0, q1, q2, sg, fr, wr, wt, rt, axis_w, lim, sb,
         _end_step(b, ln, y0, y1, y2, y3, y4, y5, c0, c1, c2, c3, c4, chk)
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _add_cost(b, ln, c):
     """Add stage cost c to lane ln's sum: plain in float64, compensated (Kahan, the
     compensation in row _JC) in float32, so that float32 sums keep float32 accuracy."""
@@ -753,13 +778,13 @@ def _add_cost(b, ln, c):
         b[_JR * RS + ln] += c
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _prev(b, r, ln):
     """State r of lane ln before the step (row _XB + r), as float64."""
     return np.float64(b[(_XB + r) * _row_stride(b) + ln])
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _exact_input(b, mean, base, sigma, i, ln, lo, hi):
     """The input of lane ln at step i clipped onto the box [lo, hi], in float64 (for the
     fallback step)."""
@@ -772,7 +797,7 @@ def _exact_input(b, mean, base, sigma, i, ln, lo, hi):
                   lo[2], hi[2]))
 
 
-@njit(inline="always", cache=True)
+@_inline
 def _exact_trig(b, ln, phi, th):
     """The propagated trig values of lane ln (rows _T..) from its new angles [rad],
     range-reduced (for the fallback step)."""
@@ -786,7 +811,7 @@ def _exact_trig(b, ln, phi, th):
     b[(_T + 4) * RS + ln] = 1.0 / ct
 
 
-@njit(inline="always", fastmath=_FM, cache=True)
+@_inline
 def _exact_rigid_step(b, mean, base, sigma, i, lo, hi, dt, ax, ay, az, ijx, ijy, ijz):
     """One horizon step of one block of the rigid model with range-reduced sin/cos, in
     float64 whatever the buffer's precision (the fast path's fallback): from the previous
@@ -794,20 +819,20 @@ def _exact_rigid_step(b, mean, base, sigma, i, lo, hi, dt, ax, ay, az, ijx, ijy,
     to rows _T.. (see rollout_costs)."""
     for ln in range(LANES):
         u0, u1, u2 = _exact_input(b, mean, base, sigma, i, ln, lo, hi)
-        y0, y1, y2, y3, y4, y5 = _rk4_rigid(
+        y0, y1, y2, y3, y4, y5 = _rk4_rigid_fm(
             _prev(b, 0, ln), _prev(b, 1, ln), _prev(b, 2, ln), _prev(b, 3, ln),
             _prev(b, 4, ln), _prev(b, 5, ln), u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz)
         _store6(b, 0, ln, y0, y1, y2, y3, y4, y5)
         _exact_trig(b, ln, y0, y1)
 
 
-@njit(inline="always", fastmath=_FM, cache=True)
+@_inline
 def _exact_lagged_step(b, mean, base, sigma, i, lo, hi, dt, ax, ay, az, ijx, ijy, ijz, ita):
     """:func:`_exact_rigid_step` for the lagged model (torque states in rows 6-8)."""
     RS = _row_stride(b)
     for ln in range(LANES):
         u0, u1, u2 = _exact_input(b, mean, base, sigma, i, ln, lo, hi)
-        y0, y1, y2, y3, y4, y5, y6, y7, y8 = _rk4_lagged(
+        y0, y1, y2, y3, y4, y5, y6, y7, y8 = _rk4_lagged_fm(
             _prev(b, 0, ln), _prev(b, 1, ln), _prev(b, 2, ln), _prev(b, 3, ln),
             _prev(b, 4, ln), _prev(b, 5, ln), _prev(b, 6, ln), _prev(b, 7, ln),
             _prev(b, 8, ln), u0, u1, u2, dt, ax, ay, az, ijx, ijy, ijz, ita)
@@ -816,6 +841,22 @@ def _exact_lagged_step(b, mean, base, sigma, i, lo, hi, dt, ax, ay, az, ijx, ijy
         b[8 * RS + ln] = y8
         _store6(b, 0, ln, y0, y1, y2, y3, y4, y5)
         _exact_trig(b, ln, y0, y1)
+
+
+@_inline
+def _per_axis(W, R):
+    """Whether W couples each angle with its own rate only and R is diagonal, so that the
+    stage cost takes its short form (:func:`_cost_axis`). A call, not a constant folded
+    in the caller: typed bool, so the step functions are compiled for one flag type."""
+    for r in range(6):
+        for c in range(6):
+            if r != c and abs(r - c) != 3 and W[r, c] != 0.0:
+                return False
+    for r in range(3):
+        for c in range(3):
+            if r != c and R[r, c] != 0.0:
+                return False
+    return True
 
 
 class Bounds(NamedTuple):
@@ -904,16 +945,7 @@ def _block_costs(model: int):
         )
         rt = (_k(f, R[0, 0]), _k(f, 2 * R[0, 1]), _k(f, 2 * R[0, 2]), _k(f, R[1, 1]),
               _k(f, 2 * R[1, 2]), _k(f, R[2, 2]))
-        # W couples each angle with its own rate only and R is diagonal: the short cost
-        axis_w = True
-        for r in range(6):
-            for c in range(6):
-                if r != c and abs(r - c) != 3 and W[r, c] != 0.0:
-                    axis_w = False
-        for r in range(3):
-            for c in range(3):
-                if r != c and R[r, c] != 0.0:
-                    axis_w = False
+        axis_w = _per_axis(W, R)
         cz = np.sqrt(1.0 - ar_coeff * ar_coeff)
         sp0, cp0 = sincos(x0[0])
         st0, ct0 = sincos(x0[1])

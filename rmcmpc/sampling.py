@@ -296,7 +296,7 @@ def _log32(u):
     return _fma32(_FL_LN2_HI, e, x + y)
 
 
-@njit(inline="always", cache=True)
+@njit(forceinline=True, cache=True)  # LLVM inlines it: numba inlining five calls is slow
 def normal_pair(c, ka, kb):
     """Two independent N(0, 1) draws (float32) of pair counter c under the subkeys
     (ka, kb) of :func:`subkeys`, by Box-Muller: sqrt(-2 ln u1) (cos a, sin a).
