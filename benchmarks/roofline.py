@@ -103,16 +103,17 @@ def count_ops(dtype: str) -> dict[str, float]:
     from rmcmpc import kernel
 
     @numba.njit(fastmath=kernel._FM)
-    def probe(b, m, q, sg, fr, wr, wt, rt, dt, a, ij):
+    def probe(b, m, q, sg, fr, wr, wt, rt, lim, sb, pen, dt, a, ij):
         kernel._rigid_step(b, m[0], m[1], m[2], q[0], q[1], q[2], sg, fr, wr, wt, rt, True,
-                           dt, a[0], a[1], a[2], ij[0], ij[1], ij[2])
+                           lim, sb, pen, dt, a[0], a[1], a[2], ij[0], ij[1], ij[2])
 
     f = np.dtype(dtype).type
     b = kernel.aligned_empty((kernel.NROWS * kernel.row_stride(dtype),), dtype)
     b[:] = 0
     v3 = np.ones(3, dtype=dtype)
     probe(b, v3, v3, f(0.1), tuple(f(0) for _ in range(6)), f(1), tuple(f(1) for _ in range(21)),
-          tuple(f(1) for _ in range(6)), f(0.002), v3, v3)
+          tuple(f(1) for _ in range(6)), (f(-np.inf),) * 3 + (f(np.inf),) * 3, (f(np.inf),) * 5,
+          f(0), f(0.002), v3, v3)  # no bounds: the box and state limits at +-inf
     asm = "\n".join(probe.inspect_asm().values()).splitlines()
     width = 512 if any("zmm" in line for line in asm) else 256
     lanes = width // (8 * np.dtype(dtype).itemsize)
