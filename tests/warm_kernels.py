@@ -21,8 +21,9 @@ SPECS = ("rigid6-float64", "rigid6-float32", "lagged9-float64", "lagged9-float32
 """In this order: rigid6-float64 first, which most modules use, then by the tests that
 need each; each model's float64 before its float32."""
 
-USERS = frozenset({"test_api", "test_campaign", "test_cli", "test_fly", "test_fmi_both_ways",
-                   "test_master", "test_plant_map_master", "test_realtime", "test_rmcmpc"})
+USERS = frozenset({"test_api", "test_benchmarks", "test_campaign", "test_cli", "test_fly",
+                   "test_fmi_both_ways", "test_master", "test_plant_map_master", "test_realtime",
+                   "test_rmcmpc"})
 """The test modules that run a sampling controller on rigid6-float64 only (in the test
 process or in a child): they wait for it. A test that runs one and is in neither
 :data:`USERS` nor :data:`NEEDS` still passes: it compiles what it uses itself."""
