@@ -105,7 +105,7 @@ def _config(controller: str, controller_config: str | Path | None,
     Each option is checked as its ``cosim run`` flag is; an unknown name, an
     option the controller does not use or a bad value raises ValueError naming it.
     """
-    from cosim.controller_config import FLAGS, build_config, load_controller_config, nest
+    from cosim.controller_config import FLAGS, load_controller_config
     from cosim.controllers import unused_options
     from cosim.fmi.controller import is_fmu_controller
     from cosim.plant.names import did_you_mean
@@ -124,9 +124,7 @@ def _config(controller: str, controller_config: str | Path | None,
     if unused:
         raise ValueError(f"controller {controller!r} does not take option(s) "
                          f"{', '.join(unused)}")
-    if controller_config is not None:
-        return load_controller_config(controller_config, checked)
-    return build_config(nest(checked))
+    return load_controller_config(controller_config, checked)
 
 
 def simulate(controller: str, condition: int, duration: float = 30.0, seed: int = 0,

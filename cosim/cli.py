@@ -138,7 +138,7 @@ def _controller_config(args: argparse.Namespace, names: Sequence[str]) -> Contro
 
     A flag that none of ``names`` uses is refused.
     """
-    from cosim.controller_config import build_config, load_controller_config, nest
+    from cosim.controller_config import load_controller_config
     from cosim.controllers import unused_options
 
     flat = _flag_values(args)
@@ -152,10 +152,7 @@ def _controller_config(args: argparse.Namespace, names: Sequence[str]) -> Contro
             raise UsageError(f"controller {names[0]!r} does not take option(s) {shown}")
         raise UsageError(f"no controller of {', '.join(names)} takes option(s) {shown}")
     try:
-        if args.controller_config is not None:
-            config = load_controller_config(args.controller_config, flat)
-        else:
-            config = build_config(nest(flat))
+        config = load_controller_config(args.controller_config, flat)
     except ConfigError as exc:
         raise UsageError(str(exc)) from None
     return config.for_timing(getattr(args, "realtime", False))

@@ -672,14 +672,16 @@ def read_controller_file(path: str | Path) -> tuple[dict[str, Any], str]:
     return read_toml(path, "controller file")
 
 
-def load_controller_config(path: str | Path,
+def load_controller_config(path: str | Path | None,
                            overrides: Mapping[str, object] | None = None) -> ControllerConfig:
     """Read, validate and resolve a controller file (``overrides``: flat names over the file).
 
     Returns the effective :class:`ControllerConfig` with ``file`` and
     ``file_sha256`` set. Raises :class:`ConfigError`, one line starting with
-    the file's path.
+    the file's path. ``path`` None: no file, the overrides over Table 2.
     """
+    if path is None:
+        return build_config(nest(overrides or {}))
     doc, digest = read_toml(path)
     try:
         return build_config(doc, nest(overrides or {}), file=str(path), file_sha256=digest)

@@ -21,9 +21,8 @@ SPECS = ("rigid6-float64", "rigid6-float32", "lagged9-float64", "lagged9-float32
 """In this order: rigid6-float64 first, which most modules use, then by the tests that
 need each; each model's float64 before its float32."""
 
-USERS = frozenset({"test_api", "test_benchmarks", "test_campaign", "test_cli", "test_fly",
-                   "test_fmi_both_ways", "test_master", "test_plant_map_master", "test_realtime",
-                   "test_rmcmpc"})
+USERS = frozenset({"test_api", "test_campaign", "test_cli", "test_fly", "test_fmi_both_ways",
+                   "test_master", "test_plant_map_master", "test_realtime", "test_rmcmpc"})
 """The test modules that run a sampling controller on rigid6-float64 only (in the test
 process or in a child): they wait for it. A test that runs one and is in neither
 :data:`USERS` nor :data:`NEEDS` still passes: it compiles what it uses itself."""
@@ -37,6 +36,7 @@ NEEDS = {
     "test_fly::test_a_flight_under_a_deadline_reports_its_misses": FLOAT32,
     "test_realtime::test_a_timed_run_records_every_step": FLOAT32,
     "test_kernel": SPECS[:1],
+    "test_benchmarks": SPECS[:1],  # roofline's probe reuses the fast path's compiled helpers
     "test_kernel::test_float32_pass_leaves_ieee_denormals_to_every_thread": FLOAT32,
     "test_kernel::test_kernel_costs_equal_numpy_rollouts_fast_and_fallback": SPECS,
     "test_kernel::test_kernel_costs_with_bounds_equal_numpy_rollouts_of_clipped_inputs": SPECS,

@@ -26,7 +26,7 @@ def flight_config(args: argparse.Namespace, outers: Sequence[str],
     """The effective configuration of the flags over the controller file over the
     defaults; a flag that neither the attitude controller nor any of the outer loops
     ``outers`` uses is refused."""
-    from cosim.controller_config import build_config, load_controller_config, nest
+    from cosim.controller_config import load_controller_config
 
     flat = {o.flag: getattr(args, o.flag) for o in options()
             if o.cli_flag is not None and getattr(args, o.flag, None) is not None}
@@ -37,10 +37,7 @@ def flight_config(args: argparse.Namespace, outers: Sequence[str],
         raise FlightUsageError(f"neither the attitude controller {attitude!r} nor the outer "
                                f"loop(s) {', '.join(outers)} take option(s) {shown}")
     try:
-        if args.controller_config is not None:
-            config = load_controller_config(args.controller_config, flat)
-        else:
-            config = build_config(nest(flat))
+        config = load_controller_config(args.controller_config, flat)
     except ConfigError as exc:
         raise FlightUsageError(str(exc)) from None
     return config.for_timing()

@@ -86,14 +86,10 @@ def make_exported_controller(
     the FMU itself (at initialisation) call this one function.
     Raises ValueError naming the problem.
     """
-    from cosim.controller_config import build_config, load_controller_config, nest
+    from cosim.controller_config import load_controller_config
     from cosim.controllers import make_controller
 
-    flat = dict(overrides or {})
-    if config_path is None:
-        config = build_config(nest(flat))
-    else:
-        config = load_controller_config(config_path, flat)
+    config = load_controller_config(config_path, dict(overrides or {}))
     return make_controller(name, config, seed)
 
 
